@@ -1,0 +1,1 @@
+"""The hostile world and the learned controller: scenes, planner, state, reward, training, evaluation."""

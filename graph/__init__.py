@@ -1,0 +1,1 @@
+"""Motion graphs: pose distances, transitions, blending, pruning, branch annotation, the artifact."""

@@ -1,0 +1,31 @@
+"""The project's exceptions: raised where a problem is found, printed once by the command line."""
+
+from __future__ import annotations
+
+
+class SkulkError(Exception):
+    """Base class of every error skulk reports to a user as one line."""
+
+
+class BVHError(SkulkError):
+    """A malformed BVH file: carries the file, the 1-based line (when known) and the problem."""
+
+    def __init__(self, path: str, problem: str, line: int | None = None):
+        self.path = str(path)
+        self.line = line
+        self.problem = problem
+        where = f"{self.path}:{line}" if line is not None else self.path
+        super().__init__(f"{where}: {problem}")
+
+
+class ArtifactError(SkulkError):
+    """A wrong, stale or corrupt `.npz` artifact."""
+
+    def __init__(self, path: str, problem: str):
+        self.path = str(path)
+        self.problem = problem
+        super().__init__(f"{self.path}: {problem}")
+
+
+class ConfigError(SkulkError):
+    """A bad scene file, option value or parameter."""

@@ -1,0 +1,1 @@
+"""The `pipeline` command: one subcommand per stage, artifacts on disk, plots."""

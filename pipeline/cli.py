@@ -1,0 +1,71 @@
+"""`pipeline STAGE INPUT -o OUTPUT [options]`: a thin command line over the Python API."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from mocap.errors import SkulkError
+
+# Subcommand name -> module under pipeline.commands, in pipeline order.
+COMMANDS = {
+    "synth": "synth",
+    "ingest": "ingest",
+    "distances": "distances",
+    "build-graph": "build_graph",
+    "annotate": "annotate",
+    "walk": "walk",
+    "scene": "scene",
+    "train": "train",
+    "evaluate": "evaluate",
+    "table1": "table1",
+    "demo": "demo",
+    "play": "play",
+}
+
+
+def _modules():
+    for name, module in COMMANDS.items():
+        try:
+            yield name, importlib.import_module(f"pipeline.commands.{module}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"pipeline.commands.{module}":
+                raise
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="pipeline",
+        description="skulk: motion graphs from BVH clips and a learned controller for a hostile world.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="STAGE", required=True)
+    for name, mod in _modules():
+        p = sub.add_parser(
+            name,
+            help=mod.HELP,
+            description=mod.HELP,
+            epilog=f"example:\n  {mod.EXAMPLE}",
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: exit 0 on success, 1 when the work fails, 2 for bad input or usage."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except SkulkError as exc:
+        print(f"pipeline {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"pipeline {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
