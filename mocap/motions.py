@@ -1,0 +1,265 @@
+"""A folder of BVH clips in, one `motions.npz` artifact out: all clips on one skeleton.
+
+The artifact (kind "motions", MOTIONS_VERSION) holds one skeleton and every clip's frames
+concatenated along the first axis; clip c is frames clip_starts[c]:clip_starts[c + 1].
+
+| key            | shape / dtype        | meaning                                            |
+|----------------|----------------------|----------------------------------------------------|
+| joint_names    | (J,) str             | joint names in depth-first order                   |
+| parents        | (J,) int64           | parent index, -1 for joint 0                       |
+| offsets        | (J, 3) float64       | rest offsets in meters                             |
+| channels       | (J,) str             | each joint's BVH channel names, space separated    |
+| end_sites      | (E,) int64           | parent joint of each End Site                      |
+| end_offsets    | (E, 3) float64       | End Site offsets in meters                         |
+| positions      | (N, J, 3) float64    | local translations in meters, all clips            |
+| rotations      | (N, J, 4) float64    | local unit quaternions (w, x, y, z), all clips     |
+| clip_starts    | (C + 1,) int64       | first frame of each clip, then N                   |
+| clip_names     | (C,) str             | clip names (file stems, unique)                    |
+| clip_sources   | (C,) str             | the BVH file each clip was read from               |
+| frame_time     | () float64           | seconds per frame, shared by every clip            |
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .artifacts import load_npz, save_npz
+from .bvh import read_bvh
+from .errors import ArtifactError, BVHError, ConfigError
+from .resample import resample
+from .skeleton import Clip, Skeleton
+
+MOTIONS_KIND = "motions"
+MOTIONS_VERSION = 1
+
+# key -> (number of dimensions, numpy dtype kind letters allowed)
+_SCHEMA: dict[str, tuple[int, str]] = {
+    "joint_names": (1, "U"),
+    "parents": (1, "iu"),
+    "offsets": (2, "f"),
+    "channels": (1, "U"),
+    "end_sites": (1, "iu"),
+    "end_offsets": (2, "f"),
+    "positions": (3, "f"),
+    "rotations": (3, "f"),
+    "clip_starts": (1, "iu"),
+    "clip_names": (1, "U"),
+    "clip_sources": (1, "U"),
+    "frame_time": (0, "f"),
+}
+
+
+def bvh_files(folder: str | os.PathLike) -> list[Path]:
+    """Every `.bvh` file (any letter case) under `folder`, recursively, in sorted path order."""
+    folder = Path(folder)
+    if not folder.exists():
+        raise ConfigError(f"{folder}: no such folder")
+    if folder.is_file():
+        return [folder]
+    return sorted(p for p in folder.rglob("*") if p.suffix.lower() == ".bvh" and p.is_file())
+
+
+def _skeleton_key(s: Skeleton) -> tuple:
+    """Hashable identity of a skeleton: names, parents and offsets rounded to 1e-6 m."""
+    return (s.names, tuple(s.parents.tolist()), tuple(np.round(s.offsets, 6).ravel().tolist()))
+
+
+def _describe_mismatch(s: Skeleton, ref: Skeleton, ref_name: str) -> str:
+    if s.names != ref.names:
+        return (
+            f"skeleton differs from {ref_name}'s ({s.n_joints} joints, first {s.names[0]!r}; "
+            f"expected {ref.n_joints}, first {ref.names[0]!r})"
+        )
+    if not np.array_equal(s.parents, ref.parents):
+        return f"skeleton differs from {ref_name}'s (same joints, other parents)"
+    j = int(np.argmax(np.abs(s.offsets - ref.offsets).max(axis=1)))
+    return f"skeleton differs from {ref_name}'s (offset of joint {s.names[j]!r})"
+
+
+def load_folder(
+    folder: str | os.PathLike,
+    fps: float = 30.0,
+    scale: float | None = None,
+    strict: bool = False,
+    progress: Callable[[Iterable[Path]], Iterable[Path]] | None = None,
+) -> tuple[list[Clip], list[tuple[str, str]]]:
+    """Read, check and resample every BVH file under `folder` (sorted, recursive).
+
+    Returns the good clips, all at `fps` and on one skeleton, and (path, one-line reason) for each
+    skipped file. The skeleton kept is the one most files share (ties: the first file's); clips on
+    another skeleton are skipped. scale: meters per file unit, None detects it per file (see
+    mocap.units). strict=True raises the first problem (BVHError) instead of skipping.
+    `progress` may wrap the file list (e.g. tqdm) to report progress; the library never prints.
+    """
+    files = bvh_files(folder)
+    if not files:
+        raise ConfigError(f"{folder}: no .bvh files found")
+    read: list[Clip] = []
+    skipped: list[tuple[str, str]] = []
+    for path in progress(files) if progress is not None else files:
+        try:
+            read.append(resample(read_bvh(path, scale=scale), fps=fps))
+        except BVHError as exc:
+            if strict:
+                raise
+            where = "" if exc.line is None else f"line {exc.line}: "
+            skipped.append((str(path), where + exc.problem))
+    if not read:
+        return [], skipped
+
+    keys = [_skeleton_key(c.skeleton) for c in read]
+    counts: dict[tuple, int] = {}
+    for k in keys:
+        counts[k] = counts.get(k, 0) + 1
+    best = max(counts.values())
+    keep = next(k for k in keys if counts[k] == best)  # first file's skeleton wins a tie
+    ref = read[keys.index(keep)]
+    clips: list[Clip] = []
+    for clip, key in zip(read, keys, strict=True):
+        if key == keep:
+            clips.append(clip)
+            continue
+        reason = _describe_mismatch(clip.skeleton, ref.skeleton, Path(ref.source).name)
+        if strict:
+            raise BVHError(clip.source, reason)
+        skipped.append((clip.source, reason))
+    skipped.sort()
+    _unique_names(clips, Path(folder))
+    return clips, skipped
+
+
+def _unique_names(clips: list[Clip], folder: Path) -> None:
+    """Name clips by file stem; where stems repeat (subfolders), by the path under `folder`."""
+    stems = [Path(c.source).stem for c in clips]
+    for c, stem in zip(clips, stems, strict=True):
+        if stems.count(stem) > 1 and folder.is_dir():
+            c.name = Path(c.source).relative_to(folder).with_suffix("").as_posix()
+        else:
+            c.name = stem
+
+
+def save_motions(path: str | os.PathLike, clips: Sequence[Clip]) -> Path:
+    """Write clips (one skeleton, one frame time) to the motions artifact at `path`, atomically."""
+    if not clips:
+        raise ConfigError(f"{path}: no clips to save")
+    sk = clips[0].skeleton
+    ft = float(clips[0].frame_time)
+    for c in clips[1:]:
+        if not c.skeleton.same_as(sk):
+            raise ConfigError(
+                f"{path}: clip {c.name!r} is on another skeleton than {clips[0].name!r}"
+            )
+        if abs(c.frame_time - ft) > 1e-9 * ft:
+            raise ConfigError(f"{path}: clip {c.name!r} has frame time {c.frame_time}, not {ft}")
+    starts = np.concatenate([[0], np.cumsum([c.n_frames for c in clips])]).astype(np.int64)
+    arrays = {
+        "joint_names": np.array(sk.names, dtype=str),
+        "parents": np.asarray(sk.parents, dtype=np.int64),
+        "offsets": np.asarray(sk.offsets, dtype=np.float64),
+        "channels": np.array([" ".join(ch) for ch in sk.channels], dtype=str),
+        "end_sites": np.asarray(sk.end_sites, dtype=np.int64),
+        "end_offsets": np.asarray(sk.end_offsets, dtype=np.float64).reshape(-1, 3),
+        "positions": np.concatenate([c.positions for c in clips]).astype(np.float64),
+        "rotations": np.concatenate([c.rotations for c in clips]).astype(np.float64),
+        "clip_starts": starts,
+        "clip_names": np.array([c.name for c in clips], dtype=str),
+        "clip_sources": np.array([c.source for c in clips], dtype=str),
+        "frame_time": np.array(ft, dtype=np.float64),
+    }
+    return save_npz(path, MOTIONS_KIND, MOTIONS_VERSION, arrays)
+
+
+def load_motions(path: str | os.PathLike) -> list[Clip]:
+    """Read the motions artifact at `path` into clips sharing one Skeleton.
+
+    Raises ArtifactError naming the file and the problem for a wrong kind, version, missing key,
+    or a key of the wrong shape or dtype.
+    """
+    d = load_npz(path, MOTIONS_KIND, MOTIONS_VERSION, required=tuple(_SCHEMA))
+    _validate(str(path), d)
+    channels = tuple(tuple(s.split()) for s in d["channels"].tolist())
+    sk = Skeleton(
+        names=tuple(d["joint_names"].tolist()),
+        parents=d["parents"].astype(np.int64),
+        offsets=d["offsets"].astype(np.float64),
+        channels=channels,
+        end_sites=d["end_sites"].astype(np.int64),
+        end_offsets=d["end_offsets"].astype(np.float64),
+    )
+    ft = float(d["frame_time"])
+    starts = d["clip_starts"].astype(np.int64)
+    pos, rot = d["positions"], d["rotations"]
+    return [
+        Clip(
+            skeleton=sk,
+            positions=pos[a:b],
+            rotations=rot[a:b],
+            frame_time=ft,
+            name=str(name),
+            source=str(src),
+        )
+        for a, b, name, src in zip(
+            starts[:-1], starts[1:], d["clip_names"], d["clip_sources"], strict=True
+        )
+    ]
+
+
+def _validate(path: str, d: dict[str, np.ndarray]) -> None:
+    def bad(problem: str) -> ArtifactError:
+        return ArtifactError(path, f"motions artifact: {problem}")
+
+    for key, (ndim, kinds) in _SCHEMA.items():
+        a = d[key]
+        if a.ndim != ndim or a.dtype.kind not in kinds:
+            raise bad(
+                f"{key} has shape {a.shape} dtype {a.dtype}, expected {ndim}-D of kind {kinds!r}"
+            )
+    j = d["joint_names"].shape[0]
+    n = d["positions"].shape[0]
+    c = d["clip_names"].shape[0]
+    e = d["end_sites"].shape[0]
+    expect = {
+        "parents": (j,),
+        "offsets": (j, 3),
+        "channels": (j,),
+        "end_offsets": (e, 3),
+        "positions": (n, j, 3),
+        "rotations": (n, j, 4),
+        "clip_starts": (c + 1,),
+        "clip_sources": (c,),
+    }
+    for key, shape in expect.items():
+        if d[key].shape != shape:
+            raise bad(f"{key} has shape {d[key].shape}, expected {shape}")
+    if j == 0 or c == 0:
+        raise bad("no joints or no clips")
+    parents = d["parents"]
+    if parents[0] != -1 or np.any(parents[1:] < 0) or np.any(parents[1:] >= np.arange(1, j)):
+        raise bad("parents are not a depth-first joint tree")
+    if e and (d["end_sites"].min() < 0 or d["end_sites"].max() >= j):
+        raise bad("end_sites index a joint that does not exist")
+    starts = d["clip_starts"]
+    if starts[0] != 0 or starts[-1] != n or np.any(np.diff(starts) <= 0):
+        raise bad("clip_starts must rise from 0 to the frame count with no empty clip")
+    if not (np.isfinite(d["frame_time"]) and d["frame_time"] > 0):
+        raise bad(f"frame_time {d['frame_time']} is not a positive number")
+    for key in ("offsets", "end_offsets", "positions", "rotations"):
+        if not np.isfinite(d[key]).all():
+            raise bad(f"{key} holds NaN or infinity")
+    norms = np.linalg.norm(d["rotations"], axis=-1)
+    if n and np.abs(norms - 1.0).max() > 1e-6:
+        raise bad("rotations are not unit quaternions")
+
+
+__all__ = [
+    "MOTIONS_KIND",
+    "MOTIONS_VERSION",
+    "bvh_files",
+    "load_folder",
+    "load_motions",
+    "save_motions",
+]
