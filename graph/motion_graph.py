@@ -1,0 +1,147 @@
+"""The motion graph: one frame store, edges as contiguous frame ranges, CSR adjacency, root motion.
+
+Data layout (all numpy arrays; N frames, J joints, V nodes, E edges, C source clips):
+
+- Frame store ``positions (N, J, 3)`` local joint translations in meters and ``rotations (N, J, 4)``
+  local unit quaternions (w, x, y, z), float32. The pelvis is stored "baked": its local transform is
+  its world transform and every joint above it (e.g. Bandai's ground-level ``joint_Root``) is zero /
+  identity, so a rigid 2D move of a frame is a move of the pelvis alone.
+- Edge ``e`` plays frames ``edge_start[e] : edge_start[e] + edge_len[e]`` of the store, then arrives
+  at node ``edge_dst[e]``. ``edge_kind`` is 0 for a clip segment (frames copied from one clip) and 1 for
+  a transition: its first frame is the departure clip frame itself, followed by the k blended frames
+  (Kovar et al. 2002). Every out-edge of a node starts with exactly the same pose (the node's clip frame
+  ``node_clip[v], node_frame[v]``), so "the next frame played" after an edge never depends on the choice.
+- Out-edges of node ``v`` are ``node_out_edges[node_out_ptr[v] : node_out_ptr[v + 1]]`` (CSR);
+  ``node_default_edge[v]`` is the clip continuation when it survived pruning (else the first out-edge).
+  After pruning the graph is one strongly connected component: every walk can go on forever.
+- Root motion without FK: ``frame_delta (N, 3)`` = (dx, dz, dyaw) of the ground-projected pelvis from
+  frame f to the next frame played (the next frame of the edge, or the first frame of any out-edge of
+  ``edge_dst`` after the last one), in the local heading frame of frame f: dz along the facing
+  direction, dx to its right-hand side as seen from above (+X when heading is 0), dyaw in radians.
+  Heading convention (guide.md): 0 faces +Z, positive turns +Z toward +X, forward = (sin h, cos h).
+  Compose with :func:`apply_delta`; doing so along any walk reproduces the FK root path.
+- Branch annotations: ``edge_offset_1s (E, 3)`` is (dx, dz, dyaw) of the root one second after the first
+  frame of edge e (following e, then default successors), in the local frame of e's first frame; all
+  alternatives of a node share that frame. ``branch_nodes`` lists the nodes with 2+ out-edges.
+- Per clip: ``clip_names``, ``clip_kinds`` (standing, walk, turn, run, other) and ``clip_frames``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mocap import quat
+from mocap.skeleton import Skeleton
+
+SEGMENT = 0
+TRANSITION = 1
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Angles (...) wrapped to [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def root_state(pelvis_pos: np.ndarray, pelvis_rot: np.ndarray, forward: np.ndarray) -> np.ndarray:
+    """Ground-projected root (x, z, heading) (..., 3) from pelvis world positions (..., 3) in meters,
+    world rotations (..., 4) and the pelvis-local forward axis (3,)."""
+    h = quat.heading(pelvis_rot, forward)
+    return np.stack([pelvis_pos[..., 0], pelvis_pos[..., 2], h], axis=-1)
+
+
+def relative_delta(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(dx, dz, dyaw) (..., 3) taking root state a (..., 3) to b (..., 3), in a's heading frame."""
+    wx = b[..., 0] - a[..., 0]
+    wz = b[..., 1] - a[..., 1]
+    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
+    return np.stack([wx * c - wz * s, wx * s + wz * c, wrap_angle(b[..., 2] - a[..., 2])], axis=-1)
+
+
+def apply_delta(state: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """Root state (..., 3) = (x, z, heading) moved by a local delta (..., 3) = (dx, dz, dyaw).
+
+    The heading is not wrapped, so summed turns stay continuous.
+    """
+    x, z, h = state[..., 0], state[..., 1], state[..., 2]
+    c, s = np.cos(h), np.sin(h)
+    dx, dz = delta[..., 0], delta[..., 1]
+    return np.stack([x + dx * c + dz * s, z - dx * s + dz * c, h + delta[..., 2]], axis=-1)
+
+
+def compose_deltas(deltas: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
+    """Root states (T + 1, 3) visited from `start` (3,) (default origin, heading 0) by deltas (T, 3)."""
+    out = np.zeros((len(deltas) + 1, 3))
+    out[0] = np.zeros(3) if start is None else start
+    for t in range(len(deltas)):  # sequential by nature; T is a walk's length, not a hot path
+        out[t + 1] = apply_delta(out[t], deltas[t])
+    return out
+
+
+@dataclass(eq=False)
+class MotionGraph:
+    """A pruned motion graph; see the module docstring for the layout of every array."""
+
+    fps: float
+    skeleton: Skeleton
+    forward: np.ndarray  # (3,) pelvis-local axis whose ground projection is the facing direction
+    window: int  # k, frames per comparison window and per blend
+    threshold: float  # transition threshold used (RMS meters over the window's points)
+    positions: np.ndarray  # (N, J, 3) float32
+    rotations: np.ndarray  # (N, J, 4) float32
+    frame_delta: np.ndarray  # (N, 3) float64
+    frame_edge: np.ndarray  # (N,) int64 edge playing each frame
+    frame_clip: np.ndarray  # (N,) int64 source clip (departure clip for blended frames)
+    frame_clip_frame: np.ndarray  # (N,) int64 source clip frame, -1 for blended frames
+    edge_src: np.ndarray  # (E,) int64
+    edge_dst: np.ndarray  # (E,) int64
+    edge_start: np.ndarray  # (E,) int64
+    edge_len: np.ndarray  # (E,) int64
+    edge_kind: np.ndarray  # (E,) int8, SEGMENT or TRANSITION
+    edge_cost: np.ndarray  # (E,) float64 window distance of a transition (RMS m), 0 for segments
+    edge_offset_1s: np.ndarray  # (E, 3) float64
+    node_clip: np.ndarray  # (V,) int64
+    node_frame: np.ndarray  # (V,) int64 clip frame every out-edge starts with
+    node_out_ptr: np.ndarray  # (V + 1,) int64
+    node_out_edges: np.ndarray  # (E,) int64
+    node_default_edge: np.ndarray  # (V,) int64
+    branch_nodes: np.ndarray  # (B,) int64
+    clip_names: np.ndarray  # (C,) str
+    clip_kinds: np.ndarray  # (C,) str
+    clip_frames: np.ndarray  # (C,) int64 frames of each source clip (after resampling)
+    info: dict = field(default_factory=dict)  # scalar build facts (float), saved with the graph
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.positions.shape[0])
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.node_clip.shape[0])
+
+    @property
+    def n_edges(self) -> int:
+        return int(self.edge_src.shape[0])
+
+    def out_edges(self, v: int) -> np.ndarray:
+        """Edge ids leaving node v."""
+        return self.node_out_edges[self.node_out_ptr[v] : self.node_out_ptr[v + 1]]
+
+    def edge_frames(self, e: int) -> np.ndarray:
+        """Store indices of the frames edge e plays."""
+        return np.arange(self.edge_start[e], self.edge_start[e] + self.edge_len[e])
+
+    def root_states(self) -> np.ndarray:
+        """(N, 3) (x, z, heading) of every stored frame in its own (edge) coordinates."""
+        p = self.skeleton.pelvis
+        return root_state(
+            self.positions[:, p].astype(float), self.rotations[:, p].astype(float), self.forward
+        )
+
+    def walk_frames(self, edges: np.ndarray) -> np.ndarray:
+        """Store indices (T,) played by a walk over the edge ids `edges`, in order."""
+        edges = np.asarray(edges, dtype=np.int64)
+        lens = self.edge_len[edges]
+        offsets = np.repeat(self.edge_start[edges] - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens)
+        return np.arange(int(lens.sum())) + offsets
