@@ -1,1 +1,1 @@
-"""Motion graphs: pose distances, transitions, blending, pruning, branch annotation, the artifact."""
+"""Motion graphs: pose distances, transitions, blending, pruning, branch points, the artifact."""

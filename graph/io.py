@@ -76,7 +76,7 @@ def save_graph(path: str | os.PathLike, g: MotionGraph) -> Path:
 
 
 def load_graph(path: str | os.PathLike) -> MotionGraph:
-    """Read a graph artifact, checking keys, shapes, dtypes and index ranges (ArtifactError if bad)."""
+    """Read a graph artifact, checking keys, shapes, dtypes and index ranges (ArtifactError)."""
     data = load_npz(path, KIND, VERSION, required=tuple(_SCHEMA))
     _validate(str(path), data)
     skeleton = Skeleton(
@@ -100,16 +100,23 @@ def _validate(path: str, d: dict[str, np.ndarray]) -> None:
     for name, (kinds, shape) in _SCHEMA.items():
         a = np.asarray(d[name])
         if a.dtype.kind not in kinds:
-            raise ArtifactError(path, f"graph array {name!r} has dtype {a.dtype}, expected kind {kinds!r}")
+            raise ArtifactError(
+                path, f"graph array {name!r} has dtype {a.dtype}, expected kind {kinds!r}"
+            )
         if a.ndim != len(shape):
-            raise ArtifactError(path, f"graph array {name!r} has shape {a.shape}, expected {len(shape)} axes")
+            raise ArtifactError(
+                path, f"graph array {name!r} has shape {a.shape}, expected {len(shape)} axes"
+            )
         for axis, (want, got) in enumerate(zip(shape, a.shape, strict=True)):
             if isinstance(want, int):
                 if got != want:
-                    raise ArtifactError(path, f"graph array {name!r} axis {axis} is {got}, expected {want}")
+                    raise ArtifactError(
+                        path, f"graph array {name!r} axis {axis} is {got}, expected {want}"
+                    )
             elif sizes.setdefault(want, got) != got:
                 raise ArtifactError(
-                    path, f"graph array {name!r} axis {axis} is {got}, expected {want}={sizes[want]}"
+                    path,
+                    f"graph array {name!r} axis {axis} is {got}, expected {want}={sizes[want]}",
                 )
         if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
             raise ArtifactError(path, f"graph array {name!r} holds NaN or infinity")
@@ -117,14 +124,31 @@ def _validate(path: str, d: dict[str, np.ndarray]) -> None:
         raise ArtifactError(path, "node_out_ptr must have one entry more than there are nodes")
     n, e, v = sizes["N"], sizes["E"], sizes["V"]
     ptr = np.asarray(d["node_out_ptr"])
-    index_arrays = ("edge_src", "edge_dst", "edge_start", "node_out_edges", "node_default_edge",
-                    "frame_edge", "branch_nodes", "node_clip", "node_frame", "node_out_ptr", "edge_len")
+    index_arrays = (
+        "edge_src",
+        "edge_dst",
+        "edge_start",
+        "node_out_edges",
+        "node_default_edge",
+        "frame_edge",
+        "branch_nodes",
+        "node_clip",
+        "node_frame",
+        "node_out_ptr",
+        "edge_len",
+    )
     checks = [
         (all(np.all(np.asarray(d[k]) >= 0) for k in index_arrays), "a negative index"),
-        (np.all((d["edge_src"] < v) & (d["edge_dst"] < v)), "edge_src/edge_dst name a missing node"),
+        (
+            np.all((d["edge_src"] < v) & (d["edge_dst"] < v)),
+            "edge_src/edge_dst name a missing node",
+        ),
         (np.all(d["edge_len"] >= 1), "an edge has no frames"),
         (np.all(d["edge_start"] + d["edge_len"] <= n), "an edge runs past the frame store"),
-        (ptr[0] == 0 and ptr[-1] == e and np.all(np.diff(ptr) >= 0), "node_out_ptr is not a CSR index"),
+        (
+            ptr[0] == 0 and ptr[-1] == e and np.all(np.diff(ptr) >= 0),
+            "node_out_ptr is not a CSR index",
+        ),
         (np.all(d["node_out_edges"] < e), "node_out_edges names a missing edge"),
         (np.all(d["node_default_edge"] < e), "node_default_edge names a missing edge"),
         (np.all(d["frame_edge"] < e), "frame_edge names a missing edge"),

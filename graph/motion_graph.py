@@ -1,29 +1,32 @@
 """The motion graph: one frame store, edges as contiguous frame ranges, CSR adjacency, root motion.
 
-Data layout (all numpy arrays; N frames, J joints, V nodes, E edges, C source clips):
+Data layout (numpy arrays; N frames, J joints, V nodes, E edges, C source clips):
 
-- Frame store ``positions (N, J, 3)`` local joint translations in meters and ``rotations (N, J, 4)``
-  local unit quaternions (w, x, y, z), float32. The pelvis is stored "baked": its local transform is
-  its world transform and every joint above it (e.g. Bandai's ground-level ``joint_Root``) is zero /
-  identity, so a rigid 2D move of a frame is a move of the pelvis alone.
-- Edge ``e`` plays frames ``edge_start[e] : edge_start[e] + edge_len[e]`` of the store, then arrives
-  at node ``edge_dst[e]``. ``edge_kind`` is 0 for a clip segment (frames copied from one clip) and 1 for
-  a transition: its first frame is the departure clip frame itself, followed by the k blended frames
-  (Kovar et al. 2002). Every out-edge of a node starts with exactly the same pose (the node's clip frame
-  ``node_clip[v], node_frame[v]``), so "the next frame played" after an edge never depends on the choice.
-- Out-edges of node ``v`` are ``node_out_edges[node_out_ptr[v] : node_out_ptr[v + 1]]`` (CSR);
-  ``node_default_edge[v]`` is the clip continuation when it survived pruning (else the first out-edge).
-  After pruning the graph is one strongly connected component: every walk can go on forever.
-- Root motion without FK: ``frame_delta (N, 3)`` = (dx, dz, dyaw) of the ground-projected pelvis from
-  frame f to the next frame played (the next frame of the edge, or the first frame of any out-edge of
-  ``edge_dst`` after the last one), in the local heading frame of frame f: dz along the facing
-  direction, dx to its right-hand side as seen from above (+X when heading is 0), dyaw in radians.
-  Heading convention (guide.md): 0 faces +Z, positive turns +Z toward +X, forward = (sin h, cos h).
-  Compose with :func:`apply_delta`; doing so along any walk reproduces the FK root path.
-- Branch annotations: ``edge_offset_1s (E, 3)`` is (dx, dz, dyaw) of the root one second after the first
-  frame of edge e (following e, then default successors), in the local frame of e's first frame; all
-  alternatives of a node share that frame. ``branch_nodes`` lists the nodes with 2+ out-edges.
-- Per clip: ``clip_names``, ``clip_kinds`` (standing, walk, turn, run, other) and ``clip_frames``.
+- Frame store `positions (N, J, 3)` local joint translations in meters and `rotations (N, J, 4)`
+  local unit quaternions (w, x, y, z), float32. The pelvis is stored "baked": its local transform
+  is its world transform and every joint above it (e.g. Bandai's ground-level `joint_Root`) is
+  zero / identity, so a rigid 2D move of a frame is a move of the pelvis alone.
+- Edge e plays frames `edge_start[e] : edge_start[e] + edge_len[e]` of the store, then arrives at
+  node `edge_dst[e]`. `edge_kind` is 0 for a clip segment (frames copied from one clip) and 1 for a
+  transition: its first frame is the departure clip frame itself, then the k blended frames
+  (Kovar et al. 2002). Every out-edge of a node starts with exactly the same pose (clip frame
+  `node_frame[v]` of clip `node_clip[v]`), so the frame played after an edge never depends on the
+  choice made at its end node.
+- Out-edges of node v: `node_out_edges[node_out_ptr[v] : node_out_ptr[v + 1]]` (CSR).
+  `node_default_edge[v]` is the clip continuation when it survived pruning, else the first
+  out-edge. After pruning the graph is one strongly connected component: no walk dead-ends.
+- Root motion without FK: `frame_delta (N, 3)` = (dx, dz, dyaw) of the ground-projected pelvis
+  from frame f to the next frame played (the next frame of the edge; after an edge's last frame,
+  the first frame of any out-edge of `edge_dst`), in the local heading frame of frame f: dz along
+  the facing direction, dx along the heading-rotated +X axis, (cos h, -sin h) in (x, z), which
+  is the character's left in this right-handed Y-up frame; dyaw in radians. Heading (guide.md):
+  0 faces +Z, positive turns +Z toward +X, forward = (sin h, cos h).
+  Compose with `apply_delta`; doing so along any walk reproduces the FK root path.
+- Branch annotations: `edge_offset_1s (E, 3)` is (dx, dz, dyaw) of the root one second after the
+  first frame of edge e (following e, then default successors), in the local frame of e's first
+  frame; all alternatives at a node share that frame. `branch_nodes`: nodes with 2+ out-edges.
+- Per frame: `frame_edge`, `frame_clip`, `frame_clip_frame` (-1 for blended frames).
+- Per clip: `clip_names`, `clip_kinds` (standing, walk, turn, run, other), `clip_frames`.
 """
 
 from __future__ import annotations
@@ -45,8 +48,10 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
 
 
 def root_state(pelvis_pos: np.ndarray, pelvis_rot: np.ndarray, forward: np.ndarray) -> np.ndarray:
-    """Ground-projected root (x, z, heading) (..., 3) from pelvis world positions (..., 3) in meters,
-    world rotations (..., 4) and the pelvis-local forward axis (3,)."""
+    """Ground-projected root (x, z, heading) (..., 3) of the pelvis.
+
+    pelvis_pos: (..., 3) world meters; pelvis_rot: (..., 4) world; forward: (3,) pelvis-local axis.
+    """
     h = quat.heading(pelvis_rot, forward)
     return np.stack([pelvis_pos[..., 0], pelvis_pos[..., 2], h], axis=-1)
 
@@ -71,7 +76,7 @@ def apply_delta(state: np.ndarray, delta: np.ndarray) -> np.ndarray:
 
 
 def compose_deltas(deltas: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
-    """Root states (T + 1, 3) visited from `start` (3,) (default origin, heading 0) by deltas (T, 3)."""
+    """Root states (T + 1, 3) visited from `start` (3,) (default: origin, heading 0) by (T, 3)."""
     out = np.zeros((len(deltas) + 1, 3))
     out[0] = np.zeros(3) if start is None else start
     for t in range(len(deltas)):  # sequential by nature; T is a walk's length, not a hot path
@@ -143,5 +148,6 @@ class MotionGraph:
         """Store indices (T,) played by a walk over the edge ids `edges`, in order."""
         edges = np.asarray(edges, dtype=np.int64)
         lens = self.edge_len[edges]
-        offsets = np.repeat(self.edge_start[edges] - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens)
+        first = np.concatenate([[0], np.cumsum(lens)[:-1]])
+        offsets = np.repeat(self.edge_start[edges] - first, lens)
         return np.arange(int(lens.sum())) + offsets
