@@ -1,12 +1,21 @@
-"""BVH in and out: a strict reader that names the file and line of any problem, and a writer.
+"""The strict BVH reader: any problem is a one-line BVHError naming the file, the line and what.
 
-The MOTION block is parsed in one vectorized pass (token counts per line from the raw bytes, then
-one numpy parse of all numbers), so reading is linear in the file size with no per-frame loop.
+HIERARCHY is tokenized line by line (it is small). MOTION is parsed in one C-level pass with
+np.loadtxt, which also checks that every row has the same number of columns; only when that fast
+pass fails (or finds NaN) does a second, per-line pass run to name the exact line and problem.
+(np.fromstring(sep=" ") is not used: its separator matches zero or more blanks, so "1-2" reads as
+two numbers, and it loses the row structure that the check on each row's length needs.)
+
+Semantics: a joint's position channels replace its OFFSET (CMU roots, Bandai Namco's every joint);
+rotation channels compose in file order, R = R_first R_second R_third (intrinsic), as bvhio and
+Blender read them; each joint keeps its own order (CMU mixes ZYX on the root and ZXY elsewhere).
 """
 
 from __future__ import annotations
 
+import io
 import os
+import re
 import warnings
 from pathlib import Path
 
@@ -15,26 +24,42 @@ import numpy as np
 from . import quat
 from .errors import BVHError
 from .skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
+from .units import HUMAN_HEIGHT, UNITS, detect_scale, figure_height
+
+__all__ = [
+    "HUMAN_HEIGHT",
+    "KNOWN_CHANNELS",
+    "UNITS",
+    "detect_scale",
+    "figure_height",
+    "read_bvh",
+]
 
 KNOWN_CHANNELS = POSITION_CHANNELS + ROTATION_CHANNELS
-_WS = np.zeros(256, dtype=bool)
-_WS[[ord(c) for c in " \t\r\n\f\v"]] = True
+_KEYWORDS = {"ROOT", "JOINT", "End", "OFFSET", "CHANNELS", "{", "}", "MOTION"}
+_MOTION_LINE = re.compile(rb"^[ \t]*MOTION[ \t]*\r?$", re.MULTILINE)
+_NUMBER = re.compile(rb"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_NONFINITE = {b"nan", b"inf", b"infinity"}
 
 
 class _Tokens:
     """Whitespace tokens of the HIERARCHY part with their 1-based line numbers."""
 
-    def __init__(self, path: str, lines: list[str]):
+    def __init__(self, path: str, text: str, end_problem: str, end_line: int | None = None):
         self.path = path
         self.items: list[tuple[str, int]] = []
-        for n, line in enumerate(lines, start=1):
+        for n, line in enumerate(text.split("\n"), start=1):
             self.items.extend((tok, n) for tok in line.split())
+        self.last_line = self.items[-1][1] if self.items else 1  # last line holding text
+        self.end_problem, self.end_line = end_problem, end_line
         self.i = 0
+
+    def error(self, problem: str, line: int) -> BVHError:
+        return BVHError(self.path, problem, line)
 
     def peek(self) -> tuple[str, int]:
         if self.i >= len(self.items):
-            last = self.items[-1][1] if self.items else 1
-            raise BVHError(self.path, "unexpected end of file in HIERARCHY (truncated?)", last)
+            raise self.error(self.end_problem, self.end_line or self.last_line)
         return self.items[self.i]
 
     def next(self) -> tuple[str, int]:
@@ -42,270 +67,311 @@ class _Tokens:
         self.i += 1
         return item
 
-    def expect(self, word: str) -> int:
+    def expect(self, word: str, what: str = "") -> int:
         tok, line = self.next()
         if tok != word:
-            raise BVHError(self.path, f"expected {word!r}, found {tok!r}", line)
+            raise self.error(f"{what}expected {word!r}, found {tok!r}", line)
         return line
 
-    def number(self) -> float:
-        tok, line = self.next()
-        try:
-            value = float(tok)
-        except ValueError:
-            raise BVHError(self.path, f"expected a number, found {tok!r}", line) from None
-        if not np.isfinite(value):
-            raise BVHError(self.path, f"non-finite number {tok!r}", line)
-        return value
+    def vector(self, what: str) -> list[float]:
+        """Three finite numbers after OFFSET."""
+        out = []
+        for _ in range(3):
+            tok, line = self.next()
+            try:
+                value = float(tok)
+            except ValueError:
+                raise self.error(f"{what} OFFSET needs 3 numbers, found {tok!r}", line) from None
+            if not np.isfinite(value):
+                raise self.error(f"{what} OFFSET holds {tok!r}, not a finite number", line)
+            out.append(value)
+        return out
+
+
+def _parse_channels(tokens: _Tokens, joint: str) -> tuple[str, ...]:
+    tok, line = tokens.next()
+    if tok != "CHANNELS":
+        raise tokens.error(f"joint {joint!r}: expected 'CHANNELS', found {tok!r}", line)
+    count_tok, count_line = tokens.next()
+    if not count_tok.isdigit():
+        raise tokens.error(f"joint {joint!r}: CHANNELS count {count_tok!r} is not a whole number",
+                           count_line)
+    count = int(count_tok)
+    if count > len(KNOWN_CHANNELS):
+        raise tokens.error(f"joint {joint!r}: CHANNELS {count} (at most 6)", count_line)
+    chans: list[str] = []
+    for k in range(count):
+        c, c_line = tokens.next()
+        if c in _KEYWORDS:
+            raise tokens.error(f"joint {joint!r}: CHANNELS says {count} but lists {k}", c_line)
+        if c not in KNOWN_CHANNELS:
+            raise tokens.error(f"joint {joint!r}: unknown channel name {c!r}", c_line)
+        if c in chans:
+            raise tokens.error(f"joint {joint!r}: channel {c!r} listed twice", c_line)
+        chans.append(c)
+    n_rot = sum(c in ROTATION_CHANNELS for c in chans)
+    if n_rot not in (0, 3):
+        raise tokens.error(f"joint {joint!r} has {n_rot} rotation channels (need 0 or 3)",
+                           count_line)
+    return tuple(chans)
 
 
 def _parse_hierarchy(tokens: _Tokens):
+    """Joint names, parents, offsets, channels, End Site parents and offsets, in file order."""
     names: list[str] = []
     parents: list[int] = []
     offsets: list[list[float]] = []
     channels: list[tuple[str, ...]] = []
     end_parents: list[int] = []
     end_offsets: list[list[float]] = []
-    path = tokens.path
 
     tokens.expect("HIERARCHY")
     tok, line = tokens.peek()
     if tok != "ROOT":
-        raise BVHError(path, f"expected 'ROOT', found {tok!r}", line)
-    # Each stack entry is the joint index whose braces we are inside (-2 for an End Site).
-    stack: list[int] = []
-    pending_parent = -1
+        raise tokens.error(f"expected 'ROOT', found {tok!r}", line)
+    stack: list[int] = []  # joints whose braces we are inside
     while True:
-        tok, line = tokens.peek()
+        tok, line = tokens.next()
         if tok in ("ROOT", "JOINT"):
-            tokens.next()
             if tok == "ROOT" and names:
-                raise BVHError(path, "a second ROOT; only one skeleton per file is supported", line)
-            name_tok, name_line = tokens.next()
-            if name_tok == "{":
-                raise BVHError(path, f"{tok} without a name", name_line)
-            if name_tok in names:
-                raise BVHError(path, f"duplicate joint name {name_tok!r}", name_line)
-            names.append(name_tok)
-            parents.append(pending_parent)
-            tokens.expect("{")
-            j = len(names) - 1
-            stack.append(j)
-            tokens.expect("OFFSET")
-            offsets.append([tokens.number() for _ in range(3)])
-            ch_tok, ch_line = tokens.next()
-            if ch_tok != "CHANNELS":
-                raise BVHError(path, f"joint {name_tok!r}: expected 'CHANNELS', found {ch_tok!r}", ch_line)
-            count_tok, count_line = tokens.next()
-            if not count_tok.isdigit():
-                raise BVHError(path, f"CHANNELS count {count_tok!r} is not a whole number", count_line)
-            chans = []
-            for _ in range(int(count_tok)):
-                c, c_line = tokens.next()
-                if c not in KNOWN_CHANNELS:
-                    raise BVHError(path, f"unknown channel name {c!r}", c_line)
-                if c in chans:
-                    raise BVHError(path, f"channel {c!r} listed twice", c_line)
-                chans.append(c)
-            rot = [c for c in chans if c in ROTATION_CHANNELS]
-            if len(rot) not in (0, 3):
-                raise BVHError(path, f"joint {name_tok!r} has {len(rot)} rotation channels (0 or 3)", count_line)
-            channels.append(tuple(chans))
-            pending_parent = j
+                raise tokens.error("a second ROOT; only one skeleton per file is supported", line)
+            if tok == "JOINT" and not stack:
+                raise tokens.error("JOINT outside the ROOT's braces", line)
+            name, name_line = tokens.next()
+            if name in _KEYWORDS:
+                raise tokens.error(f"{tok} without a name (found {name!r})", name_line)
+            if name in names:
+                raise tokens.error(f"duplicate joint name {name!r}", name_line)
+            names.append(name)
+            parents.append(stack[-1] if stack else -1)
+            tokens.expect("{", f"joint {name!r}: ")
+            stack.append(len(names) - 1)
+            tokens.expect("OFFSET", f"joint {name!r}: ")
+            offsets.append(tokens.vector(f"joint {name!r}:"))
+            channels.append(_parse_channels(tokens, name))
         elif tok == "End":
-            tokens.next()
-            tokens.expect("Site")
-            if not stack or stack[-1] < 0:
-                raise BVHError(path, "End Site outside a joint", line)
-            tokens.expect("{")
-            tokens.expect("OFFSET")
+            tokens.expect("Site", "after 'End': ")
+            if not stack:
+                raise tokens.error("End Site outside a joint", line)
+            tokens.expect("{", "End Site: ")
+            tokens.expect("OFFSET", "End Site: ")
             end_parents.append(stack[-1])
-            end_offsets.append([tokens.number() for _ in range(3)])
-            tokens.expect("}")
+            end_offsets.append(tokens.vector("End Site"))
+            tokens.expect("}", "End Site: ")
         elif tok == "}":
-            tokens.next()
             if not stack:
-                raise BVHError(path, "unbalanced '}'", line)
+                raise tokens.error("unbalanced '}'", line)
             stack.pop()
-            pending_parent = stack[-1] if stack else -1
             if not stack:
-                break
+                return names, parents, offsets, channels, end_parents, end_offsets
         else:
-            raise BVHError(path, f"unexpected {tok!r} in HIERARCHY", line)
-    return names, parents, offsets, channels, end_parents, end_offsets
+            raise tokens.error(f"unexpected {tok!r} in HIERARCHY", line)
 
 
-def _motion_rows(path: str, data: bytes, first_line: int, n_frames: int, n_channels: int) -> np.ndarray:
-    """Parse the motion rows of `data` (text after 'Frame Time:') into (F, C) floats."""
-    buf = np.frombuffer(data, dtype=np.uint8)
-    ws = _WS[buf]
-    starts = ~ws & np.concatenate([[True], ws[:-1]])
-    line_of_byte = np.cumsum(buf == 10) if buf.size else np.zeros(0, dtype=int)
-    line_of_byte = np.concatenate([[0], line_of_byte[:-1]]) if buf.size else line_of_byte
-    per_line = np.bincount(line_of_byte[starts], minlength=int(line_of_byte[-1]) + 1 if buf.size else 0)
-    rows = np.flatnonzero(per_line)
-    if rows.size < n_frames:
-        where = first_line + (int(rows[-1]) + 1 if rows.size else 0)
-        raise BVHError(path, f"Frames: says {n_frames} but only {rows.size} motion rows follow", where)
-    if rows.size > n_frames:
+def _motion_header(path: str, lines: list[bytes], first_line: int) -> tuple[int, float, int]:
+    """Frames and Frame Time from the lines after MOTION; returns (frames, seconds, lines used)."""
+    used = 0
+    seen = first_line - 1  # the MOTION line
+
+    def next_line() -> tuple[str, int]:
+        nonlocal used, seen
+        while used < len(lines) and not lines[used].strip():
+            used += 1
+        if used >= len(lines):
+            raise BVHError(path, "file ends inside the MOTION header", seen)
+        seen = first_line + used
+        text = lines[used].decode("utf-8", "replace").strip()
+        used += 1
+        return text, seen
+
+    text, line = next_line()
+    words = text.split()
+    if len(words) != 2 or words[0] != "Frames:" or not words[1].isdigit():
+        raise BVHError(path, f"expected 'Frames: N', found {text[:40]!r}", line)
+    n_frames = int(words[1])
+    if n_frames == 0:
+        raise BVHError(path, "zero frames (Frames: 0)", line)
+    text, line = next_line()
+    words = text.split()
+    try:
+        if len(words) != 3 or words[:2] != ["Frame", "Time:"]:
+            raise ValueError
+        frame_time = float(words[2])
+    except ValueError:
+        raise BVHError(path, f"expected 'Frame Time: seconds', found {text[:40]!r}", line) from None
+    if not (np.isfinite(frame_time) and frame_time > 0):
+        raise BVHError(path, f"Frame Time {words[2]} is not a positive number of seconds", line)
+    return n_frames, frame_time, used
+
+
+def _motion_values(path: str, data: bytes, first_line: int, n_frames: int, n_channels: int):
+    """The motion rows in `data` as (n_frames, n_channels) floats; `first_line` is data's line."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "empty input": the shape check below reports it
+            values = np.loadtxt(io.BytesIO(data), dtype=np.float64, ndmin=2, comments=None)
+    except (ValueError, UnicodeError):
+        values = None
+    if (
+        values is not None
+        and values.shape == (n_frames, n_channels)
+        and np.isfinite(values).all()
+    ):
+        return values
+    return _diagnose_motion(path, data, first_line, n_frames, n_channels)
+
+
+def _diagnose_motion(path: str, data: bytes, first_line: int, n_frames: int, n_channels: int):
+    """Slow exact pass: raise at the first bad motion line, or return the values if none is bad."""
+    rows = []
+    last = first_line
+    for n, line in enumerate(data.split(b"\n"), start=first_line):
+        toks = line.split()
+        if not toks:
+            continue
+        last = n
+        if len(rows) == n_frames:
+            raise BVHError(path, f"more motion rows than 'Frames: {n_frames}'", n)
+        for tok in toks:
+            if not _NUMBER.fullmatch(tok):
+                if tok.lower().lstrip(b"+-") in _NONFINITE:
+                    raise BVHError(path, f"motion row holds {tok.decode()!r} (NaN or infinity)", n)
+                shown = tok[:20].decode("utf-8", "replace")
+                raise BVHError(path, f"motion row holds {shown!r}, not a number", n)
+        if len(toks) != n_channels:
+            raise BVHError(
+                path, f"motion row has {len(toks)} numbers, HIERARCHY has {n_channels} channels",
+                n,
+            )
+        row = np.array([float(t) for t in toks])
+        if not np.isfinite(row).all():
+            raise BVHError(path, "motion row holds a number too large for a float", n)
+        rows.append(row)
+    if len(rows) < n_frames:
         raise BVHError(
-            path, f"Frames: says {n_frames} but {rows.size} motion rows follow", first_line + int(rows[n_frames])
+            path, f"'Frames: {n_frames}' but only {len(rows)} motion rows follow (truncated?)", last
         )
-    bad = np.flatnonzero(per_line[rows] != n_channels)
-    if bad.size:
-        r = int(rows[bad[0]])
-        raise BVHError(
-            path, f"motion row has {per_line[r]} numbers, expected {n_channels}", first_line + r
-        )
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        try:
-            values = np.fromstring(data, dtype=np.float64, sep=" ")  # noqa: NPY201 (text mode is not deprecated)
-        except (DeprecationWarning, ValueError):
-            values = None
-    if values is None or values.size != n_frames * n_channels:
-        _locate_bad_number(path, data, first_line)
-        raise BVHError(path, "motion rows hold text that is not a number", first_line)
-    values = values.reshape(n_frames, n_channels)
-    finite = np.isfinite(values).all(axis=1)
-    if not finite.all():
-        r = int(rows[np.flatnonzero(~finite)[0]])
-        raise BVHError(path, "motion row holds NaN or infinity", first_line + r)
-    return values
+    return np.array(rows).reshape(n_frames, n_channels)
 
 
-def _locate_bad_number(path: str, data: bytes, first_line: int) -> None:
-    """Error path only: find the first token that is not a number and raise at its line."""
-    for n, line in enumerate(data.decode("utf-8", "replace").split("\n")):
-        for tok in line.split():
-            try:
-                float(tok)
-            except ValueError:
-                raise BVHError(path, f"motion row holds {tok[:20]!r}, not a number", first_line + n) from None
+def _split_motion(raw: bytes) -> tuple[str, int]:
+    """The HIERARCHY text and the byte offset of the MOTION line (-1 when there is none)."""
+    m = _MOTION_LINE.search(raw)
+    split = m.start() if m else len(raw)
+    return raw[:split].decode("utf-8", "replace"), (m.start() if m else -1)
 
 
 def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
-    """Read a BVH file into a Clip in meters and radians.
+    """Read a BVH file into a Clip in meters and radians (see the module docstring).
 
-    scale: meters per file unit; None detects it from the figure's height (see `detect_scale`).
-    Raises BVHError naming the file and line for any malformed input.
+    scale: meters per file unit; None detects it from the figure's height (mocap.units).
+    Raises BVHError naming the file, the 1-based line and the problem for any malformed input.
     """
     path = str(path)
     try:
         raw = Path(path).read_bytes()
     except OSError as exc:
         raise BVHError(path, f"cannot read file ({exc.strerror or exc})") from None
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raw = raw[3:]
     if not raw.strip():
         raise BVHError(path, "empty file")
-    split = raw.find(b"MOTION")
-    if split < 0:
-        head_text = raw.decode("utf-8", "replace")
-        tokens = _Tokens(path, head_text.splitlines())
-        _parse_hierarchy(tokens)  # raises on truncation; if the hierarchy is whole, MOTION is missing
-        raise BVHError(path, "no MOTION section", len(head_text.splitlines()))
-    head_text = raw[:split].decode("utf-8", "replace")
-    head_lines = head_text.split("\n")
-    tokens = _Tokens(path, head_lines)
+    if raw.startswith(b"version https://git-lfs"):
+        raise BVHError(path, "a Git LFS pointer, not BVH data (fetch it with git lfs pull)", 1)
+    if b"\x00" in raw[:4096]:
+        raise BVHError(path, "binary data, not a BVH text file", 1)
+
+    head_text, motion_at = _split_motion(raw)
+    end_problem = (
+        "HIERARCHY is not closed before MOTION (a missing '}')"
+        if motion_at >= 0
+        else "file ends inside HIERARCHY (truncated?)"
+    )
+    motion_line = head_text.count("\n") + 1
+    tokens = _Tokens(path, head_text, end_problem, motion_line if motion_at >= 0 else None)
     names, parents, offsets, channels, end_parents, end_offsets = _parse_hierarchy(tokens)
     if tokens.i < len(tokens.items):
         tok, line = tokens.items[tokens.i]
-        raise BVHError(path, f"unexpected {tok!r} after the hierarchy", line)
-    motion_line = len(head_lines)
+        if tok == "ROOT":
+            raise BVHError(path, "a second ROOT; only one skeleton per file is supported", line)
+        raise BVHError(path, f"unexpected {tok!r} after the HIERARCHY (expected MOTION)", line)
+    if motion_at < 0:
+        raise BVHError(path, "no MOTION section after the HIERARCHY", tokens.last_line)
 
-    # MOTION header: "MOTION", "Frames: N", "Frame Time: t", each on its own line.
-    rest = raw[split:]
-    header_lines = []
-    pos = 0
-    for _ in range(3):
-        nl = rest.find(b"\n", pos)
-        end = len(rest) if nl < 0 else nl
-        header_lines.append(rest[pos:end].decode("utf-8", "replace").strip())
-        pos = end + 1
-    if header_lines[0] != "MOTION":
-        raise BVHError(path, f"expected 'MOTION' alone on its line, found {header_lines[0]!r}", motion_line)
-    frames_words = header_lines[1].split()
-    if len(frames_words) != 2 or frames_words[0] != "Frames:" or not frames_words[1].isdigit():
-        raise BVHError(path, f"expected 'Frames: N', found {header_lines[1]!r}", motion_line + 1)
-    n_frames = int(frames_words[1])
-    if n_frames == 0:
-        raise BVHError(path, "zero frames", motion_line + 1)
-    time_words = header_lines[2].split()
-    try:
-        if len(time_words) != 3 or time_words[:2] != ["Frame", "Time:"]:
-            raise ValueError
-        frame_time = float(time_words[2])
-    except ValueError:
-        raise BVHError(path, f"expected 'Frame Time: seconds', found {header_lines[2]!r}", motion_line + 2) from None
-    if not (np.isfinite(frame_time) and frame_time > 0):
-        raise BVHError(path, f"frame time {frame_time} must be positive", motion_line + 2)
-
+    # Header lines are few; split only the start of the MOTION part, not the whole data.
+    rest = raw[motion_at:]
+    first = rest.split(b"\n", 12)
+    n_frames, frame_time, used = _motion_header(path, first[1:12], motion_line + 1)
+    data_start = sum(len(x) + 1 for x in first[: used + 1])
     n_channels = sum(len(c) for c in channels)
-    values = _motion_rows(path, rest[pos:], motion_line + 3, n_frames, n_channels)
+    if n_channels == 0:
+        raise BVHError(path, "the HIERARCHY has no channels", motion_line)
+    values = _motion_values(path, rest[data_start:], motion_line + used + 1, n_frames, n_channels)
 
-    parents_a = np.array(parents, dtype=np.int64)
-    offsets_a = np.array(offsets, dtype=float)
-    n_joints = len(names)
-    positions = np.broadcast_to(offsets_a, (n_frames, n_joints, 3)).copy()
-    rotations = np.zeros((n_frames, n_joints, 4))
-    rotations[..., 0] = 1.0
-    col = 0
-    for j, chans in enumerate(channels):
-        block = values[:, col : col + len(chans)]
-        col += len(chans)
-        for k, c in enumerate(chans):
-            if c in POSITION_CHANNELS:
-                positions[:, j, POSITION_CHANNELS.index(c)] = block[:, k]
-        rot_cols = [k for k, c in enumerate(chans) if c in ROTATION_CHANNELS]
-        if rot_cols:
-            order = "".join(chans[k][0] for k in rot_cols)
-            rotations[:, j] = quat.from_euler(np.radians(block[:, rot_cols]), order)
-
-    if scale is None:
-        scale = detect_scale(Skeleton(tuple(names), parents_a, offsets_a, tuple(channels)), positions, rotations)
     skeleton = Skeleton(
         names=tuple(names),
-        parents=parents_a,
-        offsets=offsets_a * scale,
+        parents=np.array(parents, dtype=np.int64),
+        offsets=np.array(offsets, dtype=float),
         channels=tuple(channels),
         end_sites=np.array(end_parents, dtype=np.int64),
-        end_offsets=np.array(end_offsets, dtype=float).reshape(-1, 3) * scale,
+        end_offsets=np.array(end_offsets, dtype=float).reshape(-1, 3),
     )
+    positions, rotations = channels_to_local(skeleton, values)
+    if scale is None:
+        scale = detect_scale(skeleton, positions, rotations)
+    if not (np.isfinite(scale) and scale > 0):
+        raise BVHError(path, f"scale {scale} must be a positive number of meters per file unit")
+    skeleton = Skeleton(
+        names=skeleton.names,
+        parents=skeleton.parents,
+        offsets=skeleton.offsets * scale,
+        channels=skeleton.channels,
+        end_sites=skeleton.end_sites,
+        end_offsets=skeleton.end_offsets * scale,
+    )
+    positions *= scale
     return Clip(
         skeleton=skeleton,
-        positions=positions * scale,
-        rotations=quat.unroll(rotations, axis=0),
+        positions=positions,
+        rotations=rotations,
         frame_time=frame_time,
         name=Path(path).stem,
         source=path,
     )
 
 
-# Meters per unit of the length units BVH files are written in.
-UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
-HUMAN_HEIGHT = 1.7  # meters: the figure's height the detection aims at
+def channels_to_local(skeleton: Skeleton, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Local translations (F, J, 3) and unit quaternions (F, J, 4) from motion rows (F, C).
 
-
-def figure_height(skeleton: Skeleton, positions: np.ndarray, rotations: np.ndarray) -> float:
-    """Height of the figure in file units: the largest vertical joint extent over sampled frames.
-
-    The rest pose is not used because some rigs (Bandai Namco) lay every bone along X at rest.
+    Units are the file's (degrees in, radians inside the quaternions). Joints sharing a rotation
+    order are converted in one vectorized call; quaternion signs are unrolled along frames.
     """
-    from .skeleton import forward_kinematics
-
-    step = max(1, positions.shape[0] // 50)
-    _, world = forward_kinematics(skeleton, positions[::step], rotations[::step])
-    extent = world[..., 1].max(axis=-1) - world[..., 1].min(axis=-1)
-    return float(np.max(extent))
-
-
-def detect_scale(skeleton: Skeleton, positions: np.ndarray, rotations: np.ndarray) -> float:
-    """Meters per file unit: the unit in UNITS that makes the figure's height closest to 1.7 m.
-
-    Closeness is on a log scale, so a 1.5 m or 1.9 m figure in centimeters (150-190 units) reads as
-    cm and never as inches (3.8-4.8 m) or millimeters.
-    """
-    height = figure_height(skeleton, positions, rotations)
-    if not height > 0:
-        return 1.0
-    scales = np.array(list(UNITS.values()))
-    return float(scales[np.argmin(np.abs(np.log(height * scales / HUMAN_HEIGHT)))])
+    n_frames = values.shape[0]
+    n_joints = skeleton.n_joints
+    positions = np.broadcast_to(skeleton.offsets, (n_frames, n_joints, 3)).copy()
+    rotations = np.zeros((n_frames, n_joints, 4))
+    rotations[..., 0] = 1.0
+    pos_joint, pos_axis, pos_col = [], [], []
+    by_order: dict[str, tuple[list[int], list[int]]] = {}
+    col = 0
+    for j, chans in enumerate(skeleton.channels):
+        rot_cols = []
+        for c in chans:
+            if c in POSITION_CHANNELS:
+                pos_joint.append(j)
+                pos_axis.append(POSITION_CHANNELS.index(c))
+                pos_col.append(col)
+            else:
+                rot_cols.append(col)
+            col += 1
+        if rot_cols:
+            order = skeleton.rotation_order(j)
+            joints, cols = by_order.setdefault(order, ([], []))
+            joints.append(j)
+            cols.extend(rot_cols)
+    if pos_col:
+        positions[:, pos_joint, pos_axis] = values[:, pos_col]
+    for order, (joints, cols) in by_order.items():
+        angles = np.radians(values[:, cols].reshape(n_frames, len(joints), 3))
+        rotations[:, joints] = quat.from_euler(angles, order)
+    return positions, quat.unroll(rotations, axis=0)
