@@ -1,10 +1,11 @@
-"""Quaternion math on numpy arrays, (w, x, y, z) in the last axis, broadcasting over leading axes."""
+"""Quaternion math on numpy arrays: (w, x, y, z) in the last axis, broadcast over leading axes."""
 
 from __future__ import annotations
 
 import numpy as np
 
 _AXES = {"X": 0, "Y": 1, "Z": 2}
+_FORWARD = np.array([0.0, 0.0, 1.0])  # the character faces +Z
 
 
 def identity(shape: tuple[int, ...] = ()) -> np.ndarray:
@@ -81,19 +82,27 @@ def from_euler(angles: np.ndarray, order: str) -> np.ndarray:
 
 
 def to_euler(q: np.ndarray, order: str) -> np.ndarray:
-    """Euler angles in radians (..., 3) in `order` such that from_euler(to_euler(q)) == q."""
-    m = to_matrix(q)
+    """Euler angles in radians (..., 3) in `order` such that from_euler(to_euler(q), order) == q.
+
+    The middle angle lies in [-pi/2, pi/2], the others in (-pi, pi]. Stable through gimbal lock:
+    the last angle is solved from what the first two leave over, so the rotation is exact even
+    where the first and last axes line up and only their sum is defined.
+    """
+    m = to_matrix(normalize(q))
     i, j, k = (_AXES[c] for c in order.upper())
-    # Sign of the permutation (i, j, k) decides the signs of the closed form.
+    if len({i, j, k}) != 3:
+        raise ValueError(f"Euler order {order!r} must name X, Y and Z once each")
+    # Cyclic orders (XYZ, YZX, ZXY) and the others differ in the signs of the closed form.
     sign = 1.0 if (j - i) % 3 == 1 else -1.0
-    a1 = np.arcsin(np.clip(sign * m[..., i, k], -1.0, 1.0))
+    # atan2 with the hypotenuse keeps the middle angle accurate near +-90 deg, where arcsin is not.
+    a1 = np.arctan2(sign * m[..., i, k], np.hypot(m[..., i, i], m[..., i, j]))
     a0 = np.arctan2(-sign * m[..., j, k], m[..., k, k])
-    a2 = np.arctan2(-sign * m[..., i, j], m[..., i, i])
-    # Near gimbal lock cos(a1) ~ 0: put the whole twist on a0 and zero a2.
-    lock = np.abs(sign * m[..., i, k]) > 1.0 - 1e-9
-    if np.any(lock):
-        a2 = np.where(lock, 0.0, a2)
-        a0 = np.where(lock, np.arctan2(sign * m[..., k, j], m[..., j, j]), a0)
+    # Row j of R_i(a0)^T M is row j of R_k(a2): solve a2 from it.
+    c0, s0 = np.cos(a0), sign * np.sin(a0)
+    a2 = np.arctan2(
+        sign * (c0 * m[..., j, i] + s0 * m[..., k, i]),
+        c0 * m[..., j, j] + s0 * m[..., k, j],
+    )
     return np.stack([a0, a1, a2], axis=-1)
 
 
@@ -108,6 +117,38 @@ def to_matrix(q: np.ndarray) -> np.ndarray:
         ],
         axis=-2,
     )
+
+
+def from_matrix(m: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) of rotation matrices (..., 3, 3), w >= 0.
+
+    Shepperd's method: build the quaternion from whichever of w, x, y, z is largest, so the
+    division is always by a number >= 1/2 and the result stays accurate for every rotation.
+    """
+    m = np.asarray(m, dtype=float)
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    # 4 * squares of w, x, y, z (each from the trace and the diagonal).
+    cand = np.stack(
+        [1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22],
+        axis=-1,
+    )
+    pick = np.argmax(cand, axis=-1)
+    r = np.sqrt(np.maximum(np.take_along_axis(cand, pick[..., None], axis=-1)[..., 0], 1e-300))
+    zy, yz = m[..., 2, 1], m[..., 1, 2]
+    xz, zx = m[..., 0, 2], m[..., 2, 0]
+    yx, xy = m[..., 1, 0], m[..., 0, 1]
+    options = np.stack(
+        [
+            np.stack([r, (zy - yz) / r, (xz - zx) / r, (yx - xy) / r], axis=-1),
+            np.stack([(zy - yz) / r, r, (xy + yx) / r, (xz + zx) / r], axis=-1),
+            np.stack([(xz - zx) / r, (xy + yx) / r, r, (yz + zy) / r], axis=-1),
+            np.stack([(yx - xy) / r, (xz + zx) / r, (yz + zy) / r, r], axis=-1),
+        ],
+        axis=-2,
+    )
+    q = 0.5 * np.take_along_axis(options, pick[..., None, None], axis=-2)[..., 0, :]
+    q = np.where(q[..., :1] < 0, -q, q)
+    return normalize(q)
 
 
 def unroll(q: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -136,10 +177,11 @@ def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     return normalize(wa * a + wb * b)
 
 
-def heading(q: np.ndarray, forward: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+def heading(q: np.ndarray, forward: np.ndarray | None = None) -> np.ndarray:
     """Heading angle about Y in radians (...) of rotations q: the angle of q*forward on the ground.
 
     Zero when `forward` (default +Z) stays along +Z; positive turns +Z toward +X.
     """
+    forward = _FORWARD if forward is None else np.asarray(forward, dtype=float)
     f = mul_vec(q, np.broadcast_to(forward, np.shape(q)[:-1] + (3,)))
     return np.arctan2(f[..., 0], f[..., 2])
