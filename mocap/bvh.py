@@ -23,6 +23,7 @@ import numpy as np
 
 from . import quat
 from .errors import BVHError
+from .resample import nominal_fps
 from .skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
 from .units import HUMAN_HEIGHT, UNITS, detect_scale, figure_height
 
@@ -337,6 +338,7 @@ def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
         frame_time=frame_time,
         name=Path(path).stem,
         source=path,
+        source_fps=nominal_fps(frame_time),
     )
 
 

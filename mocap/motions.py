@@ -16,6 +16,7 @@ concatenated along the first axis; clip c is frames clip_starts[c]:clip_starts[c
 | clip_starts    | (C + 1,) int64       | first frame of each clip, then N                   |
 | clip_names     | (C,) str             | clip names (file stems, unique)                    |
 | clip_sources   | (C,) str             | the BVH file each clip was read from               |
+| clip_source_fps| (C,) float64         | that file's frame rate (NaN: made in memory)       |
 | frame_time     | () float64           | seconds per frame, shared by every clip            |
 """
 
@@ -49,6 +50,7 @@ _SCHEMA: dict[str, tuple[int, str]] = {
     "clip_starts": (1, "iu"),
     "clip_names": (1, "U"),
     "clip_sources": (1, "U"),
+    "clip_source_fps": (1, "f"),
     "frame_time": (0, "f"),
 }
 
@@ -168,6 +170,9 @@ def save_motions(path: str | os.PathLike, clips: Sequence[Clip]) -> Path:
         "clip_starts": starts,
         "clip_names": np.array([c.name for c in clips], dtype=str),
         "clip_sources": np.array([c.source for c in clips], dtype=str),
+        "clip_source_fps": np.array(
+            [np.nan if c.source_fps is None else c.source_fps for c in clips], dtype=np.float64
+        ),
         "frame_time": np.array(ft, dtype=np.float64),
     }
     return save_npz(path, MOTIONS_KIND, MOTIONS_VERSION, arrays)
@@ -201,9 +206,15 @@ def load_motions(path: str | os.PathLike) -> list[Clip]:
             frame_time=ft,
             name=str(name),
             source=str(src),
+            source_fps=None if np.isnan(sfps) else float(sfps),
         )
-        for a, b, name, src in zip(
-            starts[:-1], starts[1:], d["clip_names"], d["clip_sources"], strict=True
+        for a, b, name, src, sfps in zip(
+            starts[:-1],
+            starts[1:],
+            d["clip_names"],
+            d["clip_sources"],
+            d["clip_source_fps"],
+            strict=True,
         )
     ]
 
@@ -231,6 +242,7 @@ def _validate(path: str, d: dict[str, np.ndarray]) -> None:
         "rotations": (n, j, 4),
         "clip_starts": (c + 1,),
         "clip_sources": (c,),
+        "clip_source_fps": (c,),
     }
     for key, shape in expect.items():
         if d[key].shape != shape:

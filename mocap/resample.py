@@ -42,6 +42,7 @@ def resample(clip: Clip, fps: float = 30.0) -> Clip:
         raise ConfigError(f"target fps must be a positive number, got {fps}")
     src_fps = nominal_fps(clip.frame_time)
     frame_time = 1.0 / float(fps)
+    source_fps = clip.source_fps if clip.source_fps is not None else src_fps
     if abs(src_fps - fps) <= FPS_SNAP * fps or clip.n_frames == 1:
         return Clip(
             skeleton=clip.skeleton,
@@ -50,6 +51,7 @@ def resample(clip: Clip, fps: float = 30.0) -> Clip:
             frame_time=frame_time,
             name=clip.name,
             source=clip.source,
+            source_fps=source_fps,
         )
     duration = (clip.n_frames - 1) / src_fps
     # The small slack keeps a last frame that lands on the clip's end despite rounding.
@@ -68,4 +70,5 @@ def resample(clip: Clip, fps: float = 30.0) -> Clip:
         frame_time=frame_time,
         name=clip.name,
         source=clip.source,
+        source_fps=source_fps,
     )

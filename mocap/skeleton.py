@@ -68,7 +68,8 @@ class Clip:
     """One motion: local joint transforms over frames.
 
     positions: (F, J, 3) local translations in meters (the offset, or the file's position channels);
-    rotations: (F, J, 4) local unit quaternions (w, x, y, z); frame_time: seconds per frame.
+    rotations: (F, J, 4) local unit quaternions (w, x, y, z); frame_time: seconds per frame;
+    source: the file it was read from; source_fps: that file's frame rate (None if made in memory).
     """
 
     skeleton: Skeleton
@@ -77,6 +78,7 @@ class Clip:
     frame_time: float
     name: str = ""
     source: str = ""
+    source_fps: float | None = None
 
     @property
     def n_frames(self) -> int:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import ConfigError
-from .skeleton import Skeleton, forward_kinematics
+from .skeleton import Skeleton, end_site_positions, forward_kinematics
 
 # Meters per unit of the length units BVH files are written in.
 UNITS: dict[str, float] = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
@@ -23,13 +23,16 @@ _SAMPLES = 50  # frames looked at: enough to catch a standing frame, cheap on lo
 
 
 def figure_height(skeleton: Skeleton, positions: np.ndarray, rotations: np.ndarray) -> float:
-    """Height of the figure in file units: the largest vertical joint extent over sampled frames.
+    """Height of the figure in the clip's units: the largest vertical extent of its joints and End
+    Sites over up to 50 evenly sampled frames.
 
-    positions (F, J, 3) and rotations (F, J, 4) are local, in file units. The rest pose is not used
-    because some rigs (Bandai Namco) lay every bone along X at rest.
+    positions (F, J, 3) and rotations (F, J, 4) are local. The rest pose is not used because some
+    rigs (Bandai Namco) lay every bone along X at rest.
     """
     step = max(1, positions.shape[0] // _SAMPLES)
-    _, world = forward_kinematics(skeleton, positions[::step], rotations[::step])
+    world_rot, world = forward_kinematics(skeleton, positions[::step], rotations[::step])
+    if len(skeleton.end_sites):
+        world = np.concatenate([world, end_site_positions(skeleton, world_rot, world)], axis=-2)
     extent = world[..., 1].max(axis=-1) - world[..., 1].min(axis=-1)
     return float(np.max(extent))
 
