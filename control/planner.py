@@ -1,0 +1,335 @@
+"""Global path planner: shortest paths among the crates as they are now, shared by all agents.
+
+The agent is a disc of radius r, so the planner works with the crates grown by r (sharp-cornered
+rectangles, a slight over-approximation of the rounded Minkowski sum) and plans for a point. The
+shortest path among convex polygons runs through their corners, so the visibility graph over the
+grown corners plus the goal is exact for these obstacles. `plan(snapshot, target)` builds it once
+for a scenario at one time: nodes (node 0 is the goal), straight edges between mutually visible
+nodes, scipy.sparse.csgraph.dijkstra from the goal. Every agent's next waypoint is then one
+vectorised query: among the nodes it sees, the one minimising |p - node| + dist(node).
+
+    p = plan(snapshot, target)                 # one per scenario and time (no future knowledge)
+    wp = p.query(positions)                    # Waypoints: node (A,), point (A, 2), reachable (A,)
+    line = p.path(position)                    # (K, 2) the whole polyline for one agent
+    nav = Navigator(world, target, replan_every=0.5)
+    y = nav.reset(t, positions); y = nav.update(t, positions)  # per frame: replans, advances
+
+Numerical margins: obstacles are grown by r + 1 mm and nodes sit on corners grown by r + 2 mm, so
+edges along a crate's side keep 1 mm of clearance and every returned path keeps the agent's disc off
+every crate. Special cases:
+- the target inside a grown crate: the goal becomes the nearest free point on its boundary and
+  `target_free` is False;
+- an agent inside a grown crate (touching one): its waypoint is the nearest free point outside
+  (the way out), then the path resumes;
+- an agent that cannot reach the goal (walled in, or the goal walled in): `reachable` is False and
+  its waypoint leads to the node of its own connected part closest to the target (or it stays).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra
+
+from .geometry import Boxes, _slab_hits, box_corners, points_in_boxes, segments_hit_boxes, to_local
+
+MARGIN = 1e-3  # m of clearance the planner keeps beyond the agent radius
+
+
+class Waypoints(NamedTuple):
+    """Per agent: node (A,) index into Plan.nodes (-1: not a graph node), point (A, 2) m,
+    reachable (A,) bool (the target can be reached), cost (A,) m remaining path length."""
+
+    node: np.ndarray
+    point: np.ndarray
+    reachable: np.ndarray
+    cost: np.ndarray
+
+
+def _exit_points(
+    points: np.ndarray, obstacles: Boxes, grow: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest point outside every obstacle for points (P, 2) inside some: (P, 2) and ok (P,) bool.
+
+    Candidates are the projections onto the boundary (grown by `grow`) of each obstacle holding the
+    point; the nearest one that is free of all obstacles wins.
+    """
+    p = len(points)
+    if p == 0 or obstacles.n == 0:
+        return points.copy(), np.ones(p, dtype=bool)
+    loc = to_local(points, obstacles)  # (P, C, 2)
+    h = obstacles.halves + grow
+    gap = h - np.abs(loc)  # distance to each side pair
+    sx = np.where(loc[..., 0] >= 0, 1.0, -1.0)
+    sz = np.where(loc[..., 1] >= 0, 1.0, -1.0)
+    use_x = gap[..., 0] <= gap[..., 1]
+    ex = np.where(use_x, sx * h[:, 0], loc[..., 0])
+    ez = np.where(use_x, loc[..., 1], sz * h[:, 1])
+    c, s = np.cos(obstacles.headings), np.sin(obstacles.headings)
+    wx = obstacles.centers[:, 0] + ex * c + ez * s
+    wz = obstacles.centers[:, 1] - ex * s + ez * c
+    cand = np.stack([wx, wz], axis=-1)  # (P, C, 2)
+    inside = points_in_boxes(points, obstacles)  # (P, C)
+    free = ~points_in_boxes(cand, obstacles).any(axis=-1)  # (P, C)
+    d = np.hypot(*np.moveaxis(cand - points[:, None, :], -1, 0))
+    d = np.where(inside & free, d, np.inf)
+    best = np.argmin(d, axis=1)
+    ok = np.isfinite(d[np.arange(p), best])
+    out = np.where(ok[:, None], cand[np.arange(p), best], points)
+    return out, ok
+
+
+@dataclass
+class Plan:
+    """The visibility graph of one scenario at one time, solved from the goal.
+
+    nodes (N, 2) m (node 0 = goal), dist (N,) m along the graph to the goal (inf: disconnected),
+    succ (N,) next node toward the goal (-1: disconnected; succ[0] = 0), comp (N,) connected part,
+    obstacles: crates grown by radius + MARGIN. target (2,), goal (2,) m;
+    target_free: goal == target.
+    """
+
+    t: float
+    target: np.ndarray
+    goal: np.ndarray
+    target_free: bool
+    radius: float
+    nodes: np.ndarray
+    dist: np.ndarray
+    succ: np.ndarray
+    comp: np.ndarray
+    adjacency: csr_matrix
+    obstacles: Boxes
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.nodes.shape[0])
+
+    def visible(self, positions: np.ndarray) -> np.ndarray:
+        """(A, N) bool: a straight segment from each position (A, 2) to each node is free."""
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        if self.obstacles.n == 0:
+            return np.ones((len(positions), self.n_nodes), dtype=bool)
+        lp = to_local(positions, self.obstacles)[:, None]  # (A, 1, C, 2)
+        ln = to_local(self.nodes, self.obstacles)[None]  # (1, N, C, 2)
+        return ~_slab_hits(lp, ln - lp, self.obstacles.halves).any(axis=-1)
+
+    def query(self, positions: np.ndarray) -> Waypoints:
+        """Next waypoint of agents at positions (A, 2), from this one plan (no per-agent loop)."""
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        a = len(positions)
+        node = np.full(a, -1, dtype=np.int64)
+        point = positions.copy()
+        reachable = np.zeros(a, dtype=bool)
+        cost = np.full(a, np.inf)
+        if a == 0:
+            return Waypoints(node, point, reachable, cost)
+        inside = (
+            points_in_boxes(positions, self.obstacles).any(axis=1)
+            if self.obstacles.n
+            else np.zeros(a, dtype=bool)
+        )
+        # Agents touching a crate first step out by the shortest way.
+        if inside.any():
+            idx = np.flatnonzero(inside)
+            exits, _ = _exit_points(positions[idx], self.obstacles, MARGIN)
+            sub = self._query_free(exits)
+            point[idx] = exits
+            reachable[idx] = sub.reachable
+            cost[idx] = np.hypot(*(exits - positions[idx]).T) + sub.cost
+        out = np.flatnonzero(~inside)
+        if len(out):
+            sub = self._query_free(positions[out])
+            node[out], point[out], reachable[out], cost[out] = sub
+        return Waypoints(node, point, reachable, cost)
+
+    def _query_free(self, positions: np.ndarray) -> Waypoints:
+        vis = self.visible(positions)  # (A, N)
+        gap = np.hypot(*np.moveaxis(positions[:, None, :] - self.nodes[None], -1, 0))  # (A, N)
+        total = np.where(vis, gap + self.dist, np.inf)
+        best = np.argmin(total, axis=1)
+        rows = np.arange(len(positions))
+        cost = total[rows, best]
+        ok = np.isfinite(cost)
+        node = np.where(ok, best, -1)
+        point = np.where(ok[:, None], self.nodes[best], positions)
+        reachable = ok & self.target_free
+        if not ok.all():
+            bad = np.flatnonzero(~ok)
+            n2, p2, c2 = self._fallback(positions[bad], vis[bad], gap[bad])
+            node[bad], point[bad], cost[bad] = n2, p2, c2
+        return Waypoints(node, point, reachable, cost)
+
+    def _fallback(self, positions, vis, gap):
+        """For agents cut off from the goal: head for their part's node closest to the target."""
+        to_target = np.hypot(*(self.nodes - self.target).T)  # (N,)
+        n_comp = int(self.comp.max()) + 1
+        closest = np.full(n_comp, -1, dtype=np.int64)
+        order = np.argsort(to_target)
+        for n in order[::-1]:  # the last write per part is its closest node
+            closest[self.comp[n]] = n
+        dist_c, pred_c = dijkstra(
+            self.adjacency, directed=False, indices=closest, return_predecessors=True
+        )
+        a = len(positions)
+        node = np.full(a, -1, dtype=np.int64)
+        point = positions.copy()
+        cost = np.zeros(a)
+        part_score = np.where(vis, to_target[closest[self.comp]][None, :], np.inf)  # (A, N)
+        for i in range(a):  # rare: only agents with no route to the goal
+            if not vis[i].any():
+                continue
+            c = self.comp[np.argmin(part_score[i])]
+            if np.hypot(*(positions[i] - self.target)) <= to_target[closest[c]]:
+                continue  # already as close as its part allows: stay
+            tot = np.where(vis[i] & (self.comp == c), gap[i] + dist_c[c], np.inf)
+            n = int(np.argmin(tot))
+            node[i], point[i], cost[i] = -1, self.nodes[n], tot[n]
+        return node, point, cost
+
+    def path(self, position) -> np.ndarray:
+        """(K, 2) polyline from one position through its waypoints to the goal (or its end)."""
+        position = np.asarray(position, dtype=float).reshape(2)
+        wp = self.query(position[None])
+        pts = [position, wp.point[0]]
+        n = int(wp.node[0])
+        if n < 0 and wp.reachable[0]:  # stepping out of a crate first
+            n = int(self._query_free(wp.point).node[0])
+            if n >= 0:
+                pts.append(self.nodes[n])
+        while n > 0:
+            n = int(self.succ[n])
+            pts.append(self.nodes[n])
+        line = np.array(pts)
+        keep = np.r_[True, np.any(np.diff(line, axis=0) != 0, axis=1)]
+        return line[keep]
+
+
+def plan(snapshot, target, radius: float | None = None) -> Plan:
+    """Visibility graph of the crates (grown by the agent radius), solved toward target (2,)."""
+    target = np.asarray(target, dtype=float).reshape(2)
+    r = snapshot.agent_radius if radius is None else float(radius)
+    obstacles = snapshot.crates.inflated(r + MARGIN)
+    goal, target_free = target.copy(), True
+    if obstacles.n and points_in_boxes(target, obstacles).any():
+        exits, ok = _exit_points(target[None], obstacles, MARGIN)
+        goal, target_free = exits[0], False
+    if obstacles.n:
+        corners = box_corners(snapshot.crates.inflated(r + 2 * MARGIN)).reshape(-1, 2)
+        corners = corners[~points_in_boxes(corners, obstacles).any(axis=1)]
+    else:
+        corners = np.zeros((0, 2))
+    nodes = np.vstack([goal[None], corners])
+    n = len(nodes)
+    if obstacles.n:
+        ln = to_local(nodes, obstacles)  # (N, C, 2)
+        hit = _slab_hits(ln[:, None], ln[None, :] - ln[:, None], obstacles.halves).any(axis=-1)
+    else:
+        hit = np.zeros((n, n), dtype=bool)
+    length = np.hypot(*np.moveaxis(nodes[:, None] - nodes[None], -1, 0))
+    ok = ~hit & ~np.eye(n, dtype=bool)
+    ok = ok & ok.T
+    # csgraph drops explicit zeros: a tiny floor keeps coincident corners connected.
+    rows, cols = np.nonzero(ok)
+    adjacency = csr_matrix((np.maximum(length[rows, cols], 1e-12), (rows, cols)), shape=(n, n))
+    dist, pred = dijkstra(adjacency, directed=False, indices=0, return_predecessors=True)
+    succ = np.where(pred < 0, -1, pred).astype(np.int64)
+    succ[0] = 0
+    _, comp = connected_components(adjacency, directed=False)
+    return Plan(
+        float(snapshot.t),
+        target,
+        goal,
+        bool(target_free),
+        r,
+        nodes,
+        dist,
+        succ,
+        comp.astype(np.int64),
+        adjacency,
+        obstacles,
+    )
+
+
+class Navigator:
+    """Keeps the next waypoint of A agents heading for one target in one world, frame by frame.
+
+    Replans (a fresh shared `plan`) every `replan_every` s, and at once for agents whose straight
+    way to their waypoint has become blocked by a moving crate; an agent within `reach` m of a
+    waypoint moves on to the next one. `update` returns waypoints (A, 2); `reachable` (A,) and
+    `plan` stay readable. No future knowledge: each plan sees the crates as they are at that frame.
+    """
+
+    def __init__(self, world, target, replan_every: float = 0.5, reach: float = 0.3):
+        self.world = world
+        self.target = np.asarray(target, dtype=float).reshape(2)
+        self.replan_every = float(replan_every)
+        self.reach = float(reach)
+        self.plan: Plan | None = None
+        self.node = np.zeros(0, dtype=np.int64)
+        self.waypoints = np.zeros((0, 2))
+        self.reachable = np.zeros(0, dtype=bool)
+        self.replans = 0
+
+    def _replan(self, snapshot) -> Plan:
+        self.plan = plan(snapshot, self.target, self.world.agent_radius)
+        self.replans += 1
+        return self.plan
+
+    def _assign(self, idx: np.ndarray, positions: np.ndarray) -> None:
+        wp = self.plan.query(positions[idx])
+        self.node[idx] = wp.node
+        self.waypoints[idx] = wp.point
+        self.reachable[idx] = wp.reachable
+
+    def reset(self, t: float, positions: np.ndarray, snapshot=None) -> np.ndarray:
+        """Plan at time t s for agents at positions (A, 2); returns waypoints (A, 2)."""
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        snapshot = self.world.at(t) if snapshot is None else snapshot
+        a = len(positions)
+        self.node = np.full(a, -1, dtype=np.int64)
+        self.waypoints = positions.copy()
+        self.reachable = np.zeros(a, dtype=bool)
+        self._replan(snapshot)
+        self._assign(np.arange(a), positions)
+        return self.waypoints.copy()
+
+    def update(self, t: float, positions: np.ndarray, snapshot=None) -> np.ndarray:
+        """Waypoints (A, 2) for agents at positions (A, 2) at time t s (`snapshot`: if at hand)."""
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        if self.plan is None or len(positions) != len(self.node):
+            return self.reset(t, positions, snapshot)
+        snapshot = self.world.at(t) if snapshot is None else snapshot
+        if t - self.plan.t >= self.replan_every - 1e-9:
+            self._replan(snapshot)
+            self._assign(np.arange(len(positions)), positions)
+            return self.waypoints.copy()
+        grown = snapshot.crates.inflated(self.world.agent_radius + MARGIN)
+        # Reached a graph node: move on along the plan once the next node is in sight (not while
+        # still beside the crate whose corner it is: that line would cut the corner).
+        gap = np.hypot(*(self.waypoints - positions).T)
+        step = np.flatnonzero((gap < self.reach) & (self.node > 0))
+        if len(step):
+            nxt = self.plan.succ[self.node[step]]
+            ok = nxt >= 0
+            if grown.n:
+                ok &= ~segments_hit_boxes(positions[step], self.plan.nodes[nxt], grown).any(axis=1)
+            step, nxt = step[ok], nxt[ok]
+            self.node[step] = nxt
+            self.waypoints[step] = self.plan.nodes[nxt]
+        # A crate moved into the way, or the agent is stuck against one, or it has reached a point
+        # that is not a node (a way out, a fallback): ask again, with a fresh plan if a crate moved.
+        if grown.n:
+            inside = points_in_boxes(positions, grown).any(axis=1)
+            blocked = segments_hit_boxes(positions, self.waypoints, grown).any(axis=1) & ~inside
+        else:
+            inside = blocked = np.zeros(len(positions), dtype=bool)
+        redo = blocked | inside | ((self.node < 0) & (gap < self.reach))
+        if redo.any():
+            if blocked.any() and self.plan.t != t:
+                self._replan(snapshot)
+            self._assign(np.flatnonzero(redo), positions)
+        return self.waypoints.copy()

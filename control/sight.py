@@ -1,0 +1,83 @@
+"""Line of sight between enemies and agents, batched over agents (and any leading axes).
+
+Sight targets the agent's centre point (its root on the ground): an enemy sees an agent when the
+enemy is present, the agent's centre is within the enemy's view range and field of view, and the
+segment enemy -> centre meets no crate (crates are closed sets: a sight line grazing a crate's
+edge or corner is blocked). A centre inside a crate is therefore hidden, which is what lets the
+paper's ignore-obstacles controller "hide inside the crates".
+
+Two directions are distinguished:
+- `enemy_sees`: the enemy's sight with its own range and field of view (the reward's F term and the
+  state's enemy bit, so the bit predicts the penalty);
+- `agent_sees`: the agent notices a present enemy it has an unobstructed line to, all around and at
+  any range (what updates the agent's memory of its last seen enemy).
+With the default enemies (all around, unlimited range) the two agree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .geometry import Boxes, segments_hit_boxes, wrap_angle
+
+
+def _unblocked(eyes: np.ndarray, points: np.ndarray, crates: Boxes) -> np.ndarray:
+    """(..., E) bool: segment from each eye (E, 2) to each point (..., 2) meets no crate."""
+    if crates.n == 0:
+        return np.ones(np.shape(points)[:-1] + (eyes.shape[0],), dtype=bool)
+    hits = segments_hit_boxes(eyes, np.asarray(points)[..., None, :], crates)  # (..., E, C)
+    return ~hits.any(axis=-1)
+
+
+def in_view(snapshot, points: np.ndarray) -> np.ndarray:
+    """(..., E) bool: point (..., 2) within each present enemy's range and field of view."""
+    d = np.asarray(points, dtype=float)[..., None, :] - snapshot.enemy_position  # (..., E, 2)
+    dist = np.hypot(d[..., 0], d[..., 1])
+    ok = snapshot.enemy_present & (dist <= snapshot.enemy_range)
+    limited = snapshot.enemy_fov < 2.0 * np.pi
+    if limited.any():
+        off = np.abs(wrap_angle(np.arctan2(d[..., 0], d[..., 1]) - snapshot.enemy_heading))
+        # An agent standing on the enemy's eye is seen whatever the direction.
+        ok &= ~limited | (off <= 0.5 * snapshot.enemy_fov) | (dist == 0)
+    return ok
+
+
+def enemy_sees(snapshot, points: np.ndarray) -> np.ndarray:
+    """(..., E) bool: enemy e sees the agent centred at point (..., 2) (range, fov, crates)."""
+    points = np.asarray(points, dtype=float)
+    if snapshot.n_enemies == 0:
+        return np.zeros(points.shape[:-1] + (0,), dtype=bool)
+    view = in_view(snapshot, points)
+    return view & _unblocked(snapshot.enemy_position, points, snapshot.crates)
+
+
+def agent_sees(snapshot, points: np.ndarray) -> np.ndarray:
+    """(..., E) bool: an agent at point (..., 2) has an unobstructed line to present enemy e."""
+    points = np.asarray(points, dtype=float)
+    if snapshot.n_enemies == 0:
+        return np.zeros(points.shape[:-1] + (0,), dtype=bool)
+    return snapshot.enemy_present & _unblocked(snapshot.enemy_position, points, snapshot.crates)
+
+
+def seen(snapshot, points: np.ndarray) -> np.ndarray:
+    """(...) bool: some enemy sees the agent at point (..., 2): the F(p) of Eq. 1."""
+    return enemy_sees(snapshot, points).any(axis=-1)
+
+
+def nearest_seen_enemy(
+    snapshot, points: np.ndarray, last_seen: np.ndarray | None = None
+) -> np.ndarray:
+    """(...) int: the nearest enemy the agent at point (..., 2) sees now, else `last_seen` (or -1).
+
+    This is the agent's memory of its last visible enemy, used by the one-second prediction.
+    """
+    points = np.asarray(points, dtype=float)
+    shape = points.shape[:-1]
+    prev = np.full(shape, -1, dtype=np.int64) if last_seen is None else np.asarray(last_seen)
+    if snapshot.n_enemies == 0:
+        return np.broadcast_to(prev, shape).astype(np.int64)
+    vis = agent_sees(snapshot, points)
+    d = np.hypot(*np.moveaxis(points[..., None, :] - snapshot.enemy_position, -1, 0))
+    d = np.where(vis, d, np.inf)
+    best = np.argmin(d, axis=-1)
+    return np.where(vis.any(axis=-1), best, prev).astype(np.int64)

@@ -1,0 +1,194 @@
+"""The agent's state (section 4): shape-context occupancy bins plus an enemy bit, batched.
+
+Bins are log-polar around the agent in its own heading frame (Belongie et al. 2002): `rings`
+annuli between radii `ring_edges` (log-spaced by default: 0.5, 1, 2, 4 m) times `sectors` angular
+sectors; sector k is centred at angle 2 pi k / sectors from the agent's heading (sector 0 straight
+ahead, angles turning like headings, +Z toward +X). A bin is occupied (1) when its centre, at the
+annulus' mid radius, lies inside a crate. The enemy bit is 1 when some enemy sees the agent here
+(control.sight.enemy_sees, so the bit predicts the reward's F term).
+
+The state vector (float64 zeros and ones, for the interpolator) is laid out as
+`[bins ring-major (ring 0 sectors 0..S-1, ring 1 ...) | enemy bit]`; the reduced modes of the
+paper's comparison drop a part: "full" (R*S + 1), "no-obstacles" (1: enemy bit only),
+"no-enemies" (R*S).
+
+    spec = StateSpec()                                      # 3 rings x 8 sectors, full
+    s_t = current_state(spec, snap, positions, headings)    # (A, D)
+    memory = nearest_seen_enemy(snap, positions, memory)    # last seen enemy per agent (A,)
+    ahead = snap.extrapolate(1.0)                           # share between all alternatives
+    s_next = predicted_state(spec, ahead, future_pos, future_head, memory)  # (A, K, D)
+
+`predicted_state` implements the paper's prediction: the agent at its predicted position and
+heading, crates and the last seen enemy moved on at their current velocities (`ahead`), sight
+re-tested there.
+`memory` broadcasts against the leading shape of the positions; -1 means no enemy seen yet (bit 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mocap.errors import ConfigError
+
+from .geometry import points_in_boxes
+from .sight import enemy_sees
+
+MODES = ("full", "no-obstacles", "no-enemies")
+
+
+@dataclass(frozen=True)
+class StateSpec:
+    """Layout of the state vector: ring edges (R+1,) m, sectors S, mode (see MODES)."""
+
+    mode: str = "full"
+    ring_edges: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
+    sectors: int = 8
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ConfigError(f"state mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        edges = tuple(float(e) for e in self.ring_edges)
+        if (
+            len(edges) < 2
+            or edges[0] < 0
+            or any(b <= a for a, b in zip(edges, edges[1:], strict=False))
+        ):
+            raise ConfigError(f"state ring_edges must be >= 2 increasing radii >= 0 m, got {edges}")
+        if int(self.sectors) < 1:
+            raise ConfigError(f"state sectors must be >= 1, got {self.sectors}")
+        object.__setattr__(self, "ring_edges", edges)
+        object.__setattr__(self, "sectors", int(self.sectors))
+
+    @classmethod
+    def log_polar(
+        cls,
+        rings: int = 3,
+        sectors: int = 8,
+        inner: float = 0.5,
+        outer: float = 4.0,
+        mode: str = "full",
+    ) -> StateSpec:
+        """`rings` log-spaced annuli from `inner` to `outer` meters, `sectors` sectors each."""
+        if not (rings >= 1 and 0 < inner < outer):
+            raise ConfigError(
+                f"state: need rings >= 1 and 0 < inner < outer, got {rings}, {inner}, {outer}"
+            )
+        return cls(mode, tuple(np.geomspace(inner, outer, rings + 1)), sectors)
+
+    def with_mode(self, mode: str) -> StateSpec:
+        return StateSpec(mode, self.ring_edges, self.sectors)
+
+    @property
+    def rings(self) -> int:
+        return len(self.ring_edges) - 1
+
+    @property
+    def n_bins(self) -> int:
+        """Occupancy bins in the geometry (whatever the mode)."""
+        return self.rings * self.sectors
+
+    @property
+    def uses_bins(self) -> bool:
+        return self.mode != "no-obstacles"
+
+    @property
+    def uses_enemy(self) -> bool:
+        return self.mode != "no-enemies"
+
+    @property
+    def dim(self) -> int:
+        """Length D of the state vector in this mode."""
+        return self.n_bins * self.uses_bins + int(self.uses_enemy)
+
+    @property
+    def names(self) -> list[str]:
+        """A label per state component: "bin r{ring}s{sector}" and "enemy"."""
+        out = []
+        if self.uses_bins:
+            out += [f"bin r{r}s{s}" for r in range(self.rings) for s in range(self.sectors)]
+        if self.uses_enemy:
+            out.append("enemy")
+        return out
+
+    @property
+    def bin_radii(self) -> np.ndarray:
+        """(R,) mid radius in meters of each ring."""
+        e = np.asarray(self.ring_edges)
+        return 0.5 * (e[:-1] + e[1:])
+
+    @property
+    def bin_angles(self) -> np.ndarray:
+        """(S,) sector centre angle in radians relative to the agent's heading."""
+        return 2.0 * np.pi * np.arange(self.sectors) / self.sectors
+
+    def bin_centers(self, positions: np.ndarray, headings: np.ndarray) -> np.ndarray:
+        """(..., R*S, 2) world bin centres of agents at positions (..., 2) with headings (...)."""
+        positions = np.asarray(positions, dtype=float)
+        ang = np.asarray(headings, dtype=float)[..., None] + self.bin_angles  # (..., S)
+        dirs = np.stack([np.sin(ang), np.cos(ang)], axis=-1)  # (..., S, 2)
+        offs = self.bin_radii[:, None, None] * dirs[..., None, :, :]  # (..., R, S, 2)
+        offs = offs.reshape(offs.shape[:-3] + (self.n_bins, 2))
+        return positions[..., None, :] + offs
+
+
+def occupancy(spec: StateSpec, snapshot, positions: np.ndarray, headings: np.ndarray) -> np.ndarray:
+    """(..., R*S) bool: bin centre inside a crate, agents at positions (..., 2), headings (...)."""
+    centers = spec.bin_centers(positions, headings)
+    if snapshot.n_crates == 0:
+        return np.zeros(centers.shape[:-1], dtype=bool)
+    return points_in_boxes(centers, snapshot.crates).any(axis=-1)
+
+
+def _assemble(spec: StateSpec, snapshot, positions, headings, enemy_bit) -> np.ndarray:
+    parts = []
+    if spec.uses_bins:
+        parts.append(occupancy(spec, snapshot, positions, headings))
+    if spec.uses_enemy:
+        parts.append(np.asarray(enemy_bit)[..., None])
+    return np.concatenate(parts, axis=-1).astype(np.float64)
+
+
+def current_state(
+    spec: StateSpec, snapshot, positions: np.ndarray, headings: np.ndarray
+) -> np.ndarray:
+    """s_t (..., D): bins around agents at positions (..., 2), headings (...), and the enemy bit."""
+    positions = np.asarray(positions, dtype=float)
+    bit = enemy_sees(snapshot, positions).any(axis=-1) if spec.uses_enemy else None
+    return _assemble(spec, snapshot, positions, headings, bit)
+
+
+def predicted_state(
+    spec: StateSpec,
+    ahead,
+    positions: np.ndarray,
+    headings: np.ndarray,
+    last_seen: np.ndarray | int = -1,
+    *,
+    enemies: str = "last-seen",
+) -> np.ndarray:
+    """s_{t+1} (..., D) of agents predicted at positions (..., 2) with headings (...).
+
+    `ahead` is the current snapshot extrapolated (`snapshot.extrapolate(1.0)`). The enemy bit tests
+    sight from the agent's remembered enemy `last_seen` ((...) int, -1 = none) at its predicted
+    place, as in the paper; enemies="all" tests every present enemy instead.
+    """
+    positions = np.asarray(positions, dtype=float)
+    bit = None
+    if spec.uses_enemy:
+        vis = enemy_sees(ahead, positions)  # (..., E)
+        if enemies == "all":
+            bit = vis.any(axis=-1)
+        elif enemies == "last-seen":
+            idx = np.broadcast_to(np.asarray(last_seen, dtype=np.int64), positions.shape[:-1])
+            if vis.shape[-1] == 0:
+                bit = np.zeros(idx.shape, dtype=bool)
+            else:
+                got = np.take_along_axis(vis, np.maximum(idx, 0)[..., None], axis=-1)[..., 0]
+                bit = got & (idx >= 0)
+        else:
+            raise ConfigError(
+                f"predicted_state: enemies must be 'last-seen' or 'all', got {enemies!r}"
+            )
+    return _assemble(spec, ahead, positions, headings, bit)
