@@ -22,19 +22,22 @@ HUMAN_HEIGHT = 1.7  # meters: the figure's height the detection aims at
 _SAMPLES = 50  # frames looked at: enough to catch a standing frame, cheap on long clips
 
 
-def figure_height(skeleton: Skeleton, positions: np.ndarray, rotations: np.ndarray) -> float:
+def figure_height(
+    skeleton: Skeleton, positions: np.ndarray, rotations: np.ndarray, statistic: str = "max"
+) -> float:
     """Height of the figure in the clip's units: the largest vertical extent of its joints and End
     Sites over up to 50 evenly sampled frames.
 
     positions (F, J, 3) and rotations (F, J, 4) are local. The rest pose is not used because some
-    rigs (Bandai Namco) lay every bone along X at rest.
+    rigs (Bandai Namco) lay every bone along X at rest. statistic "max" (the unit rule) or
+    "median" (a typical frame: what a table of clips reports).
     """
     step = max(1, positions.shape[0] // _SAMPLES)
     world_rot, world = forward_kinematics(skeleton, positions[::step], rotations[::step])
     if len(skeleton.end_sites):
         world = np.concatenate([world, end_site_positions(skeleton, world_rot, world)], axis=-2)
     extent = world[..., 1].max(axis=-1) - world[..., 1].min(axis=-1)
-    return float(np.max(extent))
+    return float(np.median(extent) if statistic == "median" else np.max(extent))
 
 
 def detect_scale(skeleton: Skeleton, positions: np.ndarray, rotations: np.ndarray) -> float:
