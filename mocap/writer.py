@@ -177,7 +177,7 @@ def bvh_text(clip: Clip, unit: str = "m") -> str:
     is_length = np.array([c in POSITION_CHANNELS for j in order for c in channels[j]], dtype=bool)
     out = io.StringIO()
     out.write(head)
-    out.write(f"MOTION\nFrames: {clip.n_frames}\nFrame Time: {clip.frame_time:.10g}\n")
+    out.write(f"MOTION\nFrames: {clip.n_frames}\nFrame Time: {float(clip.frame_time)!r}\n")
     if values.shape[1]:
         # Rounding first (plus 0.0) prints values that round to zero as "0.0..", never "-0.0..".
         rounded = np.where(

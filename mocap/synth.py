@@ -1,0 +1,539 @@
+"""Procedural gait clips (stand, walk, run, turns) on a built-in humanoid, so every command runs
+without downloaded motion capture.
+
+How a clip is made (all arrays over frames, no per-frame loop):
+1. Time profiles: speed envelope s(t) in [0, 1] (0 = standing), walk-to-run blend g(t),
+   heading h(t).
+2. A gait phase phi(t) = integral of the stride frequency; footstep k (left when k is even) starts
+   its stance at phase k/2 and holds it for a duty fraction beta (walk 0.62: double support;
+   run 0.36: flight phase). Each footstep is planted where the planned path is at mid-stance,
+   half a hip width to its side, and stays there: the foot rolls heel -> flat -> ball about a
+   fixed contact point, so it does not slide.
+3. The pelvis path runs through the footsteps (PCHIP in phase), sways toward the stance foot, and
+   its height is the soft minimum of a nominal height and the heights at which each leg still
+   reaches its foot: the walking bob (high at mid-stance) comes from leg length itself.
+4. Legs by analytic two-bone IK toward the ankle targets, knees toward the foot's forward
+   direction; spine counter-rotates, arms counter-swing, head keeps facing the heading.
+Everything that moves scales with the speed envelope or the length of the step, so the clips pass
+continuously through the standing pose: a walk that starts or stops shares frames with standing,
+and runs start and end as walks, which gives a motion graph its cross-clip transitions.
+
+Conventions: meters, seconds, Y up, the character faces +Z at heading 0, its left is +X. Heading
+grows from +Z toward +X, so a left turn is a positive heading change (+90 deg for turn-left).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from . import quat
+from .skeleton import Clip, Skeleton
+from .writer import write_bvh
+
+GENERATOR_VERSION = 1  # bump when the clips change: the cache folder name carries it
+SYNTH_UNIT = "m"  # synthetic BVH files are written in meters (Blender imports them as-is)
+
+_ROT = ("Zrotation", "Xrotation", "Yrotation")
+_ROOT = ("Xposition", "Yposition", "Zposition") + _ROT
+
+# name, parent, offset (m). Depth-first order, left side at +X.
+_JOINTS = [
+    ("Hips", None, (0.0, 1.0, 0.0)),
+    ("Spine", "Hips", (0.0, 0.10, -0.01)),
+    ("Chest", "Spine", (0.0, 0.16, 0.0)),
+    ("Neck", "Chest", (0.0, 0.22, 0.01)),
+    ("Head", "Neck", (0.0, 0.09, 0.01)),
+    ("LeftShoulder", "Chest", (0.03, 0.18, 0.0)),
+    ("LeftArm", "LeftShoulder", (0.15, 0.0, 0.0)),
+    ("LeftForeArm", "LeftArm", (0.29, 0.0, 0.0)),
+    ("LeftHand", "LeftForeArm", (0.25, 0.0, 0.0)),
+    ("RightShoulder", "Chest", (-0.03, 0.18, 0.0)),
+    ("RightArm", "RightShoulder", (-0.15, 0.0, 0.0)),
+    ("RightForeArm", "RightArm", (-0.29, 0.0, 0.0)),
+    ("RightHand", "RightForeArm", (-0.25, 0.0, 0.0)),
+    ("LeftUpLeg", "Hips", (0.09, -0.06, 0.0)),
+    ("LeftLeg", "LeftUpLeg", (0.0, -0.43, 0.0)),
+    ("LeftFoot", "LeftLeg", (0.0, -0.43, 0.0)),
+    ("LeftToe", "LeftFoot", (0.0, -0.055, 0.13)),
+    ("RightUpLeg", "Hips", (-0.09, -0.06, 0.0)),
+    ("RightLeg", "RightUpLeg", (0.0, -0.43, 0.0)),
+    ("RightFoot", "RightLeg", (0.0, -0.43, 0.0)),
+    ("RightToe", "RightFoot", (0.0, -0.055, 0.13)),
+]
+_END_SITES = [("Head", (0.0, 0.18, 0.0)), ("LeftHand", (0.17, 0.0, 0.0)),
+              ("RightHand", (-0.17, 0.0, 0.0)), ("LeftToe", (0.0, 0.0, 0.06)),
+              ("RightToe", (0.0, 0.0, 0.06))]
+
+THIGH = 0.43
+SHIN = 0.43
+ANKLE_HEIGHT = 0.08  # ankle above the ground with the foot flat (0.43 + 0.43 + 0.08 + 0.06 = 1.0)
+HEEL_BACK = 0.06  # heel contact behind the ankle
+BALL_FORWARD = 0.13  # ball of the foot (toe joint) ahead of the ankle
+
+
+def humanoid() -> Skeleton:
+    """The built-in 21-joint humanoid: Y up, facing +Z, T-pose at rest, 1.75 m tall standing."""
+    names = tuple(n for n, _, _ in _JOINTS)
+    parents = np.array([-1 if p is None else names.index(p) for _, p, _ in _JOINTS])
+    return Skeleton(
+        names=names,
+        parents=parents,
+        offsets=np.array([o for _, _, o in _JOINTS], dtype=float),
+        channels=tuple(_ROOT if p is None else _ROT for _, p, _ in _JOINTS),
+        end_sites=np.array([names.index(n) for n, _ in _END_SITES]),
+        end_offsets=np.array([o for _, o in _END_SITES], dtype=float),
+    )
+
+
+@dataclass(frozen=True)
+class GaitStyle:
+    """Per-clip variation of the gait (drawn from the seed)."""
+
+    walk_speed: float = 1.3  # m/s
+    run_speed: float = 3.5  # m/s
+    walk_cadence: float = 0.9  # strides/s (two steps)
+    run_cadence: float = 1.4  # strides/s
+    step_width: float = 0.10  # half the lateral distance between the feet while walking, m
+    arm_swing: float = 0.35  # rad, walking
+    phase0: float = 0.0  # gait phase at t = 0
+    sway_phase: float = 0.0  # idle sway phase, rad
+
+
+@dataclass(frozen=True)
+class Profiles:
+    """Time profiles of a clip over the padded time grid t (N,): all (N,)."""
+
+    t: np.ndarray
+    s: np.ndarray  # speed envelope: 0 standing, 1 full gait speed
+    g: np.ndarray  # walk (0) to run (1)
+    heading: np.ndarray  # planned heading, rad
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
+def _min_jerk(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x**3 * (10 - 15 * x + 6 * x * x)
+
+
+def _ramp(t: np.ndarray, start: float, length: float) -> np.ndarray:
+    """0 before `start`, 1 after `start + length`, smooth in between."""
+    return _smoothstep((t - start) / max(length, 1e-9))
+
+
+def _left(h: np.ndarray) -> np.ndarray:
+    """Ground unit vector (..., 3) to the character's left at heading h: +X at heading 0."""
+    return np.stack([np.cos(h), np.zeros_like(h), -np.sin(h)], axis=-1)
+
+
+def _forward(h: np.ndarray) -> np.ndarray:
+    return np.stack([np.sin(h), np.zeros_like(h), np.cos(h)], axis=-1)
+
+
+def _rx(a):
+    return quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), a)
+
+
+def _rz(a):
+    return quat.from_axis_angle(np.array([0.0, 0.0, 1.0]), a)
+
+
+def _softmin(values: list[np.ndarray], k: float) -> np.ndarray:
+    v = np.stack(values)
+    m = v.min(axis=0)
+    return m - k * np.log(np.sum(np.exp(-(v - m) / k), axis=0))
+
+
+def _frames_from_vectors(y_axis: np.ndarray, pole: np.ndarray) -> np.ndarray:
+    """Rotations (..., 4) mapping local +Y to `y_axis` and local +Z toward `pole`."""
+    y = y_axis / np.linalg.norm(y_axis, axis=-1, keepdims=True)
+    z = pole - np.sum(pole * y, axis=-1, keepdims=True) * y
+    z /= np.linalg.norm(z, axis=-1, keepdims=True)
+    x = np.cross(y, z)
+    return quat.from_matrix(np.stack([x, y, z], axis=-1))
+
+
+def _two_bone_ik(hip: np.ndarray, target: np.ndarray, pole: np.ndarray):
+    """Knee (..., 3), thigh and shin world rotations (..., 4) reaching `target` from `hip`.
+
+    The knee bends toward `pole` (the foot's forward direction); an unreachable target is pulled
+    in along the hip-target line to 0.9995 of the leg's length.
+    """
+    d = target - hip
+    dist = np.linalg.norm(d, axis=-1, keepdims=True)
+    reach = 0.9995 * (THIGH + SHIN)
+    d = d * np.minimum(1.0, reach / np.maximum(dist, 1e-9))
+    dist = np.minimum(dist, reach)
+    u = d / dist
+    v = pole - np.sum(pole * u, axis=-1, keepdims=True) * u
+    v /= np.linalg.norm(v, axis=-1, keepdims=True)
+    cos_a = np.clip((THIGH**2 + dist**2 - SHIN**2) / (2 * THIGH * dist), -1.0, 1.0)
+    knee = hip + THIGH * (cos_a * u + np.sqrt(1 - cos_a**2) * v)
+    ankle = hip + d
+    thigh = _frames_from_vectors(hip - knee, pole)
+    shin = _frames_from_vectors(knee - ankle, pole)
+    return knee, ankle, thigh, shin
+
+
+def _feet(phi, t_of_phase, profiles: Profiles, style: GaitStyle, path_at):
+    """Footsteps and per-frame foot poses.
+
+    Returns per side (0 left, 1 right): ankle targets (N, 3), foot world rotations (N, 4),
+    toe local rotations (N, 4), foot yaw (N,).
+    """
+    t, g = profiles.t, profiles.g
+    k_lo = int(2 * np.floor(phi.min())) - 4
+    k_hi = int(2 * np.ceil(phi.max())) + 6
+    k = np.arange(k_lo, k_hi)
+    side = k % 2  # 0 left, 1 right
+    start = k / 2.0
+    g_k = np.interp(t_of_phase(start), t, g)
+    beta = 0.62 + (0.36 - 0.62) * g_k
+    mid_t = t_of_phase(start + beta / 2)
+    centre, h_k = path_at(mid_t)
+    width = style.step_width + (0.05 - style.step_width) * g_k
+    sign = np.where(side == 0, 1.0, -1.0)
+    plant = centre + (sign * width)[:, None] * _left(h_k)
+    yaw = h_k + sign * np.radians(6.0)  # toes turned slightly out
+    # Step length of each footstep's own foot (from the previous and to the next plant).
+    prev_len = np.linalg.norm(plant - np.roll(plant, 2, axis=0), axis=1)
+    next_len = np.linalg.norm(np.roll(plant, -2, axis=0) - plant, axis=1)
+    prev_len[:2] = next_len[:2]
+    next_len[-2:] = prev_len[-2:]
+    nominal = 2 * style.walk_speed / (2 * style.walk_cadence)  # a walking stride, m
+    amp_in = np.clip(prev_len / (0.6 * nominal), 0, 1)
+    amp_out = np.clip(next_len / (0.6 * nominal), 0, 1)
+    heel_strike = np.radians(18.0 + (4.0 - 18.0) * g_k) * amp_in
+    toe_off = np.radians(40.0 + (30.0 - 40.0) * g_k) * amp_out
+    p1 = 0.15 + (0.08 - 0.15) * g_k  # end of the heel roll (fraction of stance)
+    p2 = 0.55 + (0.45 - 0.55) * g_k  # heel off
+    lift = (0.06 + (0.22 - 0.06) * g_k) * amp_out
+
+    out = []
+    for s in (0, 1):
+        rel = phi - 0.5 * s
+        cyc = np.floor(rel).astype(int)
+        idx = 2 * cyc + s - k_lo  # footstep index of this side whose stance started last
+        nxt = idx + 2
+        u = rel - cyc
+        stance = u < beta[idx]
+        p = np.clip(u / beta[idx], 0.0, 1.0)
+        w = np.clip((u - beta[idx]) / (1.0 - beta[idx]), 0.0, 1.0)
+
+        def pose(j, theta_up, pivot_kind):
+            """Ankle position and foot rotation of footstep j pitched toe-up by theta."""
+            fwd = _forward(yaw[j])
+            flat = plant[j] + np.array([0.0, ANKLE_HEIGHT, 0.0])
+            heel = plant[j] - HEEL_BACK * fwd
+            ball = plant[j] + BALL_FORWARD * fwd
+            pivot = np.where(pivot_kind[:, None], heel, ball)
+            rot = quat.mul(quat.from_angle_y(yaw[j]), _rx(-theta_up))
+            local_arm = quat.mul_vec(quat.inv(quat.from_angle_y(yaw[j])), flat - pivot)
+            ankle = pivot + quat.mul_vec(rot, local_arm)
+            return ankle, rot
+
+        # Stance: heel roll, flat, heel off (rolling about the ball).
+        theta_st = np.where(
+            p < p1[idx],
+            heel_strike[idx] * (1 - p / p1[idx]) ** 2,
+            np.where(
+                p < p2[idx],
+                0.0,
+                -toe_off[idx] * (np.maximum(p - p2[idx], 0.0) / (1 - p2[idx])) ** 1.5,
+            ),
+        )
+        st_ankle, st_rot = pose(idx, theta_st, theta_st > 0)
+        # Swing: from this footstep's toe-off to the next one's heel strike.
+        to_ankle, _ = pose(idx, -toe_off[idx], np.zeros(len(idx), bool))
+        hs_ankle, _ = pose(nxt, heel_strike[nxt], np.ones(len(idx), bool))
+        m = _min_jerk(w)[:, None]
+        sw_ankle = to_ankle + (hs_ankle - to_ankle) * m
+        sw_ankle[:, 1] += lift[idx] * np.sin(np.pi * w) ** 1.2
+        yaw_sw = yaw[idx] + (np.angle(np.exp(1j * (yaw[nxt] - yaw[idx])))) * _min_jerk(w)
+        theta_sw = -toe_off[idx] + (heel_strike[nxt] + toe_off[idx]) * _smoothstep(w)
+        sw_rot = quat.mul(quat.from_angle_y(yaw_sw), _rx(-theta_sw))
+        ankle = np.where(stance[:, None], st_ankle, sw_ankle)
+        rot = np.where(stance[:, None], st_rot, sw_rot)
+        foot_yaw = np.where(stance, yaw[idx], yaw_sw)
+        # Toes stay flat on the ground while the heel is off, then relax early in the swing.
+        toe_swing = -toe_off[idx] * (1 - _smoothstep(w / 0.4))
+        toe_bend = np.where(stance, np.minimum(theta_st, 0.0), toe_swing)
+        out.append((ankle, quat.unroll(rot), _rx(toe_bend), foot_yaw))
+    return out
+
+
+def _gait_clip(name: str, profiles: Profiles, style: GaitStyle, fps: float, pad: int) -> Clip:
+    """Generate a clip from time profiles over a padded grid; frames pad:-pad are kept."""
+    sk = humanoid()
+    t, s, g = profiles.t, profiles.s, profiles.g
+    dt = 1.0 / fps
+    n = len(t)
+    speed = s * (style.walk_speed + (style.run_speed - style.walk_speed) * g)
+    cadence = (style.walk_cadence + (style.run_cadence - style.walk_cadence) * g) * (0.6 + 0.4 * s)
+    phi = style.phase0 + np.concatenate([[0.0], np.cumsum(0.5 * (cadence[1:] + cadence[:-1]) * dt)])
+    phi -= phi[pad]  # phase0 at t = 0
+    phi += style.phase0
+
+    def t_of_phase(ph):
+        return np.interp(ph, phi, t)
+
+    h = profiles.heading
+    vel = speed[:, None] * _forward(h)
+    path = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (vel[1:] + vel[:-1]) * dt, axis=0)])
+    path -= path[pad]
+
+    def path_at(tq):
+        p = np.stack([np.interp(tq, t, path[:, c]) for c in range(3)], axis=-1)
+        return p, np.interp(tq, t, h)
+
+    feet = _feet(phi, t_of_phase, profiles, style, path_at)
+
+    # Pelvis: through the footsteps in phase, swaying toward the stance foot.
+    k_lo = int(2 * np.floor(phi.min())) - 4
+    k_hi = int(2 * np.ceil(phi.max())) + 6
+    k = np.arange(k_lo, k_hi)
+    g_k = np.interp(t_of_phase(k / 2.0), t, g)
+    beta = 0.62 + (0.36 - 0.62) * g_k
+    mid_phase = k / 2.0 + beta / 2
+    centre, h_k = path_at(t_of_phase(mid_phase))
+    width = style.step_width + (0.05 - style.step_width) * g_k
+    sway = (0.3 + (0.1 - 0.3) * g_k) * width * np.where(k % 2 == 0, 1.0, -1.0)
+    through = centre + sway[:, None] * _left(h_k)
+    root_xz = PchipInterpolator(mid_phase, through, axis=0)(phi)
+    root_h = PchipInterpolator(mid_phase, np.unwrap(h_k))(phi)
+    # Idle weight shift while standing, fading out with speed.
+    idle = (1 - s) * 0.015 * np.sin(2 * np.pi * 0.21 * t + style.sway_phase)
+    root_xz = root_xz + idle[:, None] * _left(root_h)
+
+    # Pelvis orientation: heading, yaw toward the swinging leg, drop on the swing side, lean.
+    two_pi_phi = 2 * np.pi * phi
+    yaw_osc = -s * np.radians(5.0 + (7.0 - 5.0) * g) * np.cos(two_pi_phi)
+    roll = s * np.radians(3.0 + (2.0 - 3.0) * g) * np.sin(two_pi_phi)
+    roll += (1 - s) * np.radians(1.0) * np.sin(2 * np.pi * 0.21 * t + style.sway_phase)
+    lean = s * np.radians(3.0 + (12.0 - 3.0) * g)
+    pelvis_rot = quat.mul(quat.mul(quat.from_angle_y(root_h + yaw_osc), _rx(lean)), _rz(roll))
+
+    # Pelvis height: soft minimum of a nominal height and what each leg can reach.
+    hip_idx = [sk.index("LeftUpLeg"), sk.index("RightUpLeg")]
+    hip_off = [quat.mul_vec(pelvis_rot, sk.offsets[j]) for j in hip_idx]
+    stand_h = ANKLE_HEIGHT + 0.985 * (THIGH + SHIN) - sk.offsets[hip_idx[0], 1]
+    # Running: lowest at mid-stance (phase beta/2 and 0.5 + beta/2), highest in flight.
+    run_mid = 0.5 * (0.62 + (0.36 - 0.62) * g)
+    run_bob = np.cos(4 * np.pi * (phi - run_mid))
+    nominal = stand_h - s * ((1 - g) * 0.012 + g * (0.07 + 0.035 * run_bob))
+    nominal -= (1 - s) * 0.004 * (1 + np.sin(2 * np.pi * 0.27 * t))
+    reach = 0.995 * (THIGH + SHIN)
+    limits = [nominal]
+    for side in (0, 1):
+        ankle = feet[side][0]
+        hip_xz = root_xz + hip_off[side]
+        dx = hip_xz[:, [0, 2]] - ankle[:, [0, 2]]
+        horiz = np.minimum(np.linalg.norm(dx, axis=1), reach)
+        limits.append(ankle[:, 1] - hip_off[side][:, 1] + np.sqrt(reach**2 - horiz**2))
+    root_y = _softmin(limits, 0.006)
+    root = root_xz.copy()
+    root[:, 1] = root_y
+
+    local = {"Hips": pelvis_rot}
+    pelvis_world_pos = root
+
+    # Legs.
+    for side, prefix in ((0, "Left"), (1, "Right")):
+        ankle_target, foot_rot, toe_local, foot_yaw = feet[side]
+        hip = pelvis_world_pos + hip_off[side]
+        pole = _forward(foot_yaw) + 0.3 * _forward(root_h)
+        _, _, thigh, shin = _two_bone_ik(hip, ankle_target, pole)
+        thigh, shin = quat.unroll(thigh), quat.unroll(shin)
+        local[f"{prefix}UpLeg"] = quat.mul(quat.inv(pelvis_rot), thigh)
+        local[f"{prefix}Leg"] = quat.mul(quat.inv(thigh), shin)
+        local[f"{prefix}Foot"] = quat.mul(quat.inv(shin), foot_rot)
+        local[f"{prefix}Toe"] = toe_local
+
+    # Spine: undo most of the pelvis roll and lean, counter-rotate the shoulders.
+    thorax_yaw = s * np.radians(4.0 + (8.0 - 4.0) * g) * np.cos(two_pi_phi)
+    spine_yaw = 0.5 * (thorax_yaw - yaw_osc)
+    spine_q = quat.mul(quat.from_angle_y(spine_yaw), quat.mul(_rx(-0.4 * lean), _rz(-0.6 * roll)))
+    chest_q = quat.mul(quat.from_angle_y(spine_yaw), quat.mul(_rx(-0.2 * lean), _rz(-0.3 * roll)))
+    local["Spine"], local["Chest"] = spine_q, chest_q
+    chest_world = quat.mul(quat.mul(pelvis_rot, spine_q), chest_q)
+    neck_q = _rx(np.radians(-2.0) + 0.0 * t)
+    local["Neck"] = neck_q
+    neck_world = quat.mul(chest_world, neck_q)
+    # Head: face the heading, level, with a small nod in the gait and idle drift when standing.
+    nod = s * np.radians(2.0) * np.cos(2 * two_pi_phi) + (1 - s) * np.radians(2.0) * np.sin(
+        2 * np.pi * 0.13 * t + 2 * style.sway_phase
+    )
+    look = (1 - s) * np.radians(6.0) * np.sin(2 * np.pi * 0.07 * t + style.sway_phase)
+    head_world = quat.mul(quat.from_angle_y(root_h + look), _rx(nod + np.radians(3.0) * g * s))
+    local["Head"] = quat.mul(quat.inv(neck_world), head_world)
+
+    # Arms: hang 80 deg down from the T-pose, swing against the legs; elbows bend more running.
+    swing = s * (style.arm_swing + (0.6 - style.arm_swing) * g) * np.cos(two_pi_phi - 0.3)
+    hang = np.radians(80.0)
+    idle_arm = (1 - s) * np.radians(2.0) * np.sin(2 * np.pi * 0.21 * t + style.sway_phase)
+    elbow_base = np.radians(15.0) + g * s * np.radians(70.0)
+    for prefix, sgn in (("Left", 1.0), ("Right", -1.0)):
+        a = sgn * swing + np.radians(-4.0) + idle_arm
+        local[f"{prefix}Shoulder"] = quat.identity((n,))
+        local[f"{prefix}Arm"] = quat.mul(_rx(a), _rz(-sgn * hang))
+        bend = elbow_base + np.radians(12.0) * np.maximum(-a, 0.0) * (1 - g)
+        local[f"{prefix}ForeArm"] = quat.from_axis_angle(np.array([0.0, 1.0, 0.0]), -sgn * bend)
+        local[f"{prefix}Hand"] = _rz(-sgn * np.radians(8.0)) * np.ones((n, 1))
+
+    rotations = np.stack([np.broadcast_to(local[nm], (n, 4)) for nm in sk.names], axis=1)
+    rotations = quat.unroll(quat.normalize(rotations), axis=0)
+    positions = np.broadcast_to(sk.offsets, (n, sk.n_joints, 3)).copy()
+    positions[:, 0] = root
+    keep = slice(pad, n - pad)
+    return Clip(
+        skeleton=sk,
+        positions=positions[keep].copy(),
+        rotations=rotations[keep].copy(),
+        frame_time=1.0 / fps,
+        name=name,
+        source="",
+        source_fps=fps,
+    )
+
+
+def _style(rng: np.random.Generator) -> GaitStyle:
+    return GaitStyle(
+        walk_speed=1.3 * rng.uniform(0.93, 1.07),
+        run_speed=3.5 * rng.uniform(0.94, 1.06),
+        walk_cadence=0.9 * rng.uniform(0.95, 1.05),
+        run_cadence=1.4 * rng.uniform(0.95, 1.05),
+        step_width=rng.uniform(0.09, 0.11),
+        arm_swing=rng.uniform(0.3, 0.4),
+        phase0=rng.uniform(0.0, 1.0),
+        sway_phase=rng.uniform(0.0, 2 * np.pi),
+    )
+
+
+def _grid(duration: float, fps: float, pad_s: float = 2.5) -> tuple[np.ndarray, int]:
+    pad = int(round(pad_s * fps))
+    frames = int(round(duration * fps)) + 1
+    return (np.arange(frames + 2 * pad) - pad) / fps, pad
+
+
+# Clip plans: kind, count. Each draws its duration and timings from the seed.
+_PLAN = [("stand", 2), ("walk", 3), ("run", 2), ("turn-left", 2), ("turn-right", 2)]
+
+
+def _profiles(kind: str, variant: int, rng: np.random.Generator, fps: float):
+    """Time profiles for one clip: returns (Profiles, pad frames)."""
+    if kind == "stand":
+        t, pad = _grid(rng.uniform(5.0, 7.0), fps)
+        z = np.zeros_like(t)
+        return Profiles(t, z, z, z + rng.uniform(-0.2, 0.2)), pad
+    if kind == "walk":
+        duration = rng.uniform(6.0, 8.0)
+        t, pad = _grid(duration, fps)
+        acc = rng.uniform(1.0, 1.4)
+        # variant 0: stand, walk, stand; 1: walking, then stop; 2: stand, then walk on.
+        start = (0.5 if variant != 1 else -10.0)
+        stop = duration - 0.5 - acc if variant != 2 else duration + 10.0
+        s = _ramp(t, start, acc) * (1 - _ramp(t, stop, acc))
+        z = np.zeros_like(t)
+        return Profiles(t, s, z, z + rng.uniform(-0.3, 0.3)), pad
+    if kind == "run":
+        duration = rng.uniform(6.0, 7.5)
+        t, pad = _grid(duration, fps)
+        up, down = rng.uniform(0.9, 1.3), rng.uniform(0.9, 1.3)
+        g = _ramp(t, 1.0, up) * (1 - _ramp(t, duration - 1.0 - down, down))
+        return Profiles(t, np.ones_like(t), g, np.zeros_like(t) + rng.uniform(-0.3, 0.3)), pad
+    if kind in ("turn-left", "turn-right"):
+        duration = rng.uniform(5.0, 6.5)
+        t, pad = _grid(duration, fps)
+        turn = np.radians(rng.uniform(85.0, 100.0)) * (1.0 if kind == "turn-left" else -1.0)
+        length = rng.uniform(1.4, 2.0)
+        begin = 0.5 * (duration - length) + rng.uniform(-0.3, 0.3)
+        h0 = rng.uniform(-0.3, 0.3)
+        heading = h0 + turn * _smoothstep((t - begin) / length)
+        start = 0.4 if variant == 1 else -10.0
+        # Slow down by 12% through the turn.
+        slow = _ramp(t, begin - 0.3, 0.6) * (1 - _ramp(t, begin + length, 0.6))
+        s = _ramp(t, start, 1.1) * (1 - 0.12 * slow)
+        return Profiles(t, s, np.zeros_like(t), heading), pad
+    raise ValueError(f"unknown synthetic clip kind {kind!r}")
+
+
+def synth_clips(seed: int = 0, fps: float = 30.0) -> list[Clip]:
+    """The synthetic clip set: 2 stand, 3 walk, 2 run, 2 turn-left, 2 turn-right (30 fps default).
+
+    Names like "synth_walk_000". Deterministic for a seed; clips vary in speed, stride, duration
+    (4-8 s) and timing. All share the `humanoid()` skeleton.
+    """
+    rng = np.random.default_rng(seed)
+    clips = []
+    for kind, count in _PLAN:
+        for variant in range(count):
+            sub = np.random.default_rng(rng.integers(2**63))
+            profiles, pad = _profiles(kind, variant, sub, fps)
+            clips.append(_gait_clip(f"synth_{kind.replace('-', '_')}_{variant:03d}", profiles,
+                                    _style(sub), fps, pad))
+    return clips
+
+
+def write_synthetic_clips(folder: str | os.PathLike, seed: int = 0) -> list[Path]:
+    """Write synth_clips(seed) into `folder` as BVH files in meters; returns the paths."""
+    folder = Path(folder)
+    clips = synth_clips(seed)
+    return [write_bvh(clip, folder / f"{clip.name}.bvh", unit=SYNTH_UNIT) for clip in clips]
+
+
+def cache_root() -> Path:
+    """$SKULK_CACHE, else $XDG_CACHE_HOME/skulk, else ~/.cache/skulk."""
+    if os.environ.get("SKULK_CACHE"):
+        return Path(os.environ["SKULK_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "skulk"
+
+
+def default_clips_dir() -> Path:
+    """The synthetic clips folder (seed 0), written on first use and reused after.
+
+    <cache>/synthetic-clips/v<GENERATOR_VERSION>: a new generator version writes a new folder. The
+    folder is filled under a temporary name and renamed into place, so it is never seen half-written
+    (two processes racing both succeed; the loser's copy is discarded).
+    """
+    target = cache_root() / "synthetic-clips" / f"v{GENERATOR_VERSION}"
+    if target.is_dir():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    try:
+        write_synthetic_clips(tmp, seed=0)
+        try:
+            os.rename(tmp, target)
+        except OSError:
+            if not target.is_dir():
+                raise
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return target
+
+
+def foot_joints(skeleton: Skeleton) -> list[int]:
+    """Indices of the built-in humanoid's foot (ankle) joints, left then right."""
+    return [skeleton.index("LeftFoot"), skeleton.index("RightFoot")]
+
+
+__all__ = [
+    "GENERATOR_VERSION",
+    "SYNTH_UNIT",
+    "default_clips_dir",
+    "humanoid",
+    "synth_clips",
+    "write_synthetic_clips",
+]
