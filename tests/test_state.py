@@ -115,7 +115,7 @@ def test_predicted_state_extrapolates_crates_and_the_last_seen_enemy():
     # (The wall, 3 m to the agent's -X side, fills ring 2 sector 6 too.)
     assert np.flatnonzero(st[:24]).tolist() == [8, 22]
     now = current_state(spec, s, np.array([3.0, -1.5]), 0.0)
-    assert np.flatnonzero(now[:24]).tolist() == [22]  # the slider is not there yet
+    assert np.flatnonzero(now[:24]).tolist() == [0, 22]  # the slider just ahead, not at 1.5 m
     # Predicted positions beyond the wall's end (z > 3) are in the predicted enemy's sight only if
     # remembered: the enemy at (-6, 2) sees (2, 4.5) past the wall end at z = 3.
     pos = np.array([[[2.0, 4.5], [2.0, 0.0]], [[2.0, 4.5], [2.0, 0.0]]])  # (A=2, K=2, 2)
