@@ -1,12 +1,20 @@
 """Length units of BVH files: which unit a file is written in, detected from the figure's height.
 
 The rule (used when no --scale is given): compute the figure's height in file units (the largest
-vertical extent of its joints over up to 50 sampled frames), then pick the unit of UNITS that
-makes it closest to a 1.7 m human on a log scale. A standing human is 1.6-1.9 m, so this reads a
-height of 150-190 as centimeters (CMU cgspeed and Bandai Namco files: rest height ~153-175),
-1.5-1.9 as meters, 1500-1900 as millimeters, 60-75 as inches. The log-scale midpoint between
-neighbouring units is the boundary, e.g. a height of 1.7 / sqrt(0.01 * 0.1) ~ 54 separates
-centimeters from decimeters. Children or animals far from human size need an explicit --scale.
+vertical extent of its joints and End Sites over up to 50 sampled frames), then pick the unit of
+UNITS that makes it closest to a 1.7 m human on a log scale. A standing human is 1.6-1.9 m, so
+CMU cgspeed and Bandai Namco files (heights ~150-175) read as centimeters. The boundary between
+two neighbouring units a < b is the height 1.7 / sqrt(a * b) file units, which gives:
+
+    height in file units   unit     the figure in meters
+    above 537              mm       above 0.54
+    107 - 537              cm       1.07 - 5.4
+    34 - 107               in       0.86 - 2.7
+    9.7 - 34               dm       0.97 - 3.4
+    3.1 - 9.7              ft       0.94 - 3.0
+    below 3.1              m        below 3.1
+
+Children, animals or props far from human size may need an explicit --scale.
 """
 
 from __future__ import annotations
