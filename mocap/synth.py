@@ -5,7 +5,7 @@ How a clip is made (all arrays over frames, no per-frame loop):
 1. Time profiles: speed envelope s(t) in [0, 1] (0 = standing), walk-to-run blend g(t),
    heading h(t).
 2. A gait phase phi(t) = integral of the stride frequency; footstep k (left when k is even) starts
-   its stance at phase k/2 and holds it for a duty fraction beta (walk 0.62: double support;
+   its stance at phase k/2 and holds it for a duty fraction beta (walk 0.6: double support;
    run 0.36: flight phase). Each footstep is planted where the planned path is at mid-stance,
    half a hip width to its side, and stays there: the foot rolls heel -> flat -> ball about a
    fixed contact point, so it does not slide.
@@ -76,6 +76,15 @@ SHIN = 0.43
 ANKLE_HEIGHT = 0.08  # ankle above the ground with the foot flat (0.43 + 0.43 + 0.08 + 0.06 = 1.0)
 HEEL_BACK = 0.06  # heel contact behind the ankle
 BALL_FORWARD = 0.13  # ball of the foot (toe joint) ahead of the ankle
+# Hip-ankle distance as a fraction of the leg's length: standing (knees ~7 deg) and the most a
+# gait may use (knees ~4 deg); the IK never stretches past 0.9999.
+STAND_REACH = 0.9975
+GAIT_REACH = 0.9995
+WALK_DUTY = 0.6  # fraction of a stride a foot is on the ground
+RUN_DUTY = 0.36
+# Where in its stance (fraction) a footstep is under the pelvis.
+OVER_WALK = 0.4
+OVER_RUN = 0.45
 
 
 def humanoid() -> Skeleton:
@@ -98,7 +107,7 @@ class GaitStyle:
 
     walk_speed: float = 1.3  # m/s
     run_speed: float = 3.5  # m/s
-    walk_cadence: float = 0.9  # strides/s (two steps)
+    walk_cadence: float = 0.95  # strides/s (two steps)
     run_cadence: float = 1.4  # strides/s
     step_width: float = 0.10  # half the lateral distance between the feet while walking, m
     arm_swing: float = 0.35  # rad, walking
@@ -114,6 +123,11 @@ class Profiles:
     s: np.ndarray  # speed envelope: 0 standing, 1 full gait speed
     g: np.ndarray  # walk (0) to run (1)
     heading: np.ndarray  # planned heading, rad
+
+
+def _duty(g: np.ndarray) -> np.ndarray:
+    """Stance fraction of the stride for a walk (g = 0) to run (g = 1) blend."""
+    return WALK_DUTY + (RUN_DUTY - WALK_DUTY) * g
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:
@@ -167,11 +181,11 @@ def _two_bone_ik(hip: np.ndarray, target: np.ndarray, pole: np.ndarray):
     """Knee (..., 3), thigh and shin world rotations (..., 4) reaching `target` from `hip`.
 
     The knee bends toward `pole` (the foot's forward direction); an unreachable target is pulled
-    in along the hip-target line to 0.9995 of the leg's length.
+    in along the hip-target line to 0.9999 of the leg's length.
     """
     d = target - hip
     dist = np.linalg.norm(d, axis=-1, keepdims=True)
-    reach = 0.9995 * (THIGH + SHIN)
+    reach = 0.9999 * (THIGH + SHIN)
     d = d * np.minimum(1.0, reach / np.maximum(dist, 1e-9))
     dist = np.minimum(dist, reach)
     u = d / dist
@@ -185,26 +199,48 @@ def _two_bone_ik(hip: np.ndarray, target: np.ndarray, pole: np.ndarray):
     return knee, ankle, thigh, shin
 
 
-def _feet(phi, t_of_phase, profiles: Profiles, style: GaitStyle, path_at):
-    """Footsteps and per-frame foot poses.
+@dataclass(frozen=True)
+class Footsteps:
+    """The footstep plan: footstep k (left when k is even) is on the ground for phases
+    [k/2, k/2 + beta_k) with its foot flat at `plant`; all arrays (K,) or (K, 3)."""
+
+    k0: int  # index of the first footstep
+    beta: np.ndarray  # stance fraction of the stride
+    over: np.ndarray  # phase at which the pelvis passes over the plant
+    centre: np.ndarray  # planned path point at that phase (m)
+    heading: np.ndarray  # planned heading there (rad)
+    plant: np.ndarray  # ground point under the flat ankle (m)
+    yaw: np.ndarray  # foot heading (rad)
+    width: np.ndarray  # lateral distance of the plant from the path (m)
+    g: np.ndarray  # walk-to-run blend at the footstep
+    s: np.ndarray  # speed envelope at the footstep
+
+
+def _footsteps(phi, t_of_phase, profiles: Profiles, style: GaitStyle, path_at) -> Footsteps:
+    """Plan footsteps covering the phases phi (N,): each plants where the path will be when the
+    pelvis passes over it (early in stance for a walk: the foot lands close and pushes off far
+    behind, as people do)."""
+    k0 = int(2 * np.floor(phi.min())) - 4
+    k = np.arange(k0, int(2 * np.ceil(phi.max())) + 6)
+    g_k = np.interp(t_of_phase(k / 2.0), profiles.t, profiles.g)
+    beta = _duty(g_k)
+    over = k / 2.0 + beta * (OVER_WALK + (OVER_RUN - OVER_WALK) * g_k)
+    centre, h_k = path_at(t_of_phase(over))
+    width = style.step_width + (0.05 - style.step_width) * g_k
+    sign = np.where(k % 2 == 0, 1.0, -1.0)
+    plant = centre + (sign * width)[:, None] * _left(h_k)
+    yaw = h_k + sign * np.radians(6.0)  # toes turned slightly out
+    s_k = np.interp(t_of_phase(over), profiles.t, profiles.s)
+    return Footsteps(k0, beta, over, centre, h_k, plant, yaw, width, g_k, s_k)
+
+
+def _feet(phi, steps: Footsteps, style: GaitStyle):
+    """Per-frame foot poses from the footstep plan.
 
     Returns per side (0 left, 1 right): ankle targets (N, 3), foot world rotations (N, 4),
     toe local rotations (N, 4), foot yaw (N,).
     """
-    t, g = profiles.t, profiles.g
-    k_lo = int(2 * np.floor(phi.min())) - 4
-    k_hi = int(2 * np.ceil(phi.max())) + 6
-    k = np.arange(k_lo, k_hi)
-    side = k % 2  # 0 left, 1 right
-    start = k / 2.0
-    g_k = np.interp(t_of_phase(start), t, g)
-    beta = 0.62 + (0.36 - 0.62) * g_k
-    mid_t = t_of_phase(start + beta / 2)
-    centre, h_k = path_at(mid_t)
-    width = style.step_width + (0.05 - style.step_width) * g_k
-    sign = np.where(side == 0, 1.0, -1.0)
-    plant = centre + (sign * width)[:, None] * _left(h_k)
-    yaw = h_k + sign * np.radians(6.0)  # toes turned slightly out
+    k_lo, beta, plant, yaw, g_k = steps.k0, steps.beta, steps.plant, steps.yaw, steps.g
     # Step length of each footstep's own foot (from the previous and to the next plant).
     prev_len = np.linalg.norm(plant - np.roll(plant, 2, axis=0), axis=1)
     next_len = np.linalg.norm(np.roll(plant, -2, axis=0) - plant, axis=1)
@@ -280,9 +316,8 @@ def _gait_clip(name: str, profiles: Profiles, style: GaitStyle, fps: float, pad:
     n = len(t)
     speed = s * (style.walk_speed + (style.run_speed - style.walk_speed) * g)
     cadence = (style.walk_cadence + (style.run_cadence - style.walk_cadence) * g) * (0.6 + 0.4 * s)
-    phi = style.phase0 + np.concatenate([[0.0], np.cumsum(0.5 * (cadence[1:] + cadence[:-1]) * dt)])
-    phi -= phi[pad]  # phase0 at t = 0
-    phi += style.phase0
+    phi = np.concatenate([[0.0], np.cumsum(0.5 * (cadence[1:] + cadence[:-1]) * dt)])
+    phi += style.phase0 - phi[pad]  # phase0 at t = 0
 
     def t_of_phase(ph):
         return np.interp(ph, phi, t)
@@ -296,19 +331,16 @@ def _gait_clip(name: str, profiles: Profiles, style: GaitStyle, fps: float, pad:
         p = np.stack([np.interp(tq, t, path[:, c]) for c in range(3)], axis=-1)
         return p, np.interp(tq, t, h)
 
-    feet = _feet(phi, t_of_phase, profiles, style, path_at)
+    steps = _footsteps(phi, t_of_phase, profiles, style, path_at)
+    feet = _feet(phi, steps, style)
 
     # Pelvis: through the footsteps in phase, swaying toward the stance foot.
-    k_lo = int(2 * np.floor(phi.min())) - 4
-    k_hi = int(2 * np.ceil(phi.max())) + 6
-    k = np.arange(k_lo, k_hi)
-    g_k = np.interp(t_of_phase(k / 2.0), t, g)
-    beta = 0.62 + (0.36 - 0.62) * g_k
-    mid_phase = k / 2.0 + beta / 2
-    centre, h_k = path_at(t_of_phase(mid_phase))
-    width = style.step_width + (0.05 - style.step_width) * g_k
-    sway = (0.3 + (0.1 - 0.3) * g_k) * width * np.where(k % 2 == 0, 1.0, -1.0)
-    through = centre + sway[:, None] * _left(h_k)
+    sign = np.where((np.arange(len(steps.beta)) + steps.k0) % 2 == 0, 1.0, -1.0)
+    # (Scaled by speed: at rest the phase runs on but nothing may move.)
+    sway = (0.3 + (0.1 - 0.3) * steps.g) * steps.width * sign * steps.s
+    through = steps.centre + sway[:, None] * _left(steps.heading)
+    mid_phase = steps.over
+    h_k = steps.heading
     root_xz = PchipInterpolator(mid_phase, through, axis=0)(phi)
     root_h = PchipInterpolator(mid_phase, np.unwrap(h_k))(phi)
     # Idle weight shift while standing, fading out with speed.
@@ -326,13 +358,15 @@ def _gait_clip(name: str, profiles: Profiles, style: GaitStyle, fps: float, pad:
     # Pelvis height: soft minimum of a nominal height and what each leg can reach.
     hip_idx = [sk.index("LeftUpLeg"), sk.index("RightUpLeg")]
     hip_off = [quat.mul_vec(pelvis_rot, sk.offsets[j]) for j in hip_idx]
-    stand_h = ANKLE_HEIGHT + 0.985 * (THIGH + SHIN) - sk.offsets[hip_idx[0], 1]
-    # Running: lowest at mid-stance (phase beta/2 and 0.5 + beta/2), highest in flight.
-    run_mid = 0.5 * (0.62 + (0.36 - 0.62) * g)
+    stand_h = ANKLE_HEIGHT + STAND_REACH * (THIGH + SHIN) - sk.offsets[hip_idx[0], 1]
+    run_mid = 0.5 * _duty(g)
     run_bob = np.cos(4 * np.pi * (phi - run_mid))
-    nominal = stand_h - s * ((1 - g) * 0.012 + g * (0.07 + 0.035 * run_bob))
-    nominal -= (1 - s) * 0.004 * (1 + np.sin(2 * np.pi * 0.27 * t))
-    reach = 0.995 * (THIGH + SHIN)
+    # Walking: highest as the pelvis passes over the stance foot (the legs' reach adds the dip
+    # of double support). Running: lowest at mid-stance (phase beta/2 and 0.5 + beta/2).
+    walk_bob = np.cos(4 * np.pi * (phi - _duty(g) * OVER_WALK))
+    nominal = stand_h - s * ((1 - g) * (0.03 - 0.01 * walk_bob) + g * (0.07 + 0.035 * run_bob))
+    nominal -= (1 - s) * 0.001 * (1 + np.sin(2 * np.pi * 0.27 * t))
+    reach = GAIT_REACH * (THIGH + SHIN)
     limits = [nominal]
     for side in (0, 1):
         ankle = feet[side][0]
@@ -340,7 +374,7 @@ def _gait_clip(name: str, profiles: Profiles, style: GaitStyle, fps: float, pad:
         dx = hip_xz[:, [0, 2]] - ankle[:, [0, 2]]
         horiz = np.minimum(np.linalg.norm(dx, axis=1), reach)
         limits.append(ankle[:, 1] - hip_off[side][:, 1] + np.sqrt(reach**2 - horiz**2))
-    root_y = _softmin(limits, 0.006)
+    root_y = _softmin(limits, 0.002)
     root = root_xz.copy()
     root[:, 1] = root_y
 
