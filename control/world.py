@@ -90,15 +90,11 @@ class Track:
         for at, to, duration in sorted(moves, key=lambda m: m[0]):
             if not duration > 0:
                 raise ConfigError(f"push at {at} s: duration must be > 0 s, got {duration}")
-            if at <= times[-1] and len(times) > 1:
+            if at < times[-1]:
                 raise ConfigError(f"push at {at} s starts before the previous push has ended")
-            if at > times[-1]:
+            if at > times[-1]:  # at rest until the push starts
                 times.append(float(at))
                 pts.append(pts[-1])
-            elif at < 0:
-                raise ConfigError(f"push at {at} s: time must be >= 0")
-            else:  # a push starting at t = 0 replaces the initial rest key
-                times[-1] = float(at)
             times.append(float(at + duration))
             pts.append(tuple(map(float, to)))
         return cls.keyframes(times, pts, [heading] * len(pts), "clamp")
