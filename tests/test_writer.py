@@ -147,3 +147,14 @@ def test_angle_tracks_are_continuous(tmp_path):
     assert np.abs(np.diff(yrot)).max() < 10.0
     assert yrot[-1] - yrot[0] == pytest.approx(720.0, abs=1e-3)
     assert fk_gap(clip, read_bvh(write_bvh(clip, tmp_path / "spin.bvh"))) < TOL
+
+
+@pytest.mark.parametrize("unit", ["m", "cm"])
+def test_round_trip_synthetic_clips(tmp_path, unit):
+    from mocap.synth import synth_clips
+
+    for clip in synth_clips(seed=0):
+        back = read_bvh(write_bvh(clip, tmp_path / f"{clip.name}.bvh", unit=unit))
+        assert fk_gap(clip, back) < TOL, clip.name
+        assert back.skeleton.channels == clip.skeleton.channels
+        assert back.frame_time == clip.frame_time  # 1/30 exactly, not 0.0333333
