@@ -42,6 +42,7 @@ _SCHEMA: dict[str, tuple[str, tuple]] = {
     "edge_kind": ("iu", ("E",)),
     "edge_cost": ("f", ("E",)),
     "edge_offset_1s": ("f", ("E", 3)),
+    "edge_align": ("f", ("E", 3)),
     "node_clip": ("iu", ("V",)),
     "node_frame": ("iu", ("V",)),
     "node_out_ptr": ("iu", ("V1",)),
@@ -59,7 +60,9 @@ _FIELDS = [k for k in _SCHEMA if not k.startswith(("skel_", "info_"))]
 
 def save_graph(path: str | os.PathLike, g: MotionGraph) -> Path:
     """Write `g` to `path` atomically as a version-1 "graph" artifact."""
-    arrays = {k: np.asarray(getattr(g, k)) for k in _FIELDS}
+    arrays = {k: np.asarray(getattr(g, k)) for k in _FIELDS if k != "edge_align"}
+    align = g.edge_align if g.edge_align is not None else np.zeros((g.n_edges, 3))
+    arrays["edge_align"] = np.asarray(align, dtype=float)
     s = g.skeleton
     arrays.update(
         skel_names=np.array(s.names, dtype=str),

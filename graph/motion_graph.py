@@ -25,6 +25,7 @@ Data layout (numpy arrays; N frames, J joints, V nodes, E edges, C source clips)
 - Branch annotations: `edge_offset_1s (E, 3)` is (dx, dz, dyaw) of the root one second after the
   first frame of edge e (following e, then default successors), in the local frame of e's first
   frame; all alternatives at a node share that frame. `branch_nodes`: nodes with 2+ out-edges.
+- `edge_align (E, 3)`: (theta, x0, z0) of each transition's target alignment (0 for segments).
 - Per frame: `frame_edge`, `frame_clip`, `frame_clip_frame` (-1 for blended frames).
 - Per clip: `clip_names`, `clip_kinds` (standing, walk, turn, run, other), `clip_frames`.
 """
@@ -115,6 +116,9 @@ class MotionGraph:
     clip_names: np.ndarray  # (C,) str
     clip_kinds: np.ndarray  # (C,) str
     clip_frames: np.ndarray  # (C,) int64 frames of each source clip (after resampling)
+    # (E, 3) (theta rad, x0 m, z0 m) moving a transition's target clip onto its source window;
+    # zeros for segments. None on graphs made by hand (saved as zeros).
+    edge_align: np.ndarray | None = None
     info: dict = field(default_factory=dict)  # scalar build facts (float), saved with the graph
 
     @property

@@ -1,0 +1,46 @@
+"""Branch points: where each alternative takes the root one second later (local frame)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .motion_graph import SEGMENT, MotionGraph, apply_delta
+
+
+def default_edges(g: MotionGraph) -> np.ndarray:
+    """(V,) per node the clip-continuation out-edge when there is one, else its first out-edge."""
+    ptr = g.node_out_ptr
+    has_out = ptr[1:] > ptr[:-1]
+    out = np.full(g.n_nodes, -1, dtype=np.int64)
+    out[has_out] = g.node_out_edges[ptr[:-1][has_out]]
+    seg = np.flatnonzero(g.edge_kind == SEGMENT)
+    out[g.edge_src[seg]] = seg  # a node has at most one clip-continuation out-edge
+    return out
+
+
+def next_default_frame(g: MotionGraph) -> np.ndarray:
+    """(N,) store index of the frame played after each frame when every choice is the default."""
+    nxt = np.arange(1, g.n_frames + 1, dtype=np.int64)
+    last = g.edge_start + g.edge_len - 1
+    nxt[last] = g.edge_start[g.node_default_edge[g.edge_dst]]
+    return nxt
+
+
+def offsets_after(g: MotionGraph, seconds: float = 1.0) -> np.ndarray:
+    """(E, 3) (dx, dz, dyaw) after `seconds` from each edge's first frame, in its local frame."""
+    steps = int(round(seconds * g.fps))
+    nxt = next_default_frame(g)
+    f = g.edge_start.copy()
+    state = np.zeros((g.n_edges, 3))
+    for _ in range(steps):  # vectorized over edges; the loop is over the second's frames
+        state = apply_delta(state, g.frame_delta[f])
+        f = nxt[f]
+    return state
+
+
+def annotate(g: MotionGraph, seconds: float = 1.0) -> MotionGraph:
+    """Fill node_default_edge, edge_offset_1s and branch_nodes of `g` (in place; returns g)."""
+    g.node_default_edge = default_edges(g)
+    g.edge_offset_1s = offsets_after(g, seconds)
+    g.branch_nodes = np.flatnonzero(np.diff(g.node_out_ptr) >= 2).astype(np.int64)
+    return g
