@@ -1,0 +1,277 @@
+"""The trained controller (the `controller.npz` artifact) and two baselines that need no training.
+
+    ctl = Controller.from_training(result)          # a TrainResult of control.training.train
+    ctl.save("controller.npz"); ctl = Controller.load("controller.npz", graph=sim)
+    ctl.alpha(states)                               # (Q, P) alpha(s) by Eq. 3-4
+    ctl.decide(simulation, idx)                     # run-time choice at branch points (greedy)
+    out = ctl.run(sim, scene, n_frames=2000)        # a whole evaluation run (control.simulate)
+
+Kinds: "learned" (sample states and their best alphas in an Eq. 3-4 interpolator),
+"greedy-path" (greedy path following: alpha = 0 except alpha_n = -1, i.e. take the alternative
+whose predicted position one second ahead is closest to the waypoint), "random" (a random walk).
+The artifact stores plain arrays (no pickle): states (M, D), alphas (M, P), scores (M,), the state
+layout (mode, ring edges, sectors), the interpolator's k (-1 = all) and eps, the training settings
+as JSON, and the sha256 checksum of the motion graph it was trained on; `load(..., graph=...)`
+refuses a controller made for another graph with a clear one-line error.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mocap.artifacts import load_npz, save_npz
+from mocap.errors import ArtifactError, ConfigError
+
+from .interpolator import InverseDistanceInterpolator
+from .reward import RewardWeights
+from .simulate import (
+    InterpolatedChooser,
+    RandomChooser,
+    RolloutResult,
+    SimGraph,
+    Simulation,
+    choose_by_goodness,
+    run,
+)
+from .state import MODES, StateSpec
+
+KIND = "controller"
+VERSION = 1
+KINDS = ("learned", "greedy-path", "random")
+
+
+@dataclass
+class Controller:
+    """A controller for one motion graph: see the module docstring.
+
+    states (M, D) sample states, alphas (M, P = D + 1) their control parameters, scores (M,) the
+    best discounted score of each; spec: the state layout; k / eps of the interpolator.
+    """
+
+    spec: StateSpec
+    states: np.ndarray
+    alphas: np.ndarray
+    scores: np.ndarray
+    graph_checksum: str = ""
+    kind: str = "learned"
+    k: int | None = None
+    eps: float = 1e-6
+    settings_json: str = "{}"
+    seed: int = 0
+    interpolator: InverseDistanceInterpolator = field(init=False, repr=False)
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ConfigError(
+                f"controller kind must be one of {', '.join(KINDS)}, got {self.kind!r}"
+            )
+        self.states = np.asarray(self.states, dtype=float)
+        self.alphas = np.asarray(self.alphas, dtype=float)
+        self.scores = np.asarray(self.scores, dtype=float)
+        d = self.spec.dim
+        if self.states.ndim != 2 or self.states.shape[1] != d:
+            raise ConfigError(f"controller states must be (M, {d}), got {self.states.shape}")
+        if self.alphas.shape != (len(self.states), d + 1):
+            raise ConfigError(f"controller alphas must be (M, {d + 1}), got {self.alphas.shape}")
+        self.interpolator = InverseDistanceInterpolator(self.k, self.eps).fit(
+            self.states, self.alphas
+        )
+
+    @property
+    def name(self) -> str:
+        return {"learned": self.spec.mode, "greedy-path": "greedy path", "random": "random walk"}[
+            self.kind
+        ]
+
+    @classmethod
+    def from_training(cls, result, k: int | None = None, eps: float = 1e-6) -> Controller:
+        """The controller of a complete control.training.TrainResult."""
+        if not result.complete:
+            raise ConfigError(
+                f"training is incomplete: {int(result.done.sum())} of {len(result.done)} states"
+            )
+        return cls(
+            result.settings.spec,
+            result.states,
+            result.alphas,
+            result.scores,
+            result.graph_checksum,
+            "learned",
+            k,
+            eps,
+            result.settings.to_json(),
+            result.settings.seed,
+        )
+
+    def alpha(self, states: np.ndarray) -> np.ndarray:
+        """alpha(s) (Q, P) for states (Q, D) (Eq. 3-4)."""
+        return self.interpolator.predict(states)
+
+    def chooser(self, rng: np.random.Generator | None = None, temperature: float | None = None):
+        """A chooser for control.simulate: greedy by default (the run-time rule)."""
+        if self.kind == "random":
+            return RandomChooser(rng if rng is not None else np.random.default_rng(self.seed))
+        if self.kind == "greedy-path":
+            a = self.alphas[0]
+            return lambda sim, alts: choose_by_goodness(a, alts, temperature, rng)
+        return InterpolatedChooser(self.interpolator, temperature, rng)
+
+    def decide(self, simulation: Simulation, idx: np.ndarray) -> np.ndarray:
+        """Choose for agents idx (m,) waiting at branch points of `simulation` and apply it;
+        returns the chosen edge ids (m,). Greedy: the largest f of Eq. 2 with alpha(s_t)."""
+        alts = simulation.alternatives(idx)
+        k = self.chooser()(simulation, alts)
+        simulation.choose(idx, k)
+        return alts.edges[np.arange(len(idx)), k]
+
+    def check_graph(self, graph, where: str = "controller") -> None:
+        """Raise ArtifactError unless `graph` (SimGraph, MotionGraph or checksum) is the one
+        this controller was trained on (baselines fit any graph)."""
+        if self.kind != "learned" or graph is None:
+            return
+        if isinstance(graph, str):
+            checksum = graph
+        elif isinstance(graph, SimGraph):
+            checksum = graph.checksum
+        else:
+            from .simulate import graph_checksum
+
+            checksum = graph_checksum(graph)
+        if checksum != self.graph_checksum:
+            raise ArtifactError(
+                where,
+                "controller was trained on a different motion graph "
+                f"(checksum {self.graph_checksum[:12]}, this graph {checksum[:12]}); retrain it",
+            )
+
+    def run(
+        self,
+        sim: SimGraph,
+        scene,
+        n_frames: int | None = None,
+        *,
+        node: int | np.ndarray | None = None,
+        n_agents: int = 1,
+        weights: RewardWeights = RewardWeights(),  # noqa: B008 (frozen dataclass)
+        replan_every: float = 0.5,
+        record: bool = True,
+        rng: np.random.Generator | None = None,
+    ) -> RolloutResult:
+        """Run greedily in a control.scenes.Scene from its start (n_frames default: the scene's).
+
+        node: start node(s) (default: the first branch node)."""
+        self.check_graph(sim)
+        if node is None:
+            node = int(sim.branch_nodes[0]) if len(sim.branch_nodes) else 0
+        root = np.array([scene.start[0], scene.start[1], scene.start_heading], dtype=float)
+        s = Simulation(
+            sim,
+            scene.world,
+            self.spec,
+            scene.target,
+            root,
+            node,
+            n_agents,
+            0.0,
+            weights,
+            replan_every,
+        )
+        return run(s, self.chooser(rng), int(n_frames or scene.frames), 1.0, record)
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the controller.npz artifact atomically."""
+        return save_npz(
+            path,
+            KIND,
+            VERSION,
+            {
+                "kind": np.array(self.kind),
+                "states": self.states,
+                "alphas": self.alphas,
+                "scores": self.scores,
+                "state_mode": np.array(self.spec.mode),
+                "ring_edges": np.asarray(self.spec.ring_edges, dtype=float),
+                "sectors": np.array(self.spec.sectors, dtype=np.int64),
+                "state_names": np.array(self.spec.names, dtype=str).reshape(-1),
+                "k": np.array(-1 if self.k is None else self.k, dtype=np.int64),
+                "eps": np.array(self.eps),
+                "settings": np.array(self.settings_json),
+                "graph_checksum": np.array(self.graph_checksum),
+                "seed": np.array(self.seed, dtype=np.int64),
+            },
+        )
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, graph=None) -> Controller:
+        """Read and validate controller.npz; with `graph` (SimGraph, MotionGraph or checksum),
+        also check that it is the graph the controller was trained on."""
+        req = (
+            "kind",
+            "states",
+            "alphas",
+            "scores",
+            "state_mode",
+            "ring_edges",
+            "sectors",
+            "k",
+            "eps",
+            "settings",
+            "graph_checksum",
+            "seed",
+        )
+        d = load_npz(path, KIND, VERSION, req)
+        p = str(path)
+        mode = str(d["state_mode"])
+        if mode not in MODES:
+            raise ArtifactError(p, f"unknown state mode {mode!r}")
+        try:
+            spec = StateSpec(mode, tuple(float(x) for x in d["ring_edges"]), int(d["sectors"]))
+        except (ConfigError, TypeError, ValueError) as exc:
+            raise ArtifactError(p, f"bad state layout: {exc}") from None
+        for name in ("states", "alphas", "scores"):
+            a = d[name]
+            if a.dtype.kind not in "fiu" or not np.all(np.isfinite(a)):
+                raise ArtifactError(p, f"controller array {name!r} is not finite numbers")
+        k = int(d["k"])
+        try:
+            ctl = cls(
+                spec,
+                d["states"],
+                d["alphas"],
+                d["scores"],
+                str(d["graph_checksum"]),
+                str(d["kind"]),
+                None if k < 0 else k,
+                float(d["eps"]),
+                str(d["settings"]),
+                int(d["seed"]),
+            )
+        except ConfigError as exc:
+            raise ArtifactError(p, f"corrupt controller: {exc}") from None
+        ctl.check_graph(graph, p)
+        return ctl
+
+
+def greedy_path_following(spec: StateSpec | None = None) -> Controller:
+    """The baseline with the distance term only: alpha = (0, ..., 0, -1) in every state."""
+    spec = spec or StateSpec()
+    a = np.zeros((1, spec.dim + 1))
+    a[0, -1] = -1.0
+    return Controller(spec, np.zeros((1, spec.dim)), a, np.zeros(1), kind="greedy-path")
+
+
+def random_walk(spec: StateSpec | None = None, seed: int = 0) -> Controller:
+    """The baseline that picks uniformly among the alternatives at every branch point."""
+    spec = spec or StateSpec()
+    return Controller(
+        spec,
+        np.zeros((1, spec.dim)),
+        np.zeros((1, spec.dim + 1)),
+        np.zeros(1),
+        kind="random",
+        seed=seed,
+    )

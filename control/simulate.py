@@ -1,0 +1,580 @@
+"""Batched lock-step rollouts of agents over the motion graph in one world.
+
+All A agents of a `Simulation` share one world, one clock and one planner; each has its own place
+in the motion graph, root (x, z, heading) and memory of the last enemy it saw. One frame costs one
+`world.at(t)`, one shared `Navigator.update`, and a handful of (A, ...) numpy operations; agents
+that reach a branch point on this frame are selected by a mask and decided together, never one
+by one.
+
+Frame semantics (graph.motion_graph): an agent either plays store frame `frame[a]` or waits at
+node `node[a]` (frame -1) for a choice. At a node its root is the pose every out-edge starts with,
+so choosing edge e sets frame = edge_start[e] without moving. Per frame j (time t0 + j / fps):
+
+1. `observe()`: snapshot, waypoints (replanned every `replan_every` s), enemy memory; agents at a
+   node with one out-edge take it;
+2. the agents still at a node (branch points) choose: `alternatives(idx)` predicts for each
+   alternative the root one second ahead (edge_offset_1s), the state s_{t+1} there in the world
+   extrapolated one second (control.state.predicted_state), and ||y - p|| to the current waypoint;
+   a chooser picks one, `choose(idx, k)` applies it;
+3. `advance()`: the reward of Eq. 1 at the current roots, then every root moves by its frame's
+   delta and agents that finished an edge wait at its end node.
+
+    sim = SimGraph.from_graph(load_graph("graph.npz"))
+    out = rollout(sim, world, spec, AlphaChooser(alphas, temperature=0.05, rng=rng),
+                  target=(10, 0), root=(0, 0, 0), node=start_node, n_agents=3000, n_frames=120)
+    out.score   # (A,) sum_j gamma^j r_j (Eq. 1, discounted as in section 5)
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from mocap.errors import ConfigError
+
+from .planner import Navigator
+from .reward import RewardTerms, RewardWeights, combine, reward_terms
+from .sight import nearest_seen_enemy
+from .state import StateSpec, current_state, predicted_state
+from .value import goodness, greedy_choice, stochastic_choice
+
+
+@dataclass(frozen=True, eq=False)
+class SimGraph:
+    """The arrays of a motion graph a rollout needs (N frames, V nodes, K = max out-degree).
+
+    frame_delta (N, 3) (dx, dz, dyaw) to the next frame played, in the frame's heading frame;
+    frame_next (N,) next store frame of the same edge, -1 after an edge's last frame;
+    frame_node (N,) the node the frame's edge arrives at; alt_edge (V, K) out-edges padded with -1;
+    alt_start (V, K) their first store frame; alt_offset (V, K, 3) root one second along each
+    (edge_offset_1s); n_alts (V,); branch_nodes (B,); checksum of the source graph.
+    """
+
+    fps: float
+    frame_delta: np.ndarray
+    frame_next: np.ndarray
+    frame_node: np.ndarray
+    alt_edge: np.ndarray
+    alt_start: np.ndarray
+    alt_offset: np.ndarray
+    n_alts: np.ndarray
+    branch_nodes: np.ndarray
+    checksum: str
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.alt_edge.shape[0])
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.frame_delta.shape[0])
+
+    @property
+    def max_alternatives(self) -> int:
+        return int(self.alt_edge.shape[1])
+
+    @classmethod
+    def from_arrays(
+        cls,
+        fps: float,
+        frame_delta: np.ndarray,
+        edge_start: np.ndarray,
+        edge_len: np.ndarray,
+        edge_dst: np.ndarray,
+        edge_offset_1s: np.ndarray,
+        node_out_ptr: np.ndarray,
+        node_out_edges: np.ndarray,
+        checksum: str | None = None,
+    ) -> SimGraph:
+        """From the MotionGraph layout (graph.motion_graph); checksum defaults to these arrays."""
+        frame_delta = np.asarray(frame_delta, dtype=float)
+        edge_start = np.asarray(edge_start, dtype=np.int64)
+        edge_len = np.asarray(edge_len, dtype=np.int64)
+        edge_dst = np.asarray(edge_dst, dtype=np.int64)
+        ptr = np.asarray(node_out_ptr, dtype=np.int64)
+        out = np.asarray(node_out_edges, dtype=np.int64)
+        n = len(frame_delta)
+        v = len(ptr) - 1
+        n_alts = np.diff(ptr)
+        if v < 1 or n_alts.min() < 1:
+            raise ConfigError("motion graph: every node needs an out-edge (prune the graph first)")
+        frame_next = np.arange(1, n + 1, dtype=np.int64)
+        frame_node = np.full(n, -1, dtype=np.int64)
+        last = edge_start + edge_len - 1
+        frame_next[last] = -1
+        for e in range(len(edge_start)):  # once per graph, E small
+            frame_node[edge_start[e] : last[e] + 1] = edge_dst[e]
+        k = int(n_alts.max())
+        col = np.arange(k)
+        valid = col[None, :] < n_alts[:, None]
+        pos = np.minimum(ptr[:-1, None] + col[None, :], len(out) - 1)
+        alt_edge = np.where(valid, out[pos], -1)
+        safe = np.maximum(alt_edge, 0)
+        alt_start = np.where(valid, edge_start[safe], -1)
+        alt_offset = np.where(valid[..., None], np.asarray(edge_offset_1s, dtype=float)[safe], 0.0)
+        if checksum is None:
+            h = hashlib.sha256()
+            for a in (frame_delta, edge_start, edge_len, edge_dst, edge_offset_1s, ptr, out):
+                h.update(np.ascontiguousarray(a).tobytes())
+            checksum = h.hexdigest()
+        return cls(
+            float(fps),
+            frame_delta,
+            frame_next,
+            frame_node,
+            alt_edge,
+            alt_start,
+            alt_offset,
+            n_alts,
+            np.flatnonzero(n_alts >= 2),
+            checksum,
+        )
+
+    @classmethod
+    def from_graph(cls, g) -> SimGraph:
+        """From a graph.motion_graph.MotionGraph (checksum: `graph_checksum(g)`)."""
+        return cls.from_arrays(
+            g.fps,
+            g.frame_delta,
+            g.edge_start,
+            g.edge_len,
+            g.edge_dst,
+            g.edge_offset_1s,
+            g.node_out_ptr,
+            g.node_out_edges,
+            checksum=graph_checksum(g),
+        )
+
+
+def graph_checksum(g) -> str:
+    """sha256 hex digest of a MotionGraph's arrays (what a controller was trained on)."""
+    h = hashlib.sha256()
+    for name in (
+        "frame_delta",
+        "edge_src",
+        "edge_dst",
+        "edge_start",
+        "edge_len",
+        "edge_offset_1s",
+        "node_out_ptr",
+        "node_out_edges",
+        "node_default_edge",
+        "positions",
+        "rotations",
+    ):
+        a = np.ascontiguousarray(getattr(g, name))
+        h.update(name.encode())
+        h.update(str(a.dtype).encode() + str(a.shape).encode())
+        h.update(a.tobytes())
+    h.update(repr(float(g.fps)).encode())
+    return h.hexdigest()
+
+
+@dataclass
+class Alternatives:
+    """The choice facing agents `idx` (m,) at their branch points, K padded alternatives each.
+
+    edges (m, K) edge ids (-1 padding), valid (m, K), predicted (m, K, 3) root one second ahead,
+    s_next (m, K, D) predicted states, distance (m, K) m from predicted position to the waypoint.
+    """
+
+    idx: np.ndarray
+    edges: np.ndarray
+    valid: np.ndarray
+    predicted: np.ndarray
+    s_next: np.ndarray
+    distance: np.ndarray
+
+
+class Chooser(Protocol):
+    def __call__(self, sim: Simulation, alts: Alternatives) -> np.ndarray:
+        """(m,) index into each agent's alternatives."""
+
+
+def _move(root: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """graph.motion_graph.apply_delta for (..., 3) roots and deltas, inlined for the hot path."""
+    h = root[..., 2]
+    c, s = np.cos(h), np.sin(h)
+    dx, dz = delta[..., 0], delta[..., 1]
+    out = np.empty(np.broadcast_shapes(root.shape, delta.shape))
+    out[..., 0] = root[..., 0] + dx * c + dz * s
+    out[..., 1] = root[..., 1] - dx * s + dz * c
+    out[..., 2] = h + delta[..., 2]
+    return out
+
+
+class Simulation:
+    """A agents in lock step over a SimGraph in one world; see the module docstring for a frame.
+
+    root: (A, 3) or (3,) start (x, z, heading) m / rad; node: (A,) or int start node (agents start
+    waiting there for a choice). target (2,) m. t0: world time s of frame 0.
+    """
+
+    def __init__(
+        self,
+        sim: SimGraph,
+        world,
+        spec: StateSpec,
+        target,
+        root,
+        node,
+        n_agents: int | None = None,
+        t0: float = 0.0,
+        weights: RewardWeights = RewardWeights(),  # noqa: B008 (frozen, immutable)
+        replan_every: float = 0.5,
+    ):
+        root = np.asarray(root, dtype=float)
+        node = np.asarray(node, dtype=np.int64)
+        a = n_agents if n_agents is not None else (len(root) if root.ndim == 2 else node.size)
+        self.sim = sim
+        self.world = world
+        self.spec = spec
+        self.weights = weights
+        self.t0 = float(t0)
+        self.target = np.asarray(target, dtype=float).reshape(2)
+        self.root = np.array(np.broadcast_to(root, (a, 3)), dtype=float)
+        self.node = np.array(np.broadcast_to(node, (a,)), dtype=np.int64)
+        if np.any((self.node < 0) | (self.node >= sim.n_nodes)):
+            raise ConfigError(f"start node out of range 0..{sim.n_nodes - 1}")
+        self.frame = np.full(a, -1, dtype=np.int64)
+        self.memory = np.full(a, -1, dtype=np.int64)
+        self.edge = np.full(a, -1, dtype=np.int64)  # edge being played (for recording decisions)
+        self.j = 0
+        self.navigator = Navigator(world, self.target, replan_every=replan_every)
+        self.snapshot = None
+        self.waypoints = np.zeros((a, 2))
+        self._ahead = None
+
+    @property
+    def n_agents(self) -> int:
+        return int(self.root.shape[0])
+
+    @property
+    def t(self) -> float:
+        """World time in seconds of the current frame."""
+        return self.t0 + self.j / self.sim.fps
+
+    def observe(self) -> np.ndarray:
+        """Start frame j: snapshot, waypoints, memory; returns the agents (m,) at branch points."""
+        t = self.t
+        snap = self.world.at(t)
+        pos = self.root[:, :2]
+        if self.j == 0 or self.navigator.plan is None:
+            self.waypoints = self.navigator.reset(t, pos, snap)
+        else:
+            self.waypoints = self.navigator.update(t, pos, snap)
+        if snap.n_enemies:
+            self.memory = nearest_seen_enemy(snap, pos, self.memory)
+        self.snapshot = snap
+        self._ahead = None
+        waiting = np.flatnonzero(self.frame < 0)
+        if len(waiting):
+            nodes = self.node[waiting]
+            single = self.sim.n_alts[nodes] == 1
+            if single.any():
+                self._take(waiting[single], np.zeros(int(single.sum()), dtype=np.int64))
+            waiting = waiting[~single]
+        return waiting
+
+    @property
+    def ahead(self):
+        """The current snapshot extrapolated one second (shared by every decision this frame)."""
+        if self._ahead is None:
+            self._ahead = self.snapshot.extrapolate(1.0)
+        return self._ahead
+
+    def current_state(self, idx: np.ndarray) -> np.ndarray:
+        """s_t (m, D) of agents idx (m,) now."""
+        r = self.root[idx]
+        return current_state(self.spec, self.snapshot, r[:, :2], r[:, 2])
+
+    def alternatives(self, idx: np.ndarray) -> Alternatives:
+        """Predictions for the alternatives of agents idx (m,) waiting at branch nodes."""
+        nodes = self.node[idx]
+        edges = self.sim.alt_edge[nodes]
+        valid = edges >= 0
+        pred = _move(self.root[idx, None, :], self.sim.alt_offset[nodes])  # (m, K, 3)
+        gap = self.waypoints[idx, None, :] - pred[..., :2]
+        dist = np.hypot(gap[..., 0], gap[..., 1])
+        # Agents of a batch often stand at the same place (a training batch starts as one):
+        # predict each distinct (root, node, memory) once, and only its real alternatives.
+        key = np.column_stack([self.root[idx], nodes, self.memory[idx]])
+        uniq, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        inv = inv.reshape(-1)
+        u_valid = valid[first]
+        rows, cols = np.nonzero(u_valid)
+        p = pred[first[rows], cols]  # (n, 3) distinct real alternatives
+        s_pairs = predicted_state(
+            self.spec, self.ahead, p[:, :2], p[:, 2], self.memory[idx[first[rows]]]
+        )
+        s_u = np.zeros(u_valid.shape + (self.spec.dim,))
+        s_u[rows, cols] = s_pairs
+        return Alternatives(idx, edges, valid, pred, s_u[inv], dist)
+
+    def _take(self, idx: np.ndarray, k: np.ndarray) -> None:
+        nodes = self.node[idx]
+        self.frame[idx] = self.sim.alt_start[nodes, k]
+        self.edge[idx] = self.sim.alt_edge[nodes, k]
+        self.node[idx] = -1
+
+    def choose(self, idx: np.ndarray, k: np.ndarray) -> None:
+        """Agents idx (m,) take their k-th (m,) alternative."""
+        nodes = self.node[idx]
+        if np.any(nodes < 0) or np.any((k < 0) | (k >= self.sim.n_alts[np.maximum(nodes, 0)])):
+            raise ConfigError("choose: an agent is not at a node or the alternative does not exist")
+        self._take(idx, np.asarray(k, dtype=np.int64))
+
+    def advance(self) -> tuple[np.ndarray, RewardTerms]:
+        """Finish frame j: reward (A,) of Eq. 1 at the current roots and its terms; then move."""
+        if np.any(self.frame < 0):
+            raise ConfigError("advance: some agents still wait for a choice at a branch point")
+        terms = reward_terms(self.snapshot, self.root[:, :2], self.waypoints)
+        r = combine(terms, self.weights)
+        f = self.frame
+        self.root = _move(self.root, self.sim.frame_delta[f])
+        nxt = self.sim.frame_next[f]
+        done = nxt < 0
+        self.node = np.where(done, self.sim.frame_node[f], -1)
+        self.frame = nxt
+        self.j += 1
+        return r, terms
+
+
+def choose_by_goodness(
+    alpha: np.ndarray,
+    alts: Alternatives,
+    temperature: float | None = None,
+    rng: np.random.Generator | None = None,
+) -> np.ndarray:
+    """(m,) choice by Eq. 2 with alpha (m, P) or (P,): greedy, or softmax(f / T) with `rng`."""
+    f = goodness(alpha, alts.s_next, alts.distance)
+    if temperature is None:
+        return greedy_choice(f, alts.valid)
+    return stochastic_choice(f, temperature, rng.random(len(alts.idx)), alts.valid)
+
+
+@dataclass
+class AlphaChooser:
+    """Eq. 2 with fixed control parameters alphas (A, P) per agent (or (P,) for all).
+
+    temperature None: greedy (run time); else softmax(f / T) with uniforms from `rng` (training).
+    """
+
+    alphas: np.ndarray
+    temperature: float | None = None
+    rng: np.random.Generator | None = None
+
+    def __call__(self, sim: Simulation, alts: Alternatives) -> np.ndarray:
+        a = np.asarray(self.alphas, dtype=float)
+        alpha = a if a.ndim == 1 else a[alts.idx]
+        return choose_by_goodness(alpha, alts, self.temperature, self.rng)
+
+
+@dataclass
+class InterpolatedChooser:
+    """Eq. 2 with alpha(s_t) from a fitted interpolator (Eq. 3-4): the learned controller."""
+
+    interpolator: object
+    temperature: float | None = None
+    rng: np.random.Generator | None = None
+
+    def __call__(self, sim: Simulation, alts: Alternatives) -> np.ndarray:
+        alpha = self.interpolator.predict(sim.current_state(alts.idx))
+        return choose_by_goodness(alpha, alts, self.temperature, self.rng)
+
+
+@dataclass
+class RandomChooser:
+    """A random walk over the motion graph: uniform among the alternatives."""
+
+    rng: np.random.Generator
+
+    def __call__(self, sim: Simulation, alts: Alternatives) -> np.ndarray:
+        n = alts.valid.sum(axis=1)
+        return np.minimum((self.rng.random(len(n)) * n).astype(np.int64), n - 1)
+
+
+@dataclass
+class RolloutResult:
+    """Per agent (A,): score = sum_j gamma^j r_j, reward_sum (undiscounted), frames in collision,
+    frames seen, distance_sum (m summed over frames), decisions taken at branch points.
+    With record=True: roots (T + 1, A, 3), frames (T, A) store frames played, rewards (T, A),
+    waypoints (T, A, 2)."""
+
+    score: np.ndarray
+    reward_sum: np.ndarray
+    intersect_frames: np.ndarray
+    seen_frames: np.ndarray
+    distance_sum: np.ndarray
+    decisions: np.ndarray
+    n_frames: int
+    roots: np.ndarray | None = None
+    frames: np.ndarray | None = None
+    rewards: np.ndarray | None = None
+    waypoints: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def mean_reward(self) -> np.ndarray:
+        """(A,) average reward per frame."""
+        return self.reward_sum / max(self.n_frames, 1)
+
+
+def run(sim: Simulation, chooser: Chooser, n_frames: int, gamma: float = 1.0, record: bool = False):
+    """Run a Simulation n_frames frames with a chooser at branch points; returns a RolloutResult."""
+    a = sim.n_agents
+    score = np.zeros(a)
+    total = np.zeros(a)
+    hit = np.zeros(a, dtype=np.int64)
+    seen = np.zeros(a, dtype=np.int64)
+    dist = np.zeros(a)
+    decisions = np.zeros(a, dtype=np.int64)
+    rec = (
+        dict(
+            roots=np.empty((n_frames + 1, a, 3)),
+            frames=np.empty((n_frames, a), dtype=np.int64),
+            rewards=np.empty((n_frames, a)),
+            waypoints=np.empty((n_frames, a, 2)),
+        )
+        if record
+        else {}
+    )
+    disc = 1.0
+    for j in range(n_frames):
+        idx = sim.observe()
+        if len(idx):
+            alts = sim.alternatives(idx)
+            sim.choose(idx, chooser(sim, alts))
+            decisions[idx] += 1
+        if record:
+            rec["roots"][j] = sim.root
+            rec["frames"][j] = sim.frame
+            rec["waypoints"][j] = sim.waypoints
+        r, terms = sim.advance()
+        score += disc * r
+        disc *= gamma
+        total += r
+        hit += terms.intersect
+        seen += terms.seen
+        dist += terms.distance
+        if record:
+            rec["rewards"][j] = r
+    if record:
+        rec["roots"][n_frames] = sim.root
+    return RolloutResult(score, total, hit, seen, dist, decisions, n_frames, **rec)
+
+
+def rollout(
+    sim: SimGraph,
+    world,
+    spec: StateSpec,
+    chooser: Chooser,
+    *,
+    target,
+    root,
+    node,
+    n_frames: int,
+    n_agents: int | None = None,
+    t0: float = 0.0,
+    gamma: float = 1.0,
+    weights: RewardWeights = RewardWeights(),  # noqa: B008 (frozen, immutable)
+    replan_every: float = 0.5,
+    record: bool = False,
+) -> RolloutResult:
+    """A batch of agents from one start, n_frames in lock step: see Simulation and run."""
+    s = Simulation(sim, world, spec, target, root, node, n_agents, t0, weights, replan_every)
+    return run(s, chooser, n_frames, gamma, record)
+
+
+# Gaits of the procedural toy graph: name, speed m/s (negative: backwards), turn rate rad/s.
+TOY_GAITS = (
+    ("stand", 0.0, 0.0),
+    ("walk", 1.4, 0.0),
+    ("walk-left", 1.2, 0.9),
+    ("walk-right", 1.2, -0.9),
+    ("run", 3.5, 0.0),
+    ("turn-left", 0.0, 1.6),
+    ("turn-right", 0.0, -1.6),
+    ("step-back", -0.7, 0.0),
+)
+
+
+def toy_graph(edge_frames: int = 15, fps: float = 30.0, gaits=TOY_GAITS):
+    """A procedural MotionGraph without mocap, for tests and demos: one node per gait (G nodes),
+    an edge from every node to every node (G * G) playing `edge_frames` frames of the target gait
+    at constant speed and turn rate, branch offsets annotated. Skeleton: pelvis and two legs."""
+    from graph.branches import annotate
+    from graph.motion_graph import SEGMENT, TRANSITION, MotionGraph
+    from mocap import quat
+    from mocap.skeleton import Skeleton
+
+    n_g = len(gaits)
+    L = int(edge_frames)
+    src = np.repeat(np.arange(n_g), n_g)
+    dst = np.tile(np.arange(n_g), n_g)
+    e = n_g * n_g
+    n = e * L
+    gait_of_frame = np.repeat(dst, L)
+    speed = np.array([g[1] for g in gaits])[gait_of_frame]
+    turn = np.array([g[2] for g in gaits])[gait_of_frame]
+    delta = np.stack([np.zeros(n), speed / fps, turn / fps], axis=1)
+    # Each edge in its own coordinates, starting at the origin facing +Z.
+    heading = np.zeros(n)
+    pos = np.zeros((n, 2))
+    for k in range(1, L):  # L steps, vectorized over edges
+        prev = np.arange(e) * L + k - 1
+        nxt = prev + 1
+        pos[nxt] = _move(np.column_stack([pos[prev], heading[prev]]), delta[prev])[:, :2]
+        heading[nxt] = heading[prev] + delta[prev, 2]
+    skel = Skeleton(
+        names=("Hips", "LeftLeg", "RightLeg"),
+        parents=np.array([-1, 0, 0]),
+        offsets=np.array([[0.0, 0.0, 0.0], [0.1, -0.5, 0.0], [-0.1, -0.5, 0.0]]),
+        channels=(
+            ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
+            ("Zrotation", "Xrotation", "Yrotation"),
+            ("Zrotation", "Xrotation", "Yrotation"),
+        ),
+        end_sites=np.array([1, 2]),
+        end_offsets=np.array([[0.0, -0.5, 0.0], [0.0, -0.5, 0.0]]),
+    )
+    positions = np.zeros((n, 3, 3), dtype=np.float32)
+    positions[:, 0] = np.column_stack([pos[:, 0], np.full(n, 1.0), pos[:, 1]])
+    positions[:, 1:] = skel.offsets[1:]
+    rotations = np.zeros((n, 3, 4), dtype=np.float32)
+    rotations[:] = quat.identity()
+    rotations[:, 0] = quat.from_angle_y(heading)
+    ptr = np.arange(0, e + 1, n_g, dtype=np.int64)
+    g = MotionGraph(
+        fps=float(fps),
+        skeleton=skel,
+        forward=np.array([0.0, 0.0, 1.0]),
+        window=5,
+        threshold=0.1,
+        positions=positions,
+        rotations=rotations,
+        frame_delta=delta,
+        frame_edge=np.repeat(np.arange(e), L).astype(np.int64),
+        frame_clip=gait_of_frame.astype(np.int64),
+        frame_clip_frame=np.tile(np.arange(L), e).astype(np.int64),
+        edge_src=src.astype(np.int64),
+        edge_dst=dst.astype(np.int64),
+        edge_start=(np.arange(e) * L).astype(np.int64),
+        edge_len=np.full(e, L, dtype=np.int64),
+        edge_kind=np.where(src == dst, SEGMENT, TRANSITION).astype(np.int8),
+        edge_cost=np.where(src == dst, 0.0, 0.05),
+        edge_offset_1s=np.zeros((e, 3)),
+        node_clip=np.arange(n_g, dtype=np.int64),
+        node_frame=np.zeros(n_g, dtype=np.int64),
+        node_out_ptr=ptr,
+        node_out_edges=np.arange(e, dtype=np.int64),
+        node_default_edge=np.zeros(n_g, dtype=np.int64),
+        branch_nodes=np.zeros(0, dtype=np.int64),
+        clip_names=np.array([f"toy_{g[0]}" for g in gaits]),
+        clip_kinds=np.array(["standing" if g[1] == 0 else "walk" for g in gaits]),
+        clip_frames=np.full(n_g, L, dtype=np.int64),
+    )
+    return annotate(g)

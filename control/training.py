@@ -1,0 +1,440 @@
+"""Training the controller by stochastic optimization (section 5), one Dask task per sample state.
+
+For each sample state: a random scenario (control.scenario, seeded), a random skeletal
+configuration (a branch node of the motion graph), a start place, heading and scenario time;
+s_0 is recorded; `n_alphas` control parameter vectors are drawn, each held fixed for one rollout of
+`horizon` s with stochastic choices at branch points (softmax(f / T), control.value); the score of
+a rollout is sum_j gamma^j r_j with the reward of Eq. 1; the best alpha is kept: (s_0, alpha*).
+All rollouts of one sample state run in lock step as one batch (control.simulate).
+
+Choices (why):
+- Alpha distribution (`AlphaPrior`). Eq. 2's argmax is invariant to a positive scale of alpha, so
+  we fix the units: alpha_n ~ U(-1, 0) per meter of waypoint distance (heading for the waypoint at
+  some strength, never away from it: moving away is expressed by the other terms), each bin weight
+  ~ U(-bins, bins) and the enemy-bit weight ~ U(-enemy, enemy), i.e. in "meters of detour" a bin or
+  being seen is worth. Defaults bins = 2, enemy = 6: the predicted positions of a branch point's
+  alternatives differ by 0.5-4 m, so these ranges let either term overrule the other. Alphas in
+  these units average meaningfully in the interpolator (Eq. 3).
+- Temperature T = 0.1 (units of f, i.e. about 0.1 m of predicted distance for alpha_n = -1): the
+  training policy is near-greedy but smooth, as the paper asks of the stochastic choice.
+- gamma = 0.98 per frame (half-life 1.1 s): the score is about what happens soon after s_0,
+  which is what alpha(s_0) controls, while the 4-s horizon still shows the cost of a dead end.
+- Sample states: scenarios of control.scenario (crates near the way, enemies aimed at it, moving
+  things); the start is, in equal parts, the scenario's own start, a point 0.4-2.5 m from a crate
+  (bins occupied) or a point an enemy sees (enemy bit 1), so both kinds of state are covered; the
+  heading is uniform, the scenario time uniform in [0, t0_max] s so moving things are caught at
+  every phase; the start node is a uniform branch node (the paper's "skeletal configuration").
+- Budgets (`BUDGETS`): paper = 25 scenarios x 30 configurations x 3000 alphas x 4 s; default =
+  40 x 5 x 400 (a controller in about a minute on two cores); small = 6 x 2 x 64 (tests).
+  `states` need not be a multiple of `configurations` (the last scenario gets fewer).
+- Determinism: sample state i of scenario s uses SeedSequence(seed, spawn_key=(s, ...)) only, so
+  results do not depend on the number of workers or the order tasks finish in.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from mocap.artifacts import load_npz, save_npz
+from mocap.errors import ArtifactError, ConfigError
+
+from .geometry import point_box_distance
+from .reward import RewardWeights
+from .scenario import ScenarioSpec, random_scenario
+from .sight import seen
+from .simulate import AlphaChooser, SimGraph, rollout
+from .state import MODES, StateSpec, current_state
+
+CHECKPOINT_KIND = "training-checkpoint"
+CHECKPOINT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Sampling budget: sample states, `configurations` of them per random scenario, alphas per
+    state, rollout horizon s."""
+
+    states: int
+    configurations: int
+    alphas: int
+    horizon: float = 4.0
+
+    @property
+    def scenarios(self) -> int:
+        return -(-self.states // self.configurations)
+
+
+BUDGETS = {
+    "paper": Budget(25 * 30, 30, 3000),
+    "default": Budget(200, 5, 400),
+    "small": Budget(12, 2, 64),
+}
+
+
+@dataclass(frozen=True)
+class AlphaPrior:
+    """Distribution of random control parameters (see module docstring): alpha_n ~ U(lo, hi),
+    bin weights ~ U(-bins, bins), enemy-bit weight ~ U(-enemy, enemy)."""
+
+    distance: tuple[float, float] = (-1.0, 0.0)
+    bins: float = 2.0
+    enemy: float = 6.0
+
+    def sample(self, rng: np.random.Generator, n: int, spec: StateSpec) -> np.ndarray:
+        """(n, D + 1) alphas for states laid out by `spec`."""
+        cols = []
+        if spec.uses_bins:
+            cols.append(rng.uniform(-self.bins, self.bins, (n, spec.n_bins)))
+        if spec.uses_enemy:
+            cols.append(rng.uniform(-self.enemy, self.enemy, (n, 1)))
+        cols.append(rng.uniform(self.distance[0], self.distance[1], (n, 1)))
+        return np.concatenate(cols, axis=1)
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """Everything a training run depends on (saved in the checkpoint and the controller)."""
+
+    budget: Budget = BUDGETS["default"]
+    state: str = "full"
+    ring_edges: tuple[float, ...] = StateSpec().ring_edges
+    sectors: int = StateSpec().sectors
+    prior: AlphaPrior = AlphaPrior()
+    temperature: float = 0.1
+    gamma: float = 0.98
+    t0_max: float = 4.0
+    replan_every: float = 0.5
+    weights: RewardWeights = RewardWeights()
+    scenario: ScenarioSpec = field(default_factory=ScenarioSpec)
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.state not in MODES:
+            raise ConfigError(f"--state must be one of {', '.join(MODES)}, got {self.state!r}")
+        b = self.budget
+        if min(b.states, b.configurations, b.alphas) < 1 or not b.horizon > 0:
+            raise ConfigError(f"budget needs positive counts and horizon, got {b}")
+        if not self.temperature > 0:
+            raise ConfigError(f"temperature must be > 0, got {self.temperature}")
+        if not 0 < self.gamma <= 1:
+            raise ConfigError(f"gamma must be in (0, 1], got {self.gamma}")
+
+    @property
+    def spec(self) -> StateSpec:
+        return StateSpec(self.state, self.ring_edges, self.sectors)
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> TrainSettings:
+        d = json.loads(text)
+        sc = d.pop("scenario")
+        return cls(
+            budget=Budget(**d.pop("budget")),
+            prior=AlphaPrior(
+                **{k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("prior").items()}
+            ),
+            weights=RewardWeights(**d.pop("weights")),
+            scenario=ScenarioSpec(
+                **{k: tuple(v) if isinstance(v, list) else v for k, v in sc.items()}
+            ),
+            ring_edges=tuple(d.pop("ring_edges")),
+            **d,
+        )
+
+
+@dataclass
+class SampleResult:
+    """One trained sample state: its index, s_0 (D,), best alpha (P,), best score, mean score
+    over all alphas, and how it was made (scenario index, node, start (x, z, heading), t0 s)."""
+
+    index: int
+    state: np.ndarray
+    alpha: np.ndarray
+    score: float
+    mean_score: float
+    scenario: int
+    node: int
+    start: np.ndarray
+    t0: float
+
+
+def _rng(seed: int, *key: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=tuple(key)))
+
+
+def _start_place(rng, scene, snap, radius: float, half: float) -> np.ndarray:
+    """A start point (2,): the scenario's own, near a crate, or in an enemy's sight (1/3 each)."""
+    kind = rng.integers(3)
+    if kind == 0 or snap.n_crates == 0 and snap.n_enemies == 0:
+        return np.asarray(scene.start, dtype=float)
+    # Candidates around the scene; keep the ones clear of crates and of the wanted kind.
+    cand = rng.uniform(-half, half, (256, 2))
+    if snap.n_crates:
+        gap = point_box_distance(cand, snap.crates).min(axis=1)
+    else:
+        gap = np.full(len(cand), np.inf)
+    ok = gap > radius + 0.05
+    if kind == 1 and snap.n_crates:
+        ok &= gap < 2.5
+    elif kind == 2 and snap.n_enemies:
+        ok &= seen(snap, cand)
+    good = np.flatnonzero(ok)
+    if len(good) == 0:
+        return np.asarray(scene.start, dtype=float)
+    return cand[good[rng.integers(len(good))]]
+
+
+def make_sample(sim: SimGraph, settings: TrainSettings, index: int):
+    """The scenario and start of sample state `index`: (scene, start root (3,), node, t0 s)."""
+    b = settings.budget
+    s, c = divmod(index, b.configurations)
+    spec = replace(settings.scenario, fps=sim.fps, frames=int(round(b.horizon * sim.fps)))
+    scene = random_scenario(_rng(settings.seed, s, 0), spec)
+    rng = _rng(settings.seed, s, 1 + c)
+    t0 = float(rng.uniform(0.0, settings.t0_max))
+    snap = scene.world.at(t0)
+    xy = _start_place(rng, scene, snap, scene.world.agent_radius, 0.5 * spec.size)
+    heading = float(rng.uniform(-math.pi, math.pi))
+    nodes = sim.branch_nodes if len(sim.branch_nodes) else np.arange(sim.n_nodes)
+    node = int(nodes[rng.integers(len(nodes))])
+    return scene, np.array([xy[0], xy[1], heading]), node, t0
+
+
+def train_sample(sim: SimGraph, settings: TrainSettings, index: int) -> SampleResult:
+    """Sample state `index`: n_alphas rollouts in lock step, the best alpha kept."""
+    b = settings.budget
+    spec = settings.spec
+    scene, root, node, t0 = make_sample(sim, settings, index)
+    s0 = current_state(spec, scene.world.at(t0), root[None, :2], root[None, 2])[0]
+    s, c = divmod(index, b.configurations)
+    rng = _rng(settings.seed, s, 1 + c, 1)
+    alphas = settings.prior.sample(rng, b.alphas, spec)
+    out = rollout(
+        sim,
+        scene.world,
+        spec,
+        AlphaChooser(alphas, settings.temperature, rng),
+        target=scene.target,
+        root=root,
+        node=node,
+        n_agents=b.alphas,
+        n_frames=int(round(b.horizon * sim.fps)),
+        t0=t0,
+        gamma=settings.gamma,
+        weights=settings.weights,
+        replan_every=settings.replan_every,
+    )
+    best = int(np.argmax(out.score))
+    return SampleResult(
+        index, s0, alphas[best], float(out.score[best]), float(out.score.mean()), s, node, root, t0
+    )
+
+
+def fingerprint(settings: TrainSettings, checksum: str) -> str:
+    """What a checkpoint belongs to: the settings and the graph."""
+    return hashlib.sha256((settings.to_json() + checksum).encode()).hexdigest()
+
+
+@dataclass
+class TrainResult:
+    """All sample states of a run, in index order (n,): states (n, D), alphas (n, P), scores,
+    mean scores; nodes, starts (n, 3), t0s, scenario indices; the settings and graph checksum."""
+
+    settings: TrainSettings
+    graph_checksum: str
+    states: np.ndarray
+    alphas: np.ndarray
+    scores: np.ndarray
+    mean_scores: np.ndarray
+    scenarios: np.ndarray
+    nodes: np.ndarray
+    starts: np.ndarray
+    t0s: np.ndarray
+    done: np.ndarray
+
+    @classmethod
+    def empty(cls, settings: TrainSettings, checksum: str) -> TrainResult:
+        n = settings.budget.states
+        d = settings.spec.dim
+        return cls(
+            settings,
+            checksum,
+            np.zeros((n, d)),
+            np.zeros((n, d + 1)),
+            np.full(n, np.nan),
+            np.full(n, np.nan),
+            np.zeros(n, dtype=np.int64),
+            np.zeros(n, dtype=np.int64),
+            np.zeros((n, 3)),
+            np.zeros(n),
+            np.zeros(n, dtype=bool),
+        )
+
+    def add(self, r: SampleResult) -> None:
+        i = r.index
+        self.states[i], self.alphas[i] = r.state, r.alpha
+        self.scores[i], self.mean_scores[i] = r.score, r.mean_score
+        self.scenarios[i], self.nodes[i], self.starts[i], self.t0s[i] = (
+            r.scenario,
+            r.node,
+            r.start,
+            r.t0,
+        )
+        self.done[i] = True
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.done.all())
+
+    _ARRAYS = (
+        "states",
+        "alphas",
+        "scores",
+        "mean_scores",
+        "scenarios",
+        "nodes",
+        "starts",
+        "t0s",
+        "done",
+    )
+
+    def save_checkpoint(self, path: str | os.PathLike) -> Path:
+        """Atomic checkpoint of the finished sample states."""
+        arrays = {k: getattr(self, k) for k in self._ARRAYS}
+        arrays.update(
+            settings=np.array(self.settings.to_json()),
+            graph_checksum=np.array(self.graph_checksum),
+            fingerprint=np.array(fingerprint(self.settings, self.graph_checksum)),
+        )
+        return save_npz(path, CHECKPOINT_KIND, CHECKPOINT_VERSION, arrays)
+
+    @classmethod
+    def load_checkpoint(cls, path, settings: TrainSettings, checksum: str) -> TrainResult:
+        """Read a checkpoint and check it belongs to these settings and this graph."""
+        d = load_npz(
+            path,
+            CHECKPOINT_KIND,
+            CHECKPOINT_VERSION,
+            (*cls._ARRAYS, "settings", "graph_checksum", "fingerprint"),
+        )
+        if str(d["graph_checksum"]) != checksum:
+            raise ArtifactError(str(path), "checkpoint was made with a different motion graph")
+        if str(d["fingerprint"]) != fingerprint(settings, checksum):
+            raise ArtifactError(
+                str(path),
+                "checkpoint was made with different training settings "
+                "(budget, state, seed, ...); remove it or use the same options",
+            )
+        out = cls.empty(settings, checksum)
+        for k in cls._ARRAYS:
+            a = d[k]
+            if a.shape != getattr(out, k).shape:
+                raise ArtifactError(str(path), f"checkpoint array {k!r} has shape {a.shape}")
+            setattr(out, k, a.astype(getattr(out, k).dtype))
+        return out
+
+
+def _worker_task(sim: SimGraph, settings: TrainSettings, index: int) -> SampleResult:
+    return train_sample(sim, settings, index)
+
+
+BLAS_ENV = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "VECLIB_MAXIMUM_THREADS": "1",
+    "NUMEXPR_NUM_THREADS": "1",
+}
+
+
+def local_cluster(workers: int | None = None):
+    """A dask LocalCluster: one single-threaded worker process per core, BLAS pinned to 1 thread."""
+    from dask.distributed import LocalCluster
+
+    n = workers or os.cpu_count() or 1
+    return LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=":0",
+        worker_dashboard_address=None,
+        env=dict(BLAS_ENV),
+        silence_logs=50,
+    )
+
+
+def train(
+    sim: SimGraph,
+    settings: TrainSettings = TrainSettings(),
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    checkpoint: str | os.PathLike | None = None,
+    resume: bool = False,
+    progress: Callable[[SampleResult, TrainResult], None] | None = None,
+    stop_after: int | None = None,
+) -> TrainResult:
+    """Train every sample state of `settings.budget` and return them in index order.
+
+    workers: LocalCluster workers (default one per core); 0 runs in this process without Dask.
+    scheduler: address of an existing Dask scheduler (overrides workers). checkpoint: written
+    atomically after each finished state; resume=True starts from it (no state is redone).
+    progress(result, so_far) is called after each state. stop_after: stop (checkpoint kept) after
+    this many new states (for tests of --resume); the returned result is then incomplete.
+    """
+    result = None
+    if resume:
+        if checkpoint is None:
+            raise ConfigError("--resume needs a checkpoint path")
+        if Path(checkpoint).exists():
+            result = TrainResult.load_checkpoint(checkpoint, settings, sim.checksum)
+    if result is None:
+        result = TrainResult.empty(settings, sim.checksum)
+    todo = [int(i) for i in np.flatnonzero(~result.done)]
+    if stop_after is not None:
+        todo = todo[: max(int(stop_after), 0)]
+
+    def finish(r: SampleResult) -> None:
+        result.add(r)
+        if checkpoint is not None:
+            result.save_checkpoint(checkpoint)
+        if progress is not None:
+            progress(r, result)
+
+    if not todo:
+        return result
+    if workers == 0 and scheduler is None:
+        for i in todo:
+            finish(train_sample(sim, settings, i))
+        return result
+
+    from dask.distributed import Client, as_completed
+
+    cluster = None if scheduler else local_cluster(workers)
+    client = Client(scheduler) if scheduler else Client(cluster)
+    try:
+        sim_f = client.scatter(sim, broadcast=True)
+        tag = fingerprint(settings, sim.checksum)[:12]
+        futures = [
+            client.submit(
+                _worker_task, sim_f, settings, i, key=f"skulk-sample-{tag}-{i}", pure=False
+            )
+            for i in todo
+        ]
+        for fut in as_completed(futures):
+            finish(fut.result())
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return result

@@ -1,0 +1,162 @@
+"""`pipeline train graph.npz -o controller.npz`: learn a controller (section 5) on Dask."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from control.controller import Controller
+from control.simulate import SimGraph
+from control.state import MODES
+from control.training import BUDGETS, TrainSettings, train
+from graph.io import load_graph
+from mocap.errors import ConfigError
+
+HELP = "learn a controller by sampling control parameters for random sample states (Dask)"
+EXAMPLE = (
+    "pipeline train graph.npz -o controller.npz --budget default --workers 2 --seed 0\n"
+    "  pipeline train graph.npz -o ignore-obstacles.npz --state no-obstacles\n"
+    "  pipeline train graph.npz -o controller.npz --resume      (after an interruption)"
+)
+
+
+def _positive(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {v}")
+    return v
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {v}")
+    return v
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "graph",
+        nargs="?",
+        type=Path,
+        default=Path("graph.npz"),
+        help="motion graph artifact from `pipeline build-graph` (default graph.npz)",
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=Path("controller.npz"),
+        help="controller artifact to write (default controller.npz)",
+    )
+    parser.add_argument(
+        "--budget",
+        choices=sorted(BUDGETS),
+        default="default",
+        help="sampling budget: paper = 750 states x 3000 alphas, default = 200 x 400 "
+        "(a few minutes), small = 12 x 64 (a smoke test)",
+    )
+    parser.add_argument(
+        "--states",
+        type=_positive,
+        default=None,
+        help="number of sample states (overrides the budget's)",
+    )
+    parser.add_argument(
+        "--alphas",
+        type=_positive,
+        default=None,
+        help="random control parameter sets per state (overrides the budget's)",
+    )
+    parser.add_argument(
+        "--state",
+        choices=MODES,
+        default="full",
+        help="state layout: full, or the paper's reduced no-obstacles / no-enemies",
+    )
+    parser.add_argument(
+        "--workers",
+        type=_count,
+        default=None,
+        help="Dask LocalCluster workers (default: one per core; 0 = no Dask)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        help="address of an existing Dask scheduler, e.g. tcp://host:8786",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument(
+        "--checkpoint",
+        type=Path,
+        default=None,
+        help="checkpoint file (default: OUTPUT with .ckpt.npz)",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from the checkpoint, skipping finished states",
+    )
+
+
+def settings_from_args(args: argparse.Namespace) -> TrainSettings:
+    budget = BUDGETS[args.budget]
+    if args.states is not None:
+        budget = replace(budget, states=args.states)
+    if args.alphas is not None:
+        budget = replace(budget, alphas=args.alphas)
+    return TrainSettings(budget=budget, state=args.state, seed=args.seed)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    if args.output.suffix != ".npz":
+        raise ConfigError(f"{args.output}: the controller artifact must be a .npz file")
+    checkpoint = args.checkpoint or args.output.with_suffix(".ckpt.npz")
+    settings = settings_from_args(args)
+    graph = load_graph(args.graph)
+    sim = SimGraph.from_graph(graph)
+    n = settings.budget.states
+    bar = tqdm(
+        total=n, desc=f"train {settings.state}", unit="state", file=sys.stderr, dynamic_ncols=True
+    )
+    best = [-float("inf")]
+
+    def progress(r, so_far):
+        best[0] = max(best[0], r.score)
+        bar.n = int(so_far.done.sum())
+        bar.set_postfix_str(f"best {best[0]:.0f}, last {r.score:.0f}", refresh=False)
+        bar.refresh()
+
+    t = time.perf_counter()
+    try:
+        result = train(
+            sim,
+            settings,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            checkpoint=checkpoint,
+            resume=args.resume,
+            progress=progress,
+        )
+    finally:
+        bar.close()
+    ctl = Controller.from_training(result)
+    ctl.save(args.output)
+    print(
+        f"{args.output}: {args.state} controller, {n} sample states x "
+        f"{settings.budget.alphas} alphas, mean best score {result.scores.mean():.1f}, "
+        f"{time.perf_counter() - t:.1f} s",
+        file=sys.stderr,
+    )
+    return 0
