@@ -17,15 +17,15 @@ import io
 import os
 import re
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from . import quat
 from .errors import BVHError
 from .resample import nominal_fps
 from .skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
-from .units import HUMAN_HEIGHT, UNITS, detect_scale, figure_height
+from .units import HUMAN_HEIGHT, UNITS, detect_scale, figure_height, skeleton_size
 
 __all__ = [
     "HUMAN_HEIGHT",
@@ -34,6 +34,7 @@ __all__ = [
     "detect_scale",
     "figure_height",
     "read_bvh",
+    "skeleton_size",
 ]
 
 KNOWN_CHANNELS = POSITION_CHANNELS + ROTATION_CHANNELS
@@ -262,10 +263,94 @@ def _split_motion(raw: bytes) -> tuple[str, int]:
     return raw[:split].decode("utf-8", "replace"), (m.start() if m else -1)
 
 
+@dataclass(frozen=True)
+class _ChannelPlan:
+    """Where each motion column goes: position columns per (joint, axis), rotation columns per
+    Euler order (joints sharing an order convert in one call)."""
+
+    n_channels: int
+    pos_joint: np.ndarray
+    pos_axis: np.ndarray
+    pos_col: np.ndarray
+    rot_groups: tuple[tuple[str, np.ndarray, np.ndarray], ...]  # (order, joints, columns)
+
+
+def _channel_plan(skeleton: Skeleton) -> _ChannelPlan:
+    pos_joint, pos_axis, pos_col = [], [], []
+    by_order: dict[str, tuple[list[int], list[int]]] = {}
+    col = 0
+    for j, chans in enumerate(skeleton.channels):
+        rot_cols = []
+        for c in chans:
+            if c in POSITION_CHANNELS:
+                pos_joint.append(j)
+                pos_axis.append(POSITION_CHANNELS.index(c))
+                pos_col.append(col)
+            else:
+                rot_cols.append(col)
+            col += 1
+        if rot_cols:
+            joints, cols = by_order.setdefault(skeleton.rotation_order(j), ([], []))
+            joints.append(j)
+            cols.extend(rot_cols)
+    groups = tuple(
+        (order, np.array(joints), np.array(cols)) for order, (joints, cols) in by_order.items()
+    )
+    as_int = {"dtype": np.int64}
+    return _ChannelPlan(col, np.array(pos_joint, **as_int), np.array(pos_axis, **as_int),
+                        np.array(pos_col, **as_int), groups)
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """A parsed HIERARCHY: the skeleton in file units, its channel plan, and its detected scale
+    (meters per unit; None when it needs the motion: all OFFSETs zero)."""
+
+    skeleton: Skeleton
+    plan: _ChannelPlan
+    scale: float | None
+
+
+# Parsed HIERARCHY texts: the clips of one data set share one HIERARCHY byte for byte (all 12 CMU
+# and all 154 Bandai Namco files do), so a folder parses it once. Only good parses are kept.
+_LAYOUTS: dict[str, _Layout] = {}
+_MAX_LAYOUTS = 64
+
+
+def _parse_head(path: str, head_text: str, motion_at: int, motion_line: int) -> _Layout:
+    """Parse and check the text before MOTION; raises BVHError for any problem in it."""
+    end_problem = (
+        "HIERARCHY is not closed before MOTION (a missing '}')"
+        if motion_at >= 0
+        else "file ends inside HIERARCHY (truncated?)"
+    )
+    tokens = _Tokens(path, head_text, end_problem, motion_line if motion_at >= 0 else None)
+    names, parents, offsets, channels, end_parents, end_offsets = _parse_hierarchy(tokens)
+    if tokens.i < len(tokens.items):
+        tok, line = tokens.items[tokens.i]
+        if tok == "ROOT":
+            raise BVHError(path, "a second ROOT; only one skeleton per file is supported", line)
+        raise BVHError(path, f"unexpected {tok!r} after the HIERARCHY (expected MOTION)", line)
+    if motion_at < 0:
+        raise BVHError(path, "no MOTION section after the HIERARCHY", tokens.last_line)
+    if not any(channels):
+        raise BVHError(path, "the HIERARCHY has no channels", motion_line)
+    skeleton = Skeleton(
+        names=tuple(names),
+        parents=np.array(parents, dtype=np.int64),
+        offsets=np.array(offsets, dtype=float),
+        channels=tuple(channels),
+        end_sites=np.array(end_parents, dtype=np.int64),
+        end_offsets=np.array(end_offsets, dtype=float).reshape(-1, 3),
+    )
+    scale = detect_scale(skeleton) if skeleton_size(skeleton) > 0 else None
+    return _Layout(skeleton, _channel_plan(skeleton), scale)
+
+
 def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
     """Read a BVH file into a Clip in meters and radians (see the module docstring).
 
-    scale: meters per file unit; None detects it from the figure's height (mocap.units).
+    scale: meters per file unit; None detects it from the skeleton's size (mocap.units).
     Raises BVHError naming the file, the 1-based line and the problem for any malformed input.
     """
     path = str(path)
@@ -283,43 +368,26 @@ def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
         raise BVHError(path, "binary data, not a BVH text file", 1)
 
     head_text, motion_at = _split_motion(raw)
-    end_problem = (
-        "HIERARCHY is not closed before MOTION (a missing '}')"
-        if motion_at >= 0
-        else "file ends inside HIERARCHY (truncated?)"
-    )
     motion_line = head_text.count("\n") + 1
-    tokens = _Tokens(path, head_text, end_problem, motion_line if motion_at >= 0 else None)
-    names, parents, offsets, channels, end_parents, end_offsets = _parse_hierarchy(tokens)
-    if tokens.i < len(tokens.items):
-        tok, line = tokens.items[tokens.i]
-        if tok == "ROOT":
-            raise BVHError(path, "a second ROOT; only one skeleton per file is supported", line)
-        raise BVHError(path, f"unexpected {tok!r} after the HIERARCHY (expected MOTION)", line)
-    if motion_at < 0:
-        raise BVHError(path, "no MOTION section after the HIERARCHY", tokens.last_line)
+    layout = _LAYOUTS.get(head_text) if motion_at >= 0 else None
+    if layout is None:
+        layout = _parse_head(path, head_text, motion_at, motion_line)
+        if len(_LAYOUTS) >= _MAX_LAYOUTS:
+            _LAYOUTS.clear()
+        _LAYOUTS[head_text] = layout
+    skeleton = layout.skeleton
 
     # Header lines are few; split only the start of the MOTION part, not the whole data.
     rest = raw[motion_at:]
     first = rest.split(b"\n", 12)
     n_frames, frame_time, used = _motion_header(path, first[1:12], motion_line + 1)
     data_start = sum(len(x) + 1 for x in first[: used + 1])
-    n_channels = sum(len(c) for c in channels)
-    if n_channels == 0:
-        raise BVHError(path, "the HIERARCHY has no channels", motion_line)
-    values = _motion_values(path, rest[data_start:], motion_line + used + 1, n_frames, n_channels)
-
-    skeleton = Skeleton(
-        names=tuple(names),
-        parents=np.array(parents, dtype=np.int64),
-        offsets=np.array(offsets, dtype=float),
-        channels=tuple(channels),
-        end_sites=np.array(end_parents, dtype=np.int64),
-        end_offsets=np.array(end_offsets, dtype=float).reshape(-1, 3),
+    values = _motion_values(
+        path, rest[data_start:], motion_line + used + 1, n_frames, layout.plan.n_channels
     )
-    positions, rotations = channels_to_local(skeleton, values)
+    positions, rotations = channels_to_local(skeleton, values, layout.plan)
     if scale is None:
-        scale = detect_scale(skeleton, positions, rotations)
+        scale = layout.scale or detect_scale(skeleton, positions, rotations)
     if not (np.isfinite(scale) and scale > 0):
         raise BVHError(path, f"scale {scale} must be a positive number of meters per file unit")
     skeleton = Skeleton(
@@ -342,38 +410,76 @@ def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
     )
 
 
-def channels_to_local(skeleton: Skeleton, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+_C2L_CHUNK = 2048  # frames per block: the block's temporaries stay in cache (linear time)
+
+
+def channels_to_local(
+    skeleton: Skeleton, values: np.ndarray, plan: _ChannelPlan | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Local translations (F, J, 3) and unit quaternions (F, J, 4) from motion rows (F, C).
 
     Units are the file's (degrees in, radians inside the quaternions). Joints sharing a rotation
-    order are converted in one vectorized call; quaternion signs are unrolled along frames.
+    order are converted in one vectorized call per block of frames; quaternion signs are then
+    unrolled along frames (consecutive frames in one hemisphere).
     """
+    plan = plan or _channel_plan(skeleton)
     n_frames = values.shape[0]
     n_joints = skeleton.n_joints
-    positions = np.broadcast_to(skeleton.offsets, (n_frames, n_joints, 3)).copy()
+    positions = np.empty((n_frames, n_joints, 3))
+    positions[:] = skeleton.offsets
     rotations = np.zeros((n_frames, n_joints, 4))
     rotations[..., 0] = 1.0
-    pos_joint, pos_axis, pos_col = [], [], []
-    by_order: dict[str, tuple[list[int], list[int]]] = {}
-    col = 0
-    for j, chans in enumerate(skeleton.channels):
-        rot_cols = []
-        for c in chans:
-            if c in POSITION_CHANNELS:
-                pos_joint.append(j)
-                pos_axis.append(POSITION_CHANNELS.index(c))
-                pos_col.append(col)
+    if plan.pos_col.size:
+        positions[:, plan.pos_joint, plan.pos_axis] = values[:, plan.pos_col]
+    for order, joints, cols in plan.rot_groups:
+        lo, hi = int(joints[0]), int(joints[-1]) + 1
+        contiguous = hi - lo == len(joints)  # the usual case: write straight into the output
+        for start in range(0, n_frames, _C2L_CHUNK):
+            rows = slice(start, min(n_frames, start + _C2L_CHUNK))
+            block = values[rows][:, cols]
+            angles = np.radians(block).reshape(block.shape[0], len(joints), 3)
+            if contiguous:
+                _euler_to_quat(angles, order, out=rotations[rows, lo:hi])
             else:
-                rot_cols.append(col)
-            col += 1
-        if rot_cols:
-            order = skeleton.rotation_order(j)
-            joints, cols = by_order.setdefault(order, ([], []))
-            joints.append(j)
-            cols.extend(rot_cols)
-    if pos_col:
-        positions[:, pos_joint, pos_axis] = values[:, pos_col]
-    for order, (joints, cols) in by_order.items():
-        angles = np.radians(values[:, cols].reshape(n_frames, len(joints), 3))
-        rotations[:, joints] = quat.from_euler(angles, order)
-    return positions, quat.unroll(rotations, axis=0)
+                rotations[rows, joints] = _euler_to_quat(angles, order)
+    _unroll_frames(rotations)
+    return positions, rotations
+
+
+def _unroll_frames(q: np.ndarray) -> None:
+    """In place: flip quaternion signs (F, J, 4) so consecutive frames lie in one hemisphere."""
+    if q.shape[0] < 2:
+        return
+    dots = np.einsum("fjk,fjk->fj", q[1:], q[:-1])
+    # Frame f flips when an odd number of sign changes lie between frame 0 and it.
+    flips = np.logical_xor.accumulate(dots < 0, axis=0)
+    if flips.any():
+        q[1:][flips] *= -1.0
+
+
+def _cyclic(i: int, j: int) -> float:
+    """Sign of e_i e_j = +-e_k for distinct axes (X=0, Y=1, Z=2): +1 for XY, YZ, ZX."""
+    return 1.0 if (j - i) % 3 == 1 else -1.0
+
+
+def _euler_to_quat(angles: np.ndarray, order: str, out: np.ndarray | None = None) -> np.ndarray:
+    """Quaternions (..., 4) of R = R_a(t0) R_b(t1) R_c(t2) for order "abc" (three distinct axes),
+    angles (..., 3) in radians. Same result as mocap.quat.from_euler, in closed form: the product
+    of three single-axis quaternions has few nonzero terms, so this is ~20 array operations
+    instead of three general products (a private helper: quat.py belongs to another area)."""
+    i0, i1, i2 = ("XYZ".index(c) for c in order)
+    half = 0.5 * angles
+    c, s = np.cos(half), np.sin(half)
+    c0, c1, c2 = c[..., 0], c[..., 1], c[..., 2]
+    s0, s1, s2 = s[..., 0], s[..., 1], s[..., 2]
+    # q01 = (c0 + s0 e_i0)(c1 + s1 e_i1) = w + a e_i0 + b e_i1 + d e_i2
+    w, a, b = c0 * c1, s0 * c1, c0 * s1
+    d = _cyclic(i0, i1) * (s0 * s1)
+    # q01 (c2 + s2 e_i2), using e_i0 e_i2 = sigma e_i1, e_i1 e_i2 = sigma' e_i0, e_i2 e_i2 = -1
+    if out is None:
+        out = np.empty(angles.shape[:-1] + (4,))
+    out[..., 0] = w * c2 - d * s2
+    out[..., 1 + i0] = a * c2 + _cyclic(i1, i2) * (b * s2)
+    out[..., 1 + i1] = b * c2 + _cyclic(i0, i2) * (a * s2)
+    out[..., 1 + i2] = w * s2 + d * c2
+    return out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -115,41 +116,44 @@ class Clip:
 
 def joint_levels(parents: np.ndarray) -> list[np.ndarray]:
     """Joint indices grouped by depth in the tree (roots first); parents come before children."""
+    return list(_levels(np.asarray(parents, dtype=np.int64).tobytes()))
+
+
+@lru_cache(maxsize=64)
+def _levels(parents_bytes: bytes) -> tuple[np.ndarray, ...]:
+    parents = np.frombuffer(parents_bytes, dtype=np.int64)
     depth = np.zeros(len(parents), dtype=np.int64)
     for j, p in enumerate(parents):
         if p >= 0:
             depth[j] = depth[p] + 1
-    return [np.flatnonzero(depth == d) for d in range(int(depth.max(initial=0)) + 1)]
+    levels = [np.flatnonzero(depth == d) for d in range(int(depth.max(initial=0)) + 1)]
+    for level in levels:
+        level.setflags(write=False)  # shared between calls
+    return tuple(levels)
+
+
+_NEXT = np.array([1, 2, 0])  # cross products by index: (u x v)_i = u_j v_k - u_k v_j
+_PREV = np.array([2, 0, 1])
 
 
 def _qmul_soa(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of quaternions stored components first: (4, ...)."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )
+    aw, av = a[0], a[1:]
+    bw, bv = b[0], b[1:]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[0] = aw * bw - (av * bv).sum(axis=0)
+    out[1:] = aw * bv + bw * av + av[_NEXT] * bv[_PREV] - av[_PREV] * bv[_NEXT]
+    return out
 
 
 def _qrot_soa(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors (3, ...) by unit quaternions (4, ...), components first."""
-    w, x, y, z = q
-    vx, vy, vz = v
-    tx = 2.0 * (y * vz - z * vy)
-    ty = 2.0 * (z * vx - x * vz)
-    tz = 2.0 * (x * vy - y * vx)
-    return np.stack(
-        [
-            vx + w * tx + (y * tz - z * ty),
-            vy + w * ty + (z * tx - x * tz),
-            vz + w * tz + (x * ty - y * tx),
-        ]
-    )
+    w, u = q[0], q[1:]
+    t = 2.0 * (u[_NEXT] * v[_PREV] - u[_PREV] * v[_NEXT])
+    return v + w * t + (u[_NEXT] * t[_PREV] - u[_PREV] * t[_NEXT])
+
+
+FK_CHUNK = 2048  # frames per block: keeps each block's arrays in cache, so time stays linear
 
 
 def forward_kinematics(
@@ -160,14 +164,26 @@ def forward_kinematics(
     Vectorized over all leading axes (frames, agents) and over the joints of one tree depth, so
     the Python loop runs once per depth level (about 10 for a human), not once per joint. The
     arrays are worked on components first, (4, J, N), so every operation streams contiguous
-    memory (about 4x faster than the (N, J, 4) layout on 3000-frame clips).
+    memory (about 4x faster than the (N, J, 4) layout on 3000-frame clips), in blocks of
+    FK_CHUNK frames that stay in cache (10x the frames takes 10x the time, not more).
     With `upto`, joints after that index are left at zero (a cheap root-only query).
     """
-    parents = skeleton.parents
-    n_joints = len(parents)
+    n_joints = len(skeleton.parents)
     lead = np.broadcast_shapes(np.shape(rotations)[:-2], np.shape(positions)[:-2])
     rot = np.broadcast_to(rotations, lead + (n_joints, 4)).reshape(-1, n_joints, 4)
     pos = np.broadcast_to(positions, lead + (n_joints, 3)).reshape(-1, n_joints, 3)
+    n = rot.shape[0]
+    world_rot = np.empty((n, n_joints, 4))
+    world_pos = np.empty((n, n_joints, 3))
+    for start in range(0, n, FK_CHUNK):
+        block = slice(start, min(n, start + FK_CHUNK))
+        world_rot[block], world_pos[block] = _fk_block(skeleton, pos[block], rot[block], upto)
+    return world_rot.reshape(lead + (n_joints, 4)), world_pos.reshape(lead + (n_joints, 3))
+
+
+def _fk_block(skeleton: Skeleton, pos: np.ndarray, rot: np.ndarray, upto: int | None):
+    """FK of (N, J, 3) positions and (N, J, 4) rotations, returned as (N, J, 4), (N, J, 3)."""
+    parents = skeleton.parents
     local_r = np.ascontiguousarray(rot.transpose(2, 1, 0), dtype=float)
     local_p = np.ascontiguousarray(pos.transpose(2, 1, 0), dtype=float)
     world_r = np.zeros_like(local_r)
@@ -184,9 +200,7 @@ def forward_kinematics(
         parent_r = world_r[:, par]
         world_r[:, idx] = _qmul_soa(parent_r, local_r[:, idx])
         world_p[:, idx] = world_p[:, par] + _qrot_soa(parent_r, local_p[:, idx])
-    world_rot = np.ascontiguousarray(world_r.transpose(2, 1, 0)).reshape(lead + (n_joints, 4))
-    world_pos = np.ascontiguousarray(world_p.transpose(2, 1, 0)).reshape(lead + (n_joints, 3))
-    return world_rot, world_pos
+    return world_r.transpose(2, 1, 0), world_p.transpose(2, 1, 0)
 
 
 def end_site_positions(

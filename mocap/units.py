@@ -1,20 +1,25 @@
-"""Length units of BVH files: which unit a file is written in, detected from the figure's height.
+"""Length units of BVH files: which unit a file is written in, detected from the figure's size.
 
-The rule (used when no --scale is given): compute the figure's height in file units (the largest
-vertical extent of its joints and End Sites over up to 50 sampled frames), then pick the unit of
-UNITS that makes it closest to a 1.7 m human on a log scale. A standing human is 1.6-1.9 m, so
-CMU cgspeed and Bandai Namco files (heights ~150-175) read as centimeters. The boundary between
-two neighbouring units a < b is the height 1.7 / sqrt(a * b) file units, which gives:
+The rule (used when no --scale is given): measure the figure's size in file units as the longest
+path through its skeleton, summing bone lengths (the OFFSETs of joints and End Sites; joint 0's
+own OFFSET is a placement, not a bone). For an adult human that path runs from a foot to the
+opposite hand and is 1.9-2.4 m whatever the pose (CMU cgspeed: 236 units, Bandai Namco: 197), so
+it needs no frame of motion and is the same for every file sharing a HIERARCHY. Then pick the
+unit of UNITS that makes the size closest to 2.0 m on a log scale: both data sets read as
+centimeters. If the OFFSETs are all zero (rigs that put every bone length in position channels),
+the figure's height over the motion (`figure_height`) is compared with 1.7 m instead.
 
-    height in file units   unit     the figure in meters
-    above 537              mm       above 0.54
-    107 - 537              cm       1.07 - 5.4
-    34 - 107               in       0.86 - 2.7
-    9.7 - 34               dm       0.97 - 3.4
-    3.1 - 9.7              ft       0.94 - 3.0
-    below 3.1              m        below 3.1
+The boundary between two neighbouring units a < b is a size of 2.0 / sqrt(a * b) file units:
 
-Children, animals or props far from human size may need an explicit --scale.
+    size in file units     unit     the size in meters
+    above 632              mm       above 0.63
+    125 - 632              cm       1.25 - 6.3
+    40 - 125               in       1.0 - 3.2
+    11.5 - 40              dm       1.15 - 4.0
+    3.6 - 11.5             ft       1.1 - 3.5
+    below 3.6              m        below 3.6
+
+Children, animals or props far from adult human size may need an explicit --scale.
 """
 
 from __future__ import annotations
@@ -26,19 +31,20 @@ from .skeleton import Skeleton, end_site_positions, forward_kinematics
 
 # Meters per unit of the length units BVH files are written in.
 UNITS: dict[str, float] = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
-HUMAN_HEIGHT = 1.7  # meters: the figure's height the detection aims at
+HUMAN_HEIGHT = 1.7  # meters: a standing adult's height (the fallback rule)
+HUMAN_SIZE = 2.0  # meters: an adult's longest path through the skeleton, foot to opposite hand
 _SAMPLES = 50  # frames looked at: enough to catch a standing frame, cheap on long clips
 
 
 def figure_height(
     skeleton: Skeleton, positions: np.ndarray, rotations: np.ndarray, statistic: str = "max"
 ) -> float:
-    """Height of the figure in the clip's units: the largest vertical extent of its joints and End
-    Sites over up to 50 evenly sampled frames.
+    """Height of the figure in the clip's units: the largest (or median) vertical extent of its
+    joints and End Sites over up to 50 evenly sampled frames.
 
     positions (F, J, 3) and rotations (F, J, 4) are local. The rest pose is not used because some
-    rigs (Bandai Namco) lay every bone along X at rest. statistic "max" (the unit rule) or
-    "median" (a typical frame: what a table of clips reports).
+    rigs (Bandai Namco) lay every bone along X at rest. statistic "max" (the unit rule's fallback)
+    or "median" (a typical frame: what a table of clips reports).
     """
     step = max(1, positions.shape[0] // _SAMPLES)
     world_rot, world = forward_kinematics(skeleton, positions[::step], rotations[::step])
@@ -48,18 +54,50 @@ def figure_height(
     return float(np.median(extent) if statistic == "median" else np.max(extent))
 
 
-def detect_scale(skeleton: Skeleton, positions: np.ndarray, rotations: np.ndarray) -> float:
-    """Meters per file unit: the unit in UNITS that makes the figure's height closest to 1.7 m.
+def skeleton_size(skeleton: Skeleton) -> float:
+    """The longest path through the skeleton tree in bone lengths (file units), End Sites included.
 
-    Closeness is on a log scale, so a 1.5 m or 1.9 m figure in centimeters (150-190 units) reads as
-    cm and never as inches (3.8-4.8 m) or millimeters. A figure with no height (all joints at one
-    level) reads as meters.
+    A tree's longest path: at each joint, the two longest downward branches joined.
     """
-    height = figure_height(skeleton, positions, rotations)
-    if not height > 0:
+    n = skeleton.n_joints
+    lengths = np.linalg.norm(skeleton.offsets, axis=1)
+    down = np.zeros(n)  # longest path from each joint down to a leaf
+    best_two = np.zeros((n, 2))
+    for e, j in enumerate(skeleton.end_sites):
+        _push(best_two, int(j), float(np.linalg.norm(skeleton.end_offsets[e])))
+    size = 0.0
+    for j in range(n - 1, -1, -1):  # children come after their parents
+        down[j] = best_two[j, 0]
+        size = max(size, best_two[j, 0] + best_two[j, 1])
+        p = int(skeleton.parents[j])
+        if p >= 0:
+            _push(best_two, p, lengths[j] + down[j])
+    return float(size)
+
+
+def _push(best_two: np.ndarray, j: int, value: float) -> None:
+    if value > best_two[j, 0]:
+        best_two[j] = value, best_two[j, 0]
+    elif value > best_two[j, 1]:
+        best_two[j, 1] = value
+
+
+def detect_scale(
+    skeleton: Skeleton, positions: np.ndarray | None = None, rotations: np.ndarray | None = None
+) -> float:
+    """Meters per file unit: the unit in UNITS that makes `skeleton_size` closest to 2.0 m.
+
+    When the OFFSETs are all zero, `figure_height` over the local positions (F, J, 3) and
+    rotations (F, J, 4) given is compared with 1.7 m instead. Closeness is on a log scale (see the
+    module docstring for the resulting ranges). A figure of no size reads as meters.
+    """
+    size, target = skeleton_size(skeleton), HUMAN_SIZE
+    if not size > 0 and positions is not None and rotations is not None:
+        size, target = figure_height(skeleton, positions, rotations), HUMAN_HEIGHT
+    if not size > 0:
         return 1.0
     scales = np.array(list(UNITS.values()))
-    return float(scales[np.argmin(np.abs(np.log(height * scales / HUMAN_HEIGHT)))])
+    return float(scales[np.argmin(np.abs(np.log(size * scales / target)))])
 
 
 def unit_name(scale: float) -> str:

@@ -206,3 +206,17 @@ def test_real_bandai_file(bandai_dir):
     assert all(len(c) == 6 for c in sk.channels)
     # Frame 0, Hips position channels (1.12056, 93.1488, -543.347) cm, as written in the file.
     np.testing.assert_allclose(clip.positions[0, 1], [0.0112056, 0.931488, -5.43347], atol=1e-9)
+
+
+@pytest.mark.parametrize("order", ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"])
+def test_closed_form_euler_matches_composed_axis_rotations(order):
+    from mocap.bvh import _euler_to_quat
+
+    rng = np.random.default_rng(7)
+    angles = rng.uniform(-2 * np.pi, 2 * np.pi, (50, 4, 3))
+    expect = quat.identity((50, 4))
+    for k, axis in enumerate(order):
+        e = np.zeros(3)
+        e["XYZ".index(axis)] = 1.0
+        expect = quat.mul(expect, quat.from_axis_angle(e, angles[..., k]))
+    np.testing.assert_allclose(_euler_to_quat(angles, order), expect, atol=1e-12)

@@ -7,7 +7,8 @@ import pytest
 
 from mocap.bvh import read_bvh
 from mocap.errors import ConfigError
-from mocap.units import UNITS, figure_height, parse_scale, unit_name
+from mocap.skeleton import Skeleton
+from mocap.units import UNITS, figure_height, parse_scale, skeleton_size, unit_name
 
 CHAIN = """HIERARCHY
 ROOT hips
@@ -38,7 +39,8 @@ Frame Time: 0.04
 
 
 def figure_file(tmp_path, height: float):
-    """A straight vertical figure `height` file units tall (hips 0, spine, head, crown)."""
+    """A straight vertical figure `height` file units tall (hips 0, spine, head, crown): its
+    longest path through the skeleton is also `height`."""
     path = tmp_path / f"h{height:g}.bvh"
     path.write_text(CHAIN.format(half=0.4 * height, top=0.2 * height))
     return path
@@ -46,7 +48,7 @@ def figure_file(tmp_path, height: float):
 
 @pytest.mark.parametrize(
     ("height", "unit"),
-    [(1.7, "m"), (1.6, "m"), (1.9, "m"), (170, "cm"), (153, "cm"), (190, "cm"), (110, "cm"),
+    [(1.7, "m"), (1.6, "m"), (1.9, "m"), (170, "cm"), (153, "cm"), (190, "cm"), (130, "cm"),
      (1700, "mm"), (67, "in"), (17, "dm"), (5.6, "ft")],
 )
 def test_detects_unit_from_height(tmp_path, height, unit):
@@ -58,9 +60,40 @@ def test_detects_unit_from_height(tmp_path, height, unit):
 
 
 def test_boundaries_follow_the_documented_rule(tmp_path):
-    # Between cm and in the boundary is 1.7 / sqrt(0.01 * 0.0254) = 106.67 file units.
-    assert unit_name(read_bvh(figure_file(tmp_path, 106.0)).skeleton.offsets[1, 1] / 42.4) == "in"
-    assert unit_name(read_bvh(figure_file(tmp_path, 107.5)).skeleton.offsets[1, 1] / 43.0) == "cm"
+    # Between cm and in the boundary is 2.0 / sqrt(0.01 * 0.0254) = 125.5 file units.
+    assert unit_name(read_bvh(figure_file(tmp_path, 125.0)).skeleton.offsets[1, 1] / 50.0) == "in"
+    assert unit_name(read_bvh(figure_file(tmp_path, 126.0)).skeleton.offsets[1, 1] / 50.4) == "cm"
+
+
+def test_size_is_the_longest_path_and_ignores_the_pose(tmp_path):
+    # A T: hips -> spine (60) -> head (40), plus two arms of 80 from the spine, legs of 90.
+    sk = Skeleton(
+        names=("hips", "spine", "head", "larm", "rarm", "lleg"),
+        parents=np.array([-1, 0, 1, 1, 1, 0]),
+        offsets=np.array([[5.0, 95, 3], [0, 60, 0], [0, 40, 0], [80, 0, 0], [-80, 0, 0],
+                          [0, -90, 0]]),
+        channels=((), (), (), (), (), ()),
+    )
+    assert skeleton_size(sk) == pytest.approx(90 + 60 + 80)  # foot to hand; hips OFFSET ignored
+    # The same figure lying down (root turned 90 deg) has no height but the same size and unit.
+    path = figure_file(tmp_path, 170)
+    lying = path.read_text().replace("5 0 7 0 0 0", "5 0 7 0 90 0")
+    (tmp_path / "lying.bvh").write_text(lying)
+    clip = read_bvh(tmp_path / "lying.bvh")
+    assert unit_name(clip.skeleton.offsets[1, 1] / 68.0) == "cm"
+    assert figure_height(clip.skeleton, clip.positions, clip.rotations) < 0.01
+
+
+def test_zero_offsets_fall_back_to_the_motion_height(tmp_path):
+    # Bone lengths only in position channels: OFFSETs are zero, the motion puts the head 170 up.
+    text = CHAIN.format(half=0, top=0).replace(
+        "CHANNELS 3 Zrotation", "CHANNELS 6 Xposition Yposition Zposition Zrotation"
+    )
+    rows = "0 0 0 0 0 0 0 85 0 0 0 0 0 85 0 0 0 0"
+    text = text.split("MOTION")[0] + f"MOTION\nFrames: 2\nFrame Time: 0.04\n{rows}\n{rows}\n"
+    (tmp_path / "z.bvh").write_text(text)
+    clip = read_bvh(tmp_path / "z.bvh")
+    np.testing.assert_allclose(clip.world()[1][0, 2], [0, 1.70, 0])
 
 
 def test_scale_override_beats_detection(tmp_path):
