@@ -21,7 +21,7 @@ import numpy as np
 
 from mocap.errors import ConfigError
 
-from .geometry import discs_hit_boxes, heading_of, make_boxes
+from .geometry import discs_hit_boxes, heading_of
 from .scenes import Scene
 from .world import DEFAULT_AGENT_RADIUS, DEFAULT_FPS, Crate, Enemy, Track, World
 
@@ -85,10 +85,6 @@ def random_scenario(seed: int | np.random.Generator, spec: ScenarioSpec = Scenar
             pos = start + rng.uniform(0.15, 0.95) * way + rng.normal(0, 1.5) * normal
         else:
             pos = rng.uniform(-half, half, 2)
-        box = make_boxes(pos, size, [heading])
-        # Clear of the agent's start and target (with room to turn), at t = 0.
-        if discs_hit_boxes(np.stack([start, target]), r + 0.4, box).any():
-            continue
         track = Track.static(pos, heading)
         if rng.random() < spec.moving:
             if rng.random() < 0.6:
@@ -102,6 +98,10 @@ def random_scenario(seed: int | np.random.Generator, spec: ScenarioSpec = Scenar
                 track = Track.pushes(
                     pos, heading, [(rng.uniform(0.3, 3), to, rng.uniform(0.4, 1.2))]
                 )
+        # Clear of the agent's start and target (with room to turn) where it is at t = 0.
+        now = World([Crate(tuple(size), track)]).at(0.0).crates
+        if discs_hit_boxes(np.stack([start, target]), r + 0.4, now).any():
+            continue
         crates.append(Crate(tuple(size), track))
 
     enemies: list[Enemy] = []

@@ -1,0 +1,318 @@
+"""Top-down pictures of a scene at a time t: crates, enemies and what they see, the planner's path,
+the agent's shape-context bins.
+
+Seen from above (Y up, camera looking down): x grows to the right, z grows downward on the page,
+as in every 3D view of the project. Enemies' sight is shaded by sampling `enemy_sees` on a grid
+(`sight_step` m), which is exactly the visibility region clipped by crates, range and field of view
+up to the grid step. Crates that move draw the path their centre follows during the scene.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from control.geometry import box_corners
+from control.planner import plan
+from control.scenes import Scene
+from control.sight import enemy_sees
+from control.state import StateSpec, occupancy
+from pipeline.plots import new_plotter, save_png
+
+# Layer heights (m above the ground) so nothing hides what should lie on top of it.
+_GROUND, _SIGHT, _TRACK, _CRATE, _BINS, _PATH, _MARK = 0.0, 0.01, 0.015, 0.02, 0.03, 0.04, 0.05
+
+COLORS = {
+    "crate": "#a0703c",
+    "sight": "#e8464a",
+    "enemy": "#7a0d10",
+    "absent": "#9a9a9a",
+    "agent": "#1f5fbf",
+    "path": "#ff8c00",
+    "target": "#1a9641",
+    "bins": "#7b3fa0",
+    "track": "#6b4a2a",
+}
+
+
+def _xyz(points2: np.ndarray, y: float) -> np.ndarray:
+    """Ground points (..., 2) in (x, z) to 3D (..., 3) at height y."""
+    p = np.asarray(points2, dtype=float)
+    return np.stack([p[..., 0], np.full(p.shape[:-1], y), p[..., 1]], axis=-1)
+
+
+def _polygons(rings: list[np.ndarray], y: float):
+    """A PolyData of filled polygons from rings (K_i, 2)."""
+    import pyvista as pv
+
+    pts, faces, n = [], [], 0
+    for ring in rings:
+        pts.append(_xyz(ring, y))
+        faces += [len(ring), *range(n, n + len(ring))]
+        n += len(ring)
+    return pv.PolyData(np.vstack(pts), faces=np.array(faces))
+
+
+def _polyline(points2: np.ndarray, y: float, closed: bool = False):
+    import pyvista as pv
+
+    p = _xyz(points2, y)
+    if closed:
+        p = np.vstack([p, p[:1]])
+    return pv.lines_from_points(p)
+
+
+def _segments(segs: np.ndarray):
+    """PolyData of separate 3D segments (S, 2, 3)."""
+    import pyvista as pv
+
+    pts = segs.reshape(-1, 3)
+    lines = np.column_stack(
+        [np.full(len(segs), 2), np.arange(0, 2 * len(segs), 2), np.arange(1, 2 * len(segs), 2)]
+    ).ravel()
+    return pv.PolyData(pts, lines=lines)
+
+
+def _disc(center, radius: float, y: float, n: int = 40) -> np.ndarray:
+    a = np.linspace(0, 2 * math.pi, n, endpoint=False)
+    return np.column_stack([center[0] + radius * np.sin(a), center[1] + radius * np.cos(a)])
+
+
+def _bin_rings(spec: StateSpec, position, heading: float) -> list[np.ndarray]:
+    """Outline (K, 2) of every bin's annular sector, in the state's bin order."""
+    rings = []
+    half = math.pi / spec.sectors
+    edges = spec.ring_edges
+    for r in range(spec.rings):
+        for s in range(spec.sectors):
+            c = heading + spec.bin_angles[s]
+            a = np.linspace(c - half, c + half, 9)
+            outer = np.column_stack([np.sin(a), np.cos(a)]) * edges[r + 1]
+            inner = (np.column_stack([np.sin(a), np.cos(a)]) * edges[r])[::-1]
+            rings.append(np.asarray(position) + np.vstack([outer, inner]))
+    return rings
+
+
+def _grid_lines(plotter, extent) -> None:
+    """Meter grid on the ground with labels along the bottom and left edges."""
+    x0, x1, z0, z1 = extent
+    span = max(x1 - x0, z1 - z0)
+    step = next(s for s in (0.5, 1, 2, 5, 10, 20, 50, 1e9) if span / s <= 12)
+    xs = np.arange(math.ceil(x0 / step), math.floor(x1 / step) + 1) * step
+    zs = np.arange(math.ceil(z0 / step), math.floor(z1 / step) + 1) * step
+    segs = [[[x, 0.002, z0], [x, 0.002, z1]] for x in xs] + [
+        [[x0, 0.002, z], [x1, 0.002, z]] for z in zs
+    ]
+    plotter.add_mesh(_segments(np.array(segs, dtype=float)), color="#d0d0d0", line_width=1)
+    # x labels under the bottom edge (largest z: z grows down the page), z labels on the left.
+    bottom, left = z1 + 0.03 * span, x0 - 0.03 * span
+    pts = [[x, 0.1, bottom] for x in xs] + [[left, 0.1, z] for z in zs]
+    text = [f"{x + 0.0:g}" for x in xs] + [f"{z + 0.0:g}" for z in zs]
+    pts += [[(x0 + x1) / 2, 0.1, bottom + 0.035 * span], [left - 0.035 * span, 0.1, (z0 + z1) / 2]]
+    text += ["x (m)", "z (m)"]
+    plotter.add_point_labels(
+        np.array(pts),
+        text,
+        font_size=14,
+        shape=None,
+        show_points=False,
+        always_visible=True,
+        text_color="black",
+        justification_horizontal="center",
+    )
+
+
+def plot_scene(
+    scene: Scene,
+    t: float,
+    path: str | os.PathLike,
+    *,
+    agent: np.ndarray | None = None,
+    heading: float | None = None,
+    spec: StateSpec | None = None,
+    trajectories: Mapping[str, np.ndarray] | None = None,
+    sight_step: float = 0.1,
+    title: str | None = None,
+    window: tuple[int, int] | None = None,
+) -> Path:
+    """Render `scene` at time t s to the PNG `path`; returns the path.
+
+    agent: (2,) m position of the agent (default: the scene's start), heading rad (default: the
+    scene's start heading); spec: the state layout whose bins are drawn (default StateSpec());
+    trajectories: optional name -> (F, 2) ground paths to overlay.
+    """
+    import pyvista as pv
+
+    spec = StateSpec() if spec is None else spec
+    agent = np.asarray(scene.start if agent is None else agent, dtype=float).reshape(2)
+    heading = scene.start_heading if heading is None else float(heading)
+    snap = scene.world.at(t)
+    x0, x1, z0, z1 = scene.extent()
+    if window is None:  # the scene fills the left 75% of a 1600-pixel-wide picture
+        fx0, fx1, top, bottom = _frame((x0, x1, z0, z1))
+        window = (1600, int(np.clip(1600 * 0.75 * (bottom - top) / (fx1 - fx0), 600, 1500)))
+    plotter = new_plotter(window)
+    plotter.enable_lightkit()
+    plotter.remove_all_lights()  # flat colors: a map, not a lit 3D scene
+    legend: list[tuple[str, str]] = []
+
+    ground = _polygons([np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])], _GROUND)
+    plotter.add_mesh(ground, color="#f4f4f0")
+    _grid_lines(plotter, (x0, x1, z0, z1))
+
+    # Sight: every grid cell centre some present enemy sees.
+    if snap.n_enemies:
+        xs = np.arange(x0 + sight_step / 2, x1, sight_step)
+        zs = np.arange(z0 + sight_step / 2, z1, sight_step)
+        gx, gz = np.meshgrid(xs, zs, indexing="ij")
+        cells = np.stack([gx, gz], axis=-1)
+        seen = enemy_sees(snap, cells).any(axis=-1)
+        if seen.any():
+            img = pv.ImageData(
+                dimensions=(len(xs) + 1, 1, len(zs) + 1),
+                spacing=(sight_step, 1.0, sight_step),
+                origin=(xs[0] - sight_step / 2, _SIGHT, zs[0] - sight_step / 2),
+            )
+            img.cell_data["seen"] = seen.ravel(order="F").astype(float)
+            lit = img.threshold(0.5, scalars="seen")
+            plotter.add_mesh(lit, color=COLORS["sight"], opacity=0.28, show_edges=False)
+            legend.append(("enemy's sight", COLORS["sight"]))
+
+    # Crates, and the paths of those that move.
+    if snap.n_crates:
+        plotter.add_mesh(
+            _polygons(list(box_corners(snap.crates)), _CRATE),
+            color=COLORS["crate"],
+            show_edges=True,
+            edge_color="#4a3015",
+            line_width=2,
+        )
+        legend.append(("crate", COLORS["crate"]))
+        times = np.linspace(0.0, scene.duration, 400)
+        moved = False
+        for i, c in enumerate(scene.world.crates):
+            if len(c.track.times) < 2:
+                continue
+            centres = np.array([scene.world.at(tt).crates.centers[i] for tt in times[::4]])
+            if np.ptp(centres, axis=0).max() > 1e-6:
+                plotter.add_mesh(_polyline(centres, _TRACK), color=COLORS["track"], line_width=2)
+                moved = True
+        if moved:
+            legend.append(("crate motion", COLORS["track"]))
+
+    # Shape-context bins around the agent: occupied ones filled.
+    occ = occupancy(spec, snap, agent, heading)
+    rings = _bin_rings(spec, agent, heading)
+    outline = pv.merge([_polyline(r, _BINS, closed=True) for r in rings])
+    plotter.add_mesh(outline, color=COLORS["bins"], line_width=1, opacity=0.7)
+    if occ.any():
+        full = _polygons([rings[i] for i in np.flatnonzero(occ)], _BINS)
+        plotter.add_mesh(full, color=COLORS["bins"], opacity=0.55)
+    legend.append((f"occupied bins ({int(occ.sum())}/{spec.n_bins})", COLORS["bins"]))
+
+    # Planner path from the agent and its next waypoint.
+    p = plan(snap, scene.target, scene.world.agent_radius)
+    line = p.path(agent)
+    wp = p.query(agent[None])
+    plotter.add_mesh(
+        _polyline(line, _PATH), color=COLORS["path"], line_width=5, render_lines_as_tubes=True
+    )
+    label = "planner path" + ("" if wp.reachable[0] else " (target unreachable)")
+    legend.append((label, COLORS["path"]))
+    plotter.add_mesh(
+        pv.PolyData(_xyz(wp.point, _MARK)),
+        color=COLORS["path"],
+        point_size=16,
+        render_points_as_spheres=True,
+    )
+    legend.append(("next waypoint", COLORS["path"]))
+
+    # Target, agent, enemies.
+    tgt = scene.target
+    cross = np.array(
+        [
+            [[tgt[0] - 0.4, _MARK, tgt[1] - 0.4], [tgt[0] + 0.4, _MARK, tgt[1] + 0.4]],
+            [[tgt[0] - 0.4, _MARK, tgt[1] + 0.4], [tgt[0] + 0.4, _MARK, tgt[1] - 0.4]],
+        ]
+    )
+    plotter.add_mesh(_segments(cross), color=COLORS["target"], line_width=6)
+    legend.append(("target", COLORS["target"]))
+    r = scene.world.agent_radius
+    plotter.add_mesh(_polygons([_disc(agent, r, _MARK)], _MARK), color=COLORS["agent"])
+    tip = agent + 2.2 * r * np.array([math.sin(heading), math.cos(heading)])
+    plotter.add_mesh(
+        _segments(np.array([[_xyz(agent, _MARK), _xyz(tip, _MARK)]])),
+        color=COLORS["agent"],
+        line_width=4,
+    )
+    legend.append(("agent (heading)", COLORS["agent"]))
+    any_absent = False
+    for e in range(snap.n_enemies):
+        pos, h = snap.enemy_position[e], snap.enemy_heading[e]
+        color = COLORS["enemy"] if snap.enemy_present[e] else COLORS["absent"]
+        any_absent |= not snap.enemy_present[e]
+        plotter.add_mesh(_polygons([_disc(pos, 0.35, _MARK)], _MARK), color=color)
+        tip = pos + 0.9 * np.array([math.sin(h), math.cos(h)])
+        plotter.add_mesh(
+            _segments(np.array([[_xyz(pos, _MARK), _xyz(tip, _MARK)]])), color=color, line_width=4
+        )
+        track = scene.world.enemies[e].track
+        if len(track.times) > 1:
+            plotter.add_mesh(
+                _polyline(track.values[:, :2], _TRACK), color=color, line_width=2, opacity=0.6
+            )
+    if snap.n_enemies:
+        legend.append(("enemy (facing)", COLORS["enemy"]))
+    if any_absent:
+        legend.append(("enemy, absent now", COLORS["absent"]))
+    for k, (name, traj) in enumerate((trajectories or {}).items()):
+        color = ["#0b7285", "#c2255c", "#5c940d", "#364fc7"][k % 4]
+        plotter.add_mesh(_polyline(np.asarray(traj), _PATH), color=color, line_width=3)
+        legend.append((name, color))
+
+    leg = plotter.add_legend(
+        labels=[list(item) for item in legend],
+        bcolor="white",
+        face="rectangle",
+        size=(0.2, 0.035 * len(legend)),
+    )
+    height = min(0.6, 0.033 * len(legend))
+    leg.SetPosition(0.785, 0.93 - height)
+    leg.SetPosition2(0.205, height)
+    frame = int(round(t * scene.fps))
+    plotter.add_title(
+        title or f"{scene.name}: t = {t:.2f} s (frame {frame}), top view",
+        font_size=12,
+        color="black",
+    )
+    _top_camera(plotter, (x0, x1, z0, z1), window)
+    return save_png(plotter, path)
+
+
+def _frame(extent) -> tuple[float, float, float, float]:
+    """Visible (xmin, xmax, top, bottom) around the scene: room for the title and the labels."""
+    x0, x1, z0, z1 = extent
+    span = max(x1 - x0, z1 - z0)
+    return (x0 - 0.09 * span, x1 + 0.02 * span, z0 - 0.1 * span, z1 + 0.1 * span)
+
+
+def _top_camera(plotter, extent, window) -> None:
+    """Parallel camera straight above, x to the right, the scene in the left 75% of the picture."""
+    fx0, fx1, top, bottom = _frame(extent)
+    aspect = window[0] / window[1]
+    share = 0.75
+    w, h = fx1 - fx0, bottom - top
+    half_h = max(h / 2, w / (2 * aspect * share))
+    dx = half_h * aspect * (1 - share)
+    focal = np.array([(fx0 + fx1) / 2 + dx, 0.0, (top + bottom) / 2])
+    cam = plotter.camera
+    cam.focal_point = focal
+    cam.position = focal + np.array([0.0, 100.0, 0.0])
+    cam.up = (0.0, 0.0, -1.0)
+    plotter.enable_parallel_projection()
+    cam.parallel_scale = half_h
+    plotter.renderer.ResetCameraClippingRange()

@@ -1,0 +1,292 @@
+"""The shipped scenes load, render and behave as the paper's figures describe; bad files fail in
+one line; the random generator is seeded; the `pipeline scene` command."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from control.geometry import segments_blocked
+from control.planner import plan
+from control.reward import intersects
+from control.scenario import ScenarioSpec, random_scenario
+from control.scenes import list_scenes, load_scene, parse_scene
+from control.sight import seen
+from mocap.errors import ConfigError
+
+
+def straight(scene, n=400):
+    return np.linspace(scene.start, scene.target, n)
+
+
+def grown(snap):
+    return snap.crates.inflated(snap.agent_radius)
+
+
+def test_shipped_scenes_load():
+    assert list_scenes() == ["crate-push", "hide", "patrol"]
+    for name in list_scenes():
+        s = load_scene(name)
+        assert s.name == name and s.fps == 30.0 and s.world.agent_radius == pytest.approx(0.3)
+        assert s.frames >= 900
+        # Start and target clear of every crate at the start; the target reachable all the time.
+        for t in np.arange(0, s.duration, 2.0):
+            snap = s.world.at(t)
+            assert not intersects(snap, s.target[None])[0], (name, t)
+            assert plan(snap, s.target).query(s.start[None]).reachable[0], (name, t)
+        assert not intersects(s.world.at(0), s.start[None])[0]
+    assert load_scene("hide").frames == 2000 and load_scene("patrol").frames == 5000  # Table 1
+
+
+def test_crate_push_pushes_the_crate_into_the_way_three_times():
+    s = load_scene("crate-push")
+    assert s.target[0] > s.start[0] + 15  # left to right, human scale (18 m)
+    assert not segments_blocked(s.start, s.target, grown(s.world.at(0.0)))  # free at the start
+    # Three pushes each leave the crate at rest across the straight way at a new place, ahead of
+    # an agent walking that way at 1.2 m/s.
+    rests = []
+    for t in np.arange(0.0, 20.0, 0.25):
+        snap = s.world.at(t)
+        still = np.hypot(*snap.crate_velocity.T) == 0
+        on_way = np.abs(snap.crates.centers[:, 1]) < 1.0
+        for c in np.flatnonzero(still & on_way & (snap.crates.halves[:, 0] > 0.7)):
+            if not rests or np.hypot(*(snap.crates.centers[c] - rests[-1][1])) > 2.0:
+                rests.append((t, snap.crates.centers[c].copy()))
+    assert len(rests) >= 3
+    assert rests[0][0] <= 2.5  # the first push comes while the agent is still running toward it
+    for t, centre in rests:
+        walker = s.start[0] + 1.2 * t
+        assert centre[0] > walker + 1.0, (t, centre)
+        assert segments_blocked(s.start, s.target, grown(s.world.at(t)))
+    # Before each push the way through that spot was free: the crate really moves into the way.
+    assert not segments_blocked(s.start, s.target, grown(s.world.at(1.4)))
+    # A replanned path goes around: longer than the straight line while the crate is in the way.
+    snap = s.world.at(3.0)
+    route = plan(snap, s.target).path(s.start)
+    assert np.hypot(*np.diff(route, axis=0).T).sum() > np.hypot(*(s.target - s.start)) + 0.05
+
+
+def test_hide_the_straight_way_is_watched_until_the_enemy_leaves_and_hiding_works():
+    s = load_scene("hide")
+    line = straight(s)
+    before, after = s.world.at(10.0), s.world.at(25.0)
+    watched = seen(before, line)
+    assert watched.mean() > 0.3  # a good part of the straight way is in the enemy's sight
+    assert seen(before, s.target[None])[0]  # waiting at the target does not help
+    assert not seen(before, s.start[None])[0]  # the start is out of sight
+    assert not seen(after, line).any()  # the enemy has left
+    leave = next(t for t in np.arange(0, 60, 0.5) if not s.world.at(t).enemy_present.any())
+    assert 15 <= leave <= 25
+    # The enemy is round the corner: sight to the start and to a hiding place is blocked by crates.
+    hiding = line[~watched & (line[:, 0] > -2)]
+    assert len(hiding) > 0  # right by the crates, on the straight way, yet unseen
+    p = plan(before, s.target)
+    route = p.path(s.start)
+    pts = np.concatenate(
+        [np.linspace(a, b, 50) for a, b in zip(route[:-1], route[1:], strict=True)]
+    )
+    in_sight = seen(before, pts)
+    assert in_sight.any() and not in_sight[:20].any()
+    # The last unseen point along the planner's route is behind the crate group, close to it.
+    last_hidden = pts[np.argmax(in_sight) - 1]
+    gap = np.min(np.hypot(*(before.crates.centers[:3] - last_hidden).T))
+    assert gap < 3.0
+
+
+def test_patrol_enemy_walks_and_leaves_sliders_cross_the_way():
+    s = load_scene("patrol")
+    positions = np.array([s.world.at(t).enemy_position[0] for t in np.arange(0, 40, 1.0)])
+    assert np.ptp(positions[:, 1]) > 8  # it patrols up and down the yard
+    line = straight(s)
+    seen_frac = np.array([seen(s.world.at(t), line).mean() for t in np.arange(0, 44, 0.5)])
+    assert seen_frac.max() > 0.2 and seen_frac.min() < 0.05  # watching the way only at times
+    assert not seen(s.world.at(50.0), line).any()  # gone at 45 s
+    # The sliders cross the way: the straight line is blocked at some times and free at others.
+    blocked = np.array(
+        [
+            bool(segments_blocked(s.start, s.target, grown(s.world.at(t))))
+            for t in np.arange(0, 24, 0.25)
+        ]
+    )
+    assert 0.2 < blocked.mean() < 0.9
+    # The wall leaves one opening: every planned route crosses x = -4 within |z| < 1.
+    for t in (0.0, 3.3, 7.7):
+        route = plan(s.world.at(t), s.target).path(s.start)
+        i = np.flatnonzero((route[:-1, 0] < -4) & (route[1:, 0] >= -4))[0]
+        a, b = route[i], route[i + 1]
+        z = a[1] + (b[1] - a[1]) * (-4 - a[0]) / (b[0] - a[0])
+        assert abs(z) < 1.0 - 0.3
+    # Hidden behind the wall beside the opening, seen in the yard while the guard looks that way.
+    behind = np.array([[-5.0, 3.0], [-5.0, -3.0]])
+    assert not any(seen(s.world.at(t), behind).any() for t in np.arange(0, 44, 0.5))
+
+
+def test_random_scenarios_are_seeded_and_clear_at_the_start():
+    a, b, c = random_scenario(5), random_scenario(5), random_scenario(6)
+    for t in (0.0, 1.7, 3.9):
+        np.testing.assert_array_equal(a.world.at(t).crates.centers, b.world.at(t).crates.centers)
+        np.testing.assert_array_equal(a.world.at(t).enemy_position, b.world.at(t).enemy_position)
+    np.testing.assert_array_equal(a.start, b.start)
+    assert not np.array_equal(a.start, c.start)
+    n_crates, n_enemies, moving, scheduled, seen_some = [], [], 0, 0, 0
+    for seed in range(60):
+        s = random_scenario(seed)
+        snap = s.world.at(0)
+        assert not intersects(snap, np.stack([s.start, s.target])).any()
+        assert np.hypot(*(s.target - s.start)) <= 12.0 + 1e-9
+        n_crates.append(snap.n_crates)
+        n_enemies.append(snap.n_enemies)
+        moving += any(len(c.track.times) > 1 for c in s.world.crates)
+        scheduled += any(e.present is not None for e in s.world.enemies)
+        seen_some += bool(seen(snap, straight(s, 50)).any())
+    assert min(n_crates) >= 3 and max(n_crates) <= 8 and 0 in n_enemies and 2 in n_enemies
+    assert moving > 10 and scheduled > 10 and seen_some > 10
+    custom = random_scenario(1, ScenarioSpec(crates=(10, 10), enemies=(3, 3), moving=0.0))
+    assert len(custom.world.crates) == 10 and len(custom.world.enemies) == 3
+    assert all(len(c.track.times) == 1 for c in custom.world.crates)
+    with pytest.raises(ConfigError, match="crates"):
+        ScenarioSpec(crates=(5, 2))
+
+
+GOOD = """
+name = "mine"
+frames = 300
+[agent]
+start = [0.0, 0.0]
+target = [5.0, 0.0]
+[[crates]]
+size = [1.0, 1.0]
+position = [2.5, 0.0]
+[[enemies]]
+position = [2.5, 4.0]
+"""
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (("frames = 300", 'frames = "many"'), "mine.toml: frames: expected a finite number"),
+        (("size = [1.0, 1.0]", "size = [1.0]"), "mine.toml: crates[0].size: expected [x, z]"),
+        (
+            ("size = [1.0, 1.0]", "size = [1.0, -1.0]"),
+            "crates[0].size: width and depth must be > 0",
+        ),
+        (("size = [1.0, 1.0]", "size = [1.0, 1.0]\ncolour = 3"), "crates[0].colour: unknown key"),
+        (("position = [2.5, 0.0]\n[[enemies]]", "[[enemies]]"), "crates[0].position: missing"),
+        (("[agent]", "[agents]"), "mine.toml: agent: missing"),
+        (
+            ("position = [2.5, 4.0]", 'motion = "patrol"\npath = [[0, 0]]\nspeed = 1'),
+            "enemies[0].path",
+        ),
+        (
+            ("position = [2.5, 4.0]", "position = [2.5, 4.0]\nfov = 400"),
+            "enemies[0].fov: must be at most",
+        ),
+        (
+            ("position = [2.5, 4.0]", "position = [2.5, 4.0]\npresent = [[5, 1]]"),
+            "enemies[0].present",
+        ),
+        (
+            ("position = [2.5, 0.0]", 'position = [2.5, 0.0]\nmotion = "slide"\nto = [3, 3]'),
+            "crates[0].period: missing",
+        ),
+        (
+            (
+                "position = [2.5, 0.0]",
+                'position = [2.5, 0.0]\nmotion = "push"\n'
+                "pushes = [{at = 1.0, to = [1, 1], duration = 2.0}, {at = 2.0, to = [0, 0]}]",
+            ),
+            "pushes[1].at: starts before the previous push",
+        ),
+        (('name = "mine"', 'name = "mine'), "mine.toml: not valid TOML"),
+        (
+            ("position = [2.5, 0.0]", 'motion = "keyframes"\ntimes = [0, 1]\npositions = [[0, 0]]'),
+            "crates[0].positions: expected 2 points",
+        ),
+    ],
+)
+def test_bad_scene_files_give_one_line_errors(tmp_path, change, message):
+    path = tmp_path / "mine.toml"
+    path.write_text(GOOD.replace(*change))
+    with pytest.raises(ConfigError) as err:
+        load_scene(path)
+    text = str(err.value)
+    assert message in text and "\n" not in text
+
+
+def test_a_user_scene_file_and_defaults(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text(GOOD)
+    s = load_scene(path)
+    assert s.name == "mine" and s.frames == 300 and s.duration == pytest.approx(10.0)
+    assert s.start_heading == pytest.approx(np.pi / 2)  # facing the target along +X
+    assert s.world.enemies[0].fov == pytest.approx(2 * np.pi)
+    assert s.world.at(0).enemy_present.all()
+    with pytest.raises(ConfigError, match="no scene named 'nowhere'"):
+        load_scene("nowhere")
+    with pytest.raises(ConfigError, match="no such scene file"):
+        load_scene(tmp_path / "missing.toml")
+    with pytest.raises(ConfigError, match="<x>: name: missing"):
+        parse_scene({}, source="<x>")
+
+
+def _pipeline(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "pipeline", "scene", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_pipeline_scene_renders_each_shipped_scene(tmp_path):
+    import imageio.v3 as iio
+
+    for name, t in (("crate-push", 3.0), ("hide", 5.0), ("patrol", 12.0)):
+        out = tmp_path / f"{name}.png"
+        r = _pipeline(name, "--t", str(t), "-o", str(out))
+        assert r.returncode == 0, r.stderr
+        assert f"scene {name}: t = {t:.2f} s" in r.stdout
+        img = iio.imread(out)
+        assert img.shape[1] == 1600 and img.shape[0] > 500
+        # Crate brown and (where there is an enemy) the sight's pink are in the picture.
+        rgb = img[..., :3].astype(int)
+        brown = np.all(np.abs(rgb - [160, 112, 60]) < 12, axis=-1).sum()
+        assert brown > 2000, name
+        if name != "crate-push":
+            pink = (
+                (rgb[..., 0] > 235)
+                & (rgb[..., 1] > 180)
+                & (rgb[..., 1] < 215)
+                & (rgb[..., 2] > 180)
+            )
+            assert pink.sum() > 5000, name
+    r = _pipeline("--list")
+    assert r.returncode == 0 and r.stdout.split()[0] == "crate-push" and "hide" in r.stdout
+    r = _pipeline("hide", "--agent", "2,0", "--t", "3")
+    assert r.returncode == 0 and "F = 1" in r.stdout and "state (full, 25)" in r.stdout
+    r = _pipeline("random-4", "--frame", "15")
+    assert r.returncode == 0 and "scene random-4: t = 0.50 s" in r.stdout
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("nowhere",), "no scene named"),
+        (("hide", "--t", "-2"), "--t must be"),
+        (("hide", "--agent", "1;2"), "--agent: expected X,Z"),
+        (("hide", "-o", "x.jpg"), "must be a .png"),
+        ((), "give a scene name"),
+    ],
+)
+def test_pipeline_scene_bad_input_exits_2(tmp_path, args, message):
+    r = _pipeline(*args)
+    assert r.returncode == 2
+    assert (
+        message in r.stderr
+        and len(r.stderr.strip().splitlines()) == 1
+        and "Traceback" not in r.stderr
+    )
