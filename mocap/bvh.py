@@ -392,10 +392,10 @@ def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
         raise BVHError(path, f"scale {scale} must be a positive number of meters per file unit")
     skeleton = Skeleton(
         names=skeleton.names,
-        parents=skeleton.parents,
+        parents=skeleton.parents.copy(),  # the cached layout's arrays stay private
         offsets=skeleton.offsets * scale,
         channels=skeleton.channels,
-        end_sites=skeleton.end_sites,
+        end_sites=skeleton.end_sites.copy(),
         end_offsets=skeleton.end_offsets * scale,
     )
     positions *= scale

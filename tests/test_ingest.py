@@ -325,3 +325,20 @@ def test_cli_default_clips_dir_uses_the_synthetic_clips(tmp_path, capsys, monkey
     names = [r.split()[0] for r in capsys.readouterr().out.splitlines()[1:]]
     assert names and all(n.startswith("synth_") for n in names)
     assert len(load_motions(out)) == len(names)
+
+
+def test_cli_single_bad_file_is_an_error_even_without_strict(tmp_path, capsys):
+    path = BAD_DIR / "fewer_rows_than_frames.bvh"
+    assert main(["ingest", str(path), "-o", str(tmp_path / "m.npz"), "--no-plot"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"pipeline ingest: error: {path}:20: 'Frames: 3' but only 2 motion rows follow" \
+        " (truncated?)"
+    assert leftovers(tmp_path) == []
+
+
+def test_cli_unwritable_output(tmp_path, capsys, bandai_dir):
+    (tmp_path / "a_file").write_text("x")
+    out = tmp_path / "a_file" / "m.npz"
+    assert main(["ingest", str(bandai_dir / BANDAI_PICK[0]), "-o", str(out), "--no-plot"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith(f"pipeline ingest: error: -o {out}: cannot write")

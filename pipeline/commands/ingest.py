@@ -101,7 +101,9 @@ def run(args: argparse.Namespace) -> int:
         def progress(files):
             return tqdm(files, desc="ingest", unit="clip", file=sys.stderr, leave=False)
 
-    clips, skipped = load_folder(folder, fps=args.fps, scale=scale, strict=args.strict,
+    # One file named on its own must be good: its problem is the run's error.
+    strict = args.strict or folder.is_file()
+    clips, skipped = load_folder(folder, fps=args.fps, scale=scale, strict=strict,
                                  progress=progress)
     for path, reason in skipped:
         print(f"pipeline ingest: skipped {path}: {reason}", file=sys.stderr)
@@ -111,7 +113,10 @@ def run(args: argparse.Namespace) -> int:
     table = clip_table(clips)
     with pd.option_context("display.max_rows", None, "display.width", 200):
         print(table.to_string(index=False))
-    save_motions(output, clips)
+    try:
+        save_motions(output, clips)
+    except OSError as exc:
+        raise ConfigError(f"-o {output}: cannot write ({exc.strerror or exc})") from None
     frames = int(table.frames.sum())
     note = f"; skipped {len(skipped)}" if skipped else ""
     print(
