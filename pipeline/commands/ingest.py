@@ -28,11 +28,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(default: the built-in synthetic clips, written on first use)",
     )
     parser.add_argument("-o", "--output", default="motions.npz", help="artifact to write (.npz)")
-    parser.add_argument("--fps", type=float, default=30.0, help="frame rate to resample to")
+    parser.add_argument(
+        "--fps", type=float, default=30.0, help="frame rate to resample to (default: 30)"
+    )
     parser.add_argument(
         "--scale",
         help="meters per file unit, a number (0.01) or a unit name (m, cm, mm, in, ft, dm); "
-        "default: detected per file from the figure's height (a human is 1.6-1.9 m)",
+        "default: detected from the skeleton's size (foot to opposite hand, ~2 m for an adult; "
+        "see mocap.units)",
     )
     parser.add_argument(
         "--strict",
