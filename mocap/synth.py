@@ -32,12 +32,13 @@ from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
+from scipy.ndimage import minimum_filter1d
 
 from . import quat
 from .skeleton import Clip, Skeleton
 from .writer import write_bvh
 
-GENERATOR_VERSION = 1  # bump when the clips change: the cache folder name carries it
+GENERATOR_VERSION = 2  # bump when the clips change: the cache folder name carries it
 SYNTH_UNIT = "m"  # synthetic BVH files are written in meters (Blender imports them as-is)
 
 _ROT = ("Zrotation", "Xrotation", "Yrotation")
@@ -76,12 +77,17 @@ SHIN = 0.43
 ANKLE_HEIGHT = 0.08  # ankle above the ground with the foot flat (0.43 + 0.43 + 0.08 + 0.06 = 1.0)
 HEEL_BACK = 0.06  # heel contact behind the ankle
 BALL_FORWARD = 0.13  # ball of the foot (toe joint) ahead of the ankle
+TOE_DROP = 0.055  # toe joint below the ankle (it sits 2.5 cm above the ground)
 # Hip-ankle distance as a fraction of the leg's length: standing (knees ~7 deg) and the most a
 # gait may use (knees ~4 deg); the IK never stretches past 0.9999.
 STAND_REACH = 0.9975
 GAIT_REACH = 0.9995
 WALK_DUTY = 0.6  # fraction of a stride a foot is on the ground
 RUN_DUTY = 0.36
+MAX_HEEL_UP = np.radians(60.0)  # steepest foot pitch at push-off
+SMOOTH_S = 0.07  # the pelvis height is smoothed over +-this many seconds
+CARRY = 0.7  # fraction of the body velocity the foot leaves the ground with
+TOE_OFF_REACH = 0.955  # hip-ankle distance / leg length at toe-off (knee ~35 deg)
 # Where in its stance (fraction) a footstep is under the pelvis.
 OVER_WALK = 0.4
 OVER_RUN = 0.45
@@ -163,9 +169,22 @@ def _rz(a):
 
 
 def _softmin(values: list[np.ndarray], k: float) -> np.ndarray:
+    """Smooth minimum (N,) of curves (N,) each; at most the true minimum, within k log(n) of it."""
     v = np.stack(values)
     m = v.min(axis=0)
     return m - k * np.log(np.sum(np.exp(-(v - m) / k), axis=0))
+
+
+def _smooth_below(y: np.ndarray, half: int) -> np.ndarray:
+    """A smooth curve (N,) that never exceeds y (N,): the running minimum over +-half frames,
+    then a Hann-weighted average over the same +-half frames (each value averaged is a minimum
+    over a window that contains the output frame, so the average stays below y there)."""
+    if half < 1:
+        return y
+    eroded = minimum_filter1d(y, size=2 * half + 1, mode="nearest")
+    kernel = np.hanning(2 * half + 3)[1:-1]
+    padded = np.pad(eroded, half, mode="edge")
+    return np.convolve(padded, kernel / kernel.sum(), mode="valid")
 
 
 def _frames_from_vectors(y_axis: np.ndarray, pole: np.ndarray) -> np.ndarray:
@@ -214,6 +233,8 @@ class Footsteps:
     width: np.ndarray  # lateral distance of the plant from the path (m)
     g: np.ndarray  # walk-to-run blend at the footstep
     s: np.ndarray  # speed envelope at the footstep
+    swing_time: np.ndarray  # seconds from this footstep's toe-off to the next one's heel strike
+    toe_off_velocity: np.ndarray  # (K, 3) planned body velocity at toe-off (m/s)
 
 
 def _footsteps(phi, t_of_phase, profiles: Profiles, style: GaitStyle, path_at) -> Footsteps:
@@ -231,17 +252,29 @@ def _footsteps(phi, t_of_phase, profiles: Profiles, style: GaitStyle, path_at) -
     plant = centre + (sign * width)[:, None] * _left(h_k)
     yaw = h_k + sign * np.radians(6.0)  # toes turned slightly out
     s_k = np.interp(t_of_phase(over), profiles.t, profiles.s)
-    return Footsteps(k0, beta, over, centre, h_k, plant, yaw, width, g_k, s_k)
+    t_off = t_of_phase(k / 2.0 + beta)
+    swing_time = t_of_phase(k / 2.0 + 1.0) - t_off
+    dt = 0.01
+    velocity = (path_at(t_off + dt)[0] - path_at(t_off - dt)[0]) / (2 * dt)
+    return Footsteps(k0, beta, over, centre, h_k, plant, yaw, width, g_k, s_k, swing_time, velocity)
 
 
-def _feet(phi, steps: Footsteps, style: GaitStyle):
-    """Per-frame foot poses from the footstep plan.
+@dataclass(frozen=True)
+class FootPlan:
+    """Per-footstep foot motion (K,): toe-up pitch at heel strike, heel-up pitch at toe-off (rad),
+    end of the heel roll and start of the heel-off (fractions of stance), swing lift (m)."""
 
-    Returns per side (0 left, 1 right): ankle targets (N, 3), foot world rotations (N, 4),
-    toe local rotations (N, 4), foot yaw (N,).
-    """
-    k_lo, beta, plant, yaw, g_k = steps.k0, steps.beta, steps.plant, steps.yaw, steps.g
-    # Step length of each footstep's own foot (from the previous and to the next plant).
+    heel_strike: np.ndarray
+    toe_off: np.ndarray
+    p1: np.ndarray
+    p2: np.ndarray
+    lift: np.ndarray
+    push: np.ndarray  # 0..1: how much of a full push-off this footstep makes (0 when in place)
+
+
+def _foot_plan(steps: Footsteps, style: GaitStyle) -> FootPlan:
+    """Foot pitch and lift of each footstep, scaled by its step length (no roll when in place)."""
+    plant, g_k = steps.plant, steps.g
     prev_len = np.linalg.norm(plant - np.roll(plant, 2, axis=0), axis=1)
     next_len = np.linalg.norm(np.roll(plant, -2, axis=0) - plant, axis=1)
     prev_len[:2] = next_len[:2]
@@ -249,62 +282,158 @@ def _feet(phi, steps: Footsteps, style: GaitStyle):
     nominal = 2 * style.walk_speed / (2 * style.walk_cadence)  # a walking stride, m
     amp_in = np.clip(prev_len / (0.6 * nominal), 0, 1)
     amp_out = np.clip(next_len / (0.6 * nominal), 0, 1)
-    heel_strike = np.radians(18.0 + (4.0 - 18.0) * g_k) * amp_in
-    toe_off = np.radians(40.0 + (30.0 - 40.0) * g_k) * amp_out
-    p1 = 0.15 + (0.08 - 0.15) * g_k  # end of the heel roll (fraction of stance)
-    p2 = 0.55 + (0.45 - 0.55) * g_k  # heel off
-    lift = (0.06 + (0.22 - 0.06) * g_k) * amp_out
+    return FootPlan(
+        heel_strike=np.radians(18.0 + (4.0 - 18.0) * g_k) * amp_in,
+        toe_off=np.radians(35.0 + (30.0 - 35.0) * g_k) * amp_out,
+        p1=0.15 + (0.08 - 0.15) * g_k,
+        p2=0.55 + (0.45 - 0.55) * g_k,
+        lift=(0.05 + (0.2 - 0.05) * g_k) * amp_out,
+        push=amp_out,
+    )
 
+
+@dataclass(frozen=True)
+class FootTiming:
+    """Where one foot is in its cycle at each frame (N,): the footstep it last planted (`idx`,
+    an index into the plan), on the ground or not, progress through stance `p` and swing `w`."""
+
+    idx: np.ndarray
+    stance: np.ndarray
+    p: np.ndarray
+    w: np.ndarray
+
+    @property
+    def nxt(self) -> np.ndarray:
+        return self.idx + 2
+
+
+def _foot_timing(phi: np.ndarray, steps: Footsteps, side: int) -> FootTiming:
+    rel = phi - 0.5 * side
+    cyc = np.floor(rel).astype(int)
+    idx = 2 * cyc + side - steps.k0
+    u = rel - cyc
+    beta = steps.beta[idx]
+    return FootTiming(
+        idx=idx,
+        stance=u < beta,
+        p=np.clip(u / beta, 0.0, 1.0),
+        w=np.clip((u - beta) / (1.0 - beta), 0.0, 1.0),
+    )
+
+
+def _ball(steps: Footsteps, j: np.ndarray) -> np.ndarray:
+    """World position (n, 3) of the toe joint of footsteps j with the foot flat: the pivot of the
+    heel-off, so the toes stay flat and still on the ground."""
+    up = np.array([0.0, ANKLE_HEIGHT - TOE_DROP, 0.0])
+    return steps.plant[j] + BALL_FORWARD * _forward(steps.yaw[j]) + up
+
+
+def _foot_pose(steps: Footsteps, j: np.ndarray, theta_up: np.ndarray):
+    """Ankle position (n, 3) and foot rotation (n, 4) of footsteps j pitched toe-up by theta.
+
+    Toe-up rolls about the heel, heel-up (theta < 0) about the toe joint, so the contact stays put.
+    """
+    fwd = _forward(steps.yaw[j])
+    flat = steps.plant[j] + np.array([0.0, ANKLE_HEIGHT, 0.0])
+    heel = steps.plant[j] - HEEL_BACK * fwd
+    ball = _ball(steps, j)
+    pivot = np.where((theta_up > 0)[:, None], heel, ball)
+    yaw_q = quat.from_angle_y(steps.yaw[j])
+    rot = quat.mul(yaw_q, _rx(-theta_up))
+    ankle = pivot + quat.mul_vec(rot, quat.mul_vec(quat.inv(yaw_q), flat - pivot))
+    return ankle, rot
+
+
+def _stance_pitch(plan: FootPlan, tm: FootTiming) -> np.ndarray:
+    """Planned foot pitch (N,) in stance: heel roll, flat, then the heel rising toward toe-off."""
+    i, p = tm.idx, tm.p
+    heel_off = np.maximum(p - plan.p2[i], 0.0) / (1 - plan.p2[i])
+    return np.where(
+        p < plan.p1[i],
+        plan.heel_strike[i] * (1 - p / plan.p1[i]) ** 2,
+        np.where(p < plan.p2[i], 0.0, -plan.toe_off[i] * heel_off**1.5),
+    )
+
+
+def _heel_up_needed(hip: np.ndarray, ball: np.ndarray, yaw: np.ndarray, reach: np.ndarray):
+    """Heel-up angle (n,) >= 0 about the ball that brings the ankle within `reach` of the hip.
+
+    In the foot's vertical plane the ankle circles the toe joint at radius r from angle alpha0;
+    raising the heel by phi turns it to alpha0 - phi, toward the hip.
+    """
+    r = np.hypot(BALL_FORWARD, TOE_DROP)
+    alpha0 = np.arctan2(TOE_DROP, -BALL_FORWARD)
+    d = hip - ball
+    hz = np.sum(d * _forward(yaw), axis=-1)
+    hy = d[..., 1]
+    big_r = np.hypot(hz, hy)
+    c = (np.sum(d * d, axis=-1) + r * r - reach**2) / (2 * r)
+    alpha = np.arctan2(hy, hz) + np.arccos(np.clip(c / np.maximum(big_r, 1e-9), -1.0, 1.0))
+    return np.maximum(alpha0 - alpha, 0.0)
+
+
+def _feet(phi, steps: Footsteps, plan: FootPlan, hips=None, hip_at_phase=None):
+    """Per-frame foot poses, per side (0 left, 1 right): ankle targets (N, 3), foot world
+    rotations (N, 4), toe local rotations (N, 4), foot yaw (N,), usable hip-ankle distance (N,).
+
+    Without `hips` (the first pass) heel-off frames report the most permissive ankle (the heel at
+    its highest), which bounds the pelvis. With the hips (N, 3) per side and `hip_at_phase`
+    (side, phases) -> (n, 3), the heel rises as far as the leg needs: the knee flexes smoothly
+    into the push-off instead of snapping at toe-off, and the ball of the foot never slides.
+    """
     out = []
-    for s in (0, 1):
-        rel = phi - 0.5 * s
-        cyc = np.floor(rel).astype(int)
-        idx = 2 * cyc + s - k_lo  # footstep index of this side whose stance started last
-        nxt = idx + 2
-        u = rel - cyc
-        stance = u < beta[idx]
-        p = np.clip(u / beta[idx], 0.0, 1.0)
-        w = np.clip((u - beta[idx]) / (1.0 - beta[idx]), 0.0, 1.0)
-
-        def pose(j, theta_up, pivot_kind):
-            """Ankle position and foot rotation of footstep j pitched toe-up by theta."""
-            fwd = _forward(yaw[j])
-            flat = plant[j] + np.array([0.0, ANKLE_HEIGHT, 0.0])
-            heel = plant[j] - HEEL_BACK * fwd
-            ball = plant[j] + BALL_FORWARD * fwd
-            pivot = np.where(pivot_kind[:, None], heel, ball)
-            rot = quat.mul(quat.from_angle_y(yaw[j]), _rx(-theta_up))
-            local_arm = quat.mul_vec(quat.inv(quat.from_angle_y(yaw[j])), flat - pivot)
-            ankle = pivot + quat.mul_vec(rot, local_arm)
-            return ankle, rot
-
-        # Stance: heel roll, flat, heel off (rolling about the ball).
-        theta_st = np.where(
-            p < p1[idx],
-            heel_strike[idx] * (1 - p / p1[idx]) ** 2,
-            np.where(
-                p < p2[idx],
-                0.0,
-                -toe_off[idx] * (np.maximum(p - p2[idx], 0.0) / (1 - p2[idx])) ** 1.5,
-            ),
-        )
-        st_ankle, st_rot = pose(idx, theta_st, theta_st > 0)
+    for side in (0, 1):
+        tm = _foot_timing(phi, steps, side)
+        i, nxt = tm.idx, tm.nxt
+        theta_st = _stance_pitch(plan, tm)
+        heel_off = tm.stance & (tm.p >= plan.p2[i])
+        toe_off = plan.toe_off.copy()
+        # Hip-ankle distance the leg may use: the knee flexes into the push-off and the swing.
+        flex = (GAIT_REACH - TOE_OFF_REACH) * plan.push[i]
+        q = np.clip((tm.p - plan.p2[i]) / (1 - plan.p2[i]), 0, 1)
+        reach = np.where(
+            tm.stance,
+            np.where(heel_off, GAIT_REACH - flex * q**2, GAIT_REACH),
+            GAIT_REACH - flex * (1 - _smoothstep(tm.w / 0.3)),
+        ) * (THIGH + SHIN)
+        if hips is None:
+            theta_st = np.where(heel_off, -MAX_HEEL_UP * plan.push[i], theta_st)
+            toe_off = MAX_HEEL_UP * plan.push
+        else:
+            ball = _ball(steps, i)
+            target = reach
+            need = _heel_up_needed(hips[side], ball, steps.yaw[i], target)
+            theta_st = np.where(heel_off, -np.clip(np.maximum(-theta_st, need), 0, MAX_HEEL_UP),
+                                theta_st)
+            # Each footstep's toe-off pitch, with the hip where it is at that phase.
+            k = np.arange(side, len(steps.beta), 2)
+            t_off = (k + steps.k0) / 2.0 + steps.beta[k]
+            ball_k = _ball(steps, k)
+            reach_k = (GAIT_REACH - (GAIT_REACH - TOE_OFF_REACH) * plan.push[k]) * (THIGH + SHIN)
+            need_k = _heel_up_needed(hip_at_phase(side, t_off), ball_k, steps.yaw[k], reach_k)
+            toe_off[k] = np.clip(np.maximum(toe_off[k], need_k), 0, MAX_HEEL_UP)
+        st_ankle, st_rot = _foot_pose(steps, i, theta_st)
         # Swing: from this footstep's toe-off to the next one's heel strike.
-        to_ankle, _ = pose(idx, -toe_off[idx], np.zeros(len(idx), bool))
-        hs_ankle, _ = pose(nxt, heel_strike[nxt], np.ones(len(idx), bool))
-        m = _min_jerk(w)[:, None]
-        sw_ankle = to_ankle + (hs_ankle - to_ankle) * m
-        sw_ankle[:, 1] += lift[idx] * np.sin(np.pi * w) ** 1.2
-        yaw_sw = yaw[idx] + (np.angle(np.exp(1j * (yaw[nxt] - yaw[idx])))) * _min_jerk(w)
-        theta_sw = -toe_off[idx] + (heel_strike[nxt] + toe_off[idx]) * _smoothstep(w)
+        to_ankle, _ = _foot_pose(steps, i, -toe_off[i])
+        hs_ankle, _ = _foot_pose(steps, nxt, plan.heel_strike[nxt])
+        # Quintic from toe-off to heel strike: the foot leaves with the body's velocity (so it
+        # does not fall behind the hip) and lands at rest, with no jump in acceleration.
+        w = tm.w[:, None]
+        carry = w - 6 * w**3 + 8 * w**4 - 3 * w**5
+        v0 = CARRY * steps.toe_off_velocity[i] * (steps.swing_time[i])[:, None]
+        sw_ankle = to_ankle + (hs_ankle - to_ankle) * _min_jerk(w) + v0 * carry
+        sw_ankle[:, 1] += plan.lift[i] * np.sin(np.pi * tm.w) ** 0.6
+        turn = np.angle(np.exp(1j * (steps.yaw[nxt] - steps.yaw[i])))
+        yaw_sw = steps.yaw[i] + turn * _min_jerk(tm.w)
+        theta_sw = -toe_off[i] + (plan.heel_strike[nxt] + toe_off[i]) * _smoothstep(tm.w)
         sw_rot = quat.mul(quat.from_angle_y(yaw_sw), _rx(-theta_sw))
-        ankle = np.where(stance[:, None], st_ankle, sw_ankle)
-        rot = np.where(stance[:, None], st_rot, sw_rot)
-        foot_yaw = np.where(stance, yaw[idx], yaw_sw)
+        ankle = np.where(tm.stance[:, None], st_ankle, sw_ankle)
+        rot = np.where(tm.stance[:, None], st_rot, sw_rot)
+        foot_yaw = np.where(tm.stance, steps.yaw[i], yaw_sw)
         # Toes stay flat on the ground while the heel is off, then relax early in the swing.
-        toe_swing = -toe_off[idx] * (1 - _smoothstep(w / 0.4))
-        toe_bend = np.where(stance, np.minimum(theta_st, 0.0), toe_swing)
-        out.append((ankle, quat.unroll(rot), _rx(toe_bend), foot_yaw))
+        toe_swing = -toe_off[i] * (1 - _smoothstep(tm.w / 0.4))
+        toe_bend = np.where(tm.stance, np.minimum(theta_st, 0.0), toe_swing)
+        out.append((ankle, quat.unroll(rot), _rx(toe_bend), foot_yaw, reach))
     return out
 
 
@@ -332,7 +461,8 @@ def _gait_clip(name: str, profiles: Profiles, style: GaitStyle, fps: float, pad:
         return p, np.interp(tq, t, h)
 
     steps = _footsteps(phi, t_of_phase, profiles, style, path_at)
-    feet = _feet(phi, steps, style)
+    plan = _foot_plan(steps, style)
+    feet = _feet(phi, steps, plan)  # first pass: bounds for the pelvis height
 
     # Pelvis: through the footsteps in phase, swaying toward the stance foot.
     sign = np.where((np.arange(len(steps.beta)) + steps.k0) % 2 == 0, 1.0, -1.0)
@@ -364,26 +494,33 @@ def _gait_clip(name: str, profiles: Profiles, style: GaitStyle, fps: float, pad:
     # Walking: highest as the pelvis passes over the stance foot (the legs' reach adds the dip
     # of double support). Running: lowest at mid-stance (phase beta/2 and 0.5 + beta/2).
     walk_bob = np.cos(4 * np.pi * (phi - _duty(g) * OVER_WALK))
-    nominal = stand_h - s * ((1 - g) * (0.03 - 0.01 * walk_bob) + g * (0.07 + 0.035 * run_bob))
+    nominal = stand_h - s * ((1 - g) * (0.03 - 0.01 * walk_bob) + g * (0.07 + 0.045 * run_bob))
     nominal -= (1 - s) * 0.001 * (1 + np.sin(2 * np.pi * 0.27 * t))
-    reach = GAIT_REACH * (THIGH + SHIN)
     limits = [nominal]
     for side in (0, 1):
-        ankle = feet[side][0]
+        ankle, reach = feet[side][0], feet[side][4]
         hip_xz = root_xz + hip_off[side]
         dx = hip_xz[:, [0, 2]] - ankle[:, [0, 2]]
         horiz = np.minimum(np.linalg.norm(dx, axis=1), reach)
         limits.append(ankle[:, 1] - hip_off[side][:, 1] + np.sqrt(reach**2 - horiz**2))
-    root_y = _softmin(limits, 0.002)
     root = root_xz.copy()
-    root[:, 1] = root_y
+    # The legs' limits are smoothed (the pelvis does not jump when a foot lets go); the nominal
+    # height is smooth already and keeps the running bob.
+    reach_limit = _smooth_below(np.min(limits[1:], axis=0), int(round(SMOOTH_S * fps)))
+    root[:, 1] = _softmin([nominal, reach_limit], 0.002)
+    hips = [root + off for off in hip_off]
+
+    def hip_at_phase(side, ph):
+        return np.stack([np.interp(ph, phi, hips[side][:, c]) for c in range(3)], axis=-1)
+
+    feet = _feet(phi, steps, plan, hips, hip_at_phase)
 
     local = {"Hips": pelvis_rot}
     pelvis_world_pos = root
 
     # Legs.
     for side, prefix in ((0, "Left"), (1, "Right")):
-        ankle_target, foot_rot, toe_local, foot_yaw = feet[side]
+        ankle_target, foot_rot, toe_local, foot_yaw, _ = feet[side]
         hip = pelvis_world_pos + hip_off[side]
         pole = _forward(foot_yaw) + 0.3 * _forward(root_h)
         _, _, thigh, shin = _two_bone_ik(hip, ankle_target, pole)
