@@ -41,6 +41,10 @@ KNOWN_CHANNELS = POSITION_CHANNELS + ROTATION_CHANNELS
 _KEYWORDS = {"ROOT", "JOINT", "End", "OFFSET", "CHANNELS", "{", "}", "MOTION"}
 _MOTION_LINE = re.compile(rb"^[ \t]*MOTION[ \t]*\r?$", re.MULTILINE)
 _NUMBER = re.compile(rb"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_BLANK = rb"[ \t\r\f\v]"
+_ROW = re.compile(  # a whole line of numbers and blanks, checked with one C-level match
+    rb"%s*(?:%s%s+)*%s%s*" % (_BLANK, _NUMBER.pattern, _BLANK, _NUMBER.pattern, _BLANK)
+)
 _NONFINITE = {b"nan", b"inf", b"infinity"}
 
 
@@ -224,36 +228,45 @@ def _motion_values(path: str, data: bytes, first_line: int, n_frames: int, n_cha
 
 
 def _diagnose_motion(path: str, data: bytes, first_line: int, n_frames: int, n_channels: int):
-    """Slow exact pass: raise at the first bad motion line, or return the values if none is bad."""
-    rows = []
-    last = first_line
+    """Exact pass, one regex match per line: raise at the first bad motion line (or return the
+    values if none is bad). Linear in the file size, so a huge file with a wrong Frames: count
+    fails in seconds, not minutes."""
+    row_lines: list[int] = []  # file line of each motion row
     for n, line in enumerate(data.split(b"\n"), start=first_line):
-        toks = line.split()
-        if not toks:
+        if not line.strip():
             continue
-        last = n
-        if len(rows) == n_frames:
+        if len(row_lines) == n_frames:
             raise BVHError(path, f"more motion rows than 'Frames: {n_frames}'", n)
-        for tok in toks:
-            if not _NUMBER.fullmatch(tok):
-                if tok.lower().lstrip(b"+-") in _NONFINITE:
-                    raise BVHError(path, f"motion row holds {tok.decode()!r} (NaN or infinity)", n)
-                shown = tok[:20].decode("utf-8", "replace")
-                raise BVHError(path, f"motion row holds {shown!r}, not a number", n)
-        if len(toks) != n_channels:
+        row_lines.append(n)
+        if not _ROW.fullmatch(line):
+            _raise_bad_token(path, line, n)
+        count = len(line.split())
+        if count != n_channels:
             raise BVHError(
-                path, f"motion row has {len(toks)} numbers, HIERARCHY has {n_channels} channels",
-                n,
+                path, f"motion row has {count} numbers, HIERARCHY has {n_channels} channels", n
             )
-        row = np.array([float(t) for t in toks])
-        if not np.isfinite(row).all():
-            raise BVHError(path, "motion row holds a number too large for a float", n)
-        rows.append(row)
-    if len(rows) < n_frames:
+    if len(row_lines) < n_frames:
+        last = row_lines[-1] if row_lines else first_line - 1
         raise BVHError(
-            path, f"'Frames: {n_frames}' but only {len(rows)} motion rows follow (truncated?)", last
+            path, f"'Frames: {n_frames}' but only {len(row_lines)} motion rows follow (truncated?)",
+            last,
         )
-    return np.array(rows).reshape(n_frames, n_channels)
+    values = np.array(data.split(), dtype=np.float64).reshape(n_frames, n_channels)
+    bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
+    if bad.size:
+        raise BVHError(path, "motion row holds a number too large for a float",
+                       row_lines[int(bad[0])])
+    return values
+
+
+def _raise_bad_token(path: str, line: bytes, n: int) -> None:
+    for tok in line.split():
+        if not _NUMBER.fullmatch(tok):
+            if tok.lower().lstrip(b"+-") in _NONFINITE:
+                raise BVHError(path, f"motion row holds {tok.decode()!r} (NaN or infinity)", n)
+            shown = tok[:20].decode("utf-8", "replace")
+            raise BVHError(path, f"motion row holds {shown!r}, not a number", n)
+    raise BVHError(path, "motion row holds characters that are not numbers or blanks", n)
 
 
 def _split_motion(raw: bytes) -> tuple[str, int]:
