@@ -59,57 +59,79 @@ def box_corners(boxes: Boxes) -> np.ndarray:
     return boxes.centers[:, None, :] + hx * ax[:, None, :] + hz * az[:, None, :]
 
 
+def _local_xz(points: np.ndarray, boxes: Boxes) -> tuple[np.ndarray, np.ndarray]:
+    """Box-frame coordinates lx, lz (..., B) of points (..., 2); components kept apart for speed."""
+    points = np.asarray(points, dtype=float)
+    c, s = np.cos(boxes.headings), np.sin(boxes.headings)
+    dx = points[..., 0, None] - boxes.centers[:, 0]
+    dz = points[..., 1, None] - boxes.centers[:, 1]
+    return dx * c - dz * s, dx * s + dz * c
+
+
 def to_local(points: np.ndarray, boxes: Boxes) -> np.ndarray:
     """Coordinates (..., B, 2) of points (..., 2) in each box's own frame (lx, lz)."""
-    c, s = np.cos(boxes.headings), np.sin(boxes.headings)
-    d = np.asarray(points, dtype=float)[..., None, :] - boxes.centers
-    lx = d[..., 0] * c - d[..., 1] * s
-    lz = d[..., 0] * s + d[..., 1] * c
-    return np.stack([lx, lz], axis=-1)
+    return np.stack(_local_xz(points, boxes), axis=-1)
 
 
 def points_in_boxes(points: np.ndarray, boxes: Boxes) -> np.ndarray:
     """(..., B) bool: point (..., 2) lies in the closed box."""
-    loc = np.abs(to_local(points, boxes))
-    return (loc[..., 0] <= boxes.halves[:, 0]) & (loc[..., 1] <= boxes.halves[:, 1])
+    lx, lz = _local_xz(points, boxes)
+    return (np.abs(lx) <= boxes.halves[:, 0]) & (np.abs(lz) <= boxes.halves[:, 1])
 
 
 def point_box_distance(points: np.ndarray, boxes: Boxes) -> np.ndarray:
     """(..., B) Euclidean distance in meters from each point (..., 2) to each box (0 inside)."""
-    q = np.maximum(np.abs(to_local(points, boxes)) - boxes.halves, 0.0)
-    return np.hypot(q[..., 0], q[..., 1])
+    lx, lz = _local_xz(points, boxes)
+    qx = np.maximum(np.abs(lx) - boxes.halves[:, 0], 0.0)
+    qz = np.maximum(np.abs(lz) - boxes.halves[:, 1], 0.0)
+    return np.hypot(qx, qz)
 
 
 def discs_hit_boxes(points: np.ndarray, radius: float | np.ndarray, boxes: Boxes) -> np.ndarray:
     """(..., B) bool: the closed disc of `radius` meters at each point (..., 2) meets the box."""
-    q = np.maximum(np.abs(to_local(points, boxes)) - boxes.halves, 0.0)
+    lx, lz = _local_xz(points, boxes)
+    qx = np.maximum(np.abs(lx) - boxes.halves[:, 0], 0.0)
+    qz = np.maximum(np.abs(lz) - boxes.halves[:, 1], 0.0)
     r = np.asarray(radius, dtype=float)[..., None] if np.ndim(radius) else radius
-    return q[..., 0] * q[..., 0] + q[..., 1] * q[..., 1] <= r * r
+    return qx * qx + qz * qz <= r * r
+
+
+def _slab_axis(a: np.ndarray, d: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Entry and exit parameters of a + t d in the slab |x| <= h (one axis)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / d
+        t1 = (-h - a) * inv
+        t2 = (h - a) * inv
+    lo = np.minimum(t1, t2)
+    hi = np.maximum(t1, t2)
+    flat = d == 0.0
+    if flat.any():
+        # A direction parallel to the slab: inside it for every t, or never.
+        inside = np.abs(a) <= h
+        lo = np.where(flat, np.where(inside, -np.inf, np.inf), lo)
+        hi = np.where(flat, np.where(inside, np.inf, -np.inf), hi)
+    return lo, hi
+
+
+def _slab_xz(ax, az, dx, dz, halves: np.ndarray) -> np.ndarray:
+    """Segment a + t d, t in [0, 1], meets the box |x| <= hx, |z| <= hz (arrays (..., B))."""
+    lo_x, hi_x = _slab_axis(ax, dx, halves[:, 0])
+    lo_z, hi_z = _slab_axis(az, dz, halves[:, 1])
+    enter = np.maximum(np.maximum(lo_x, lo_z), 0.0)
+    leave = np.minimum(np.minimum(hi_x, hi_z), 1.0)
+    return enter <= leave
 
 
 def _slab_hits(a: np.ndarray, d: np.ndarray, halves: np.ndarray) -> np.ndarray:
-    """Slab test in box frames: segment a + t d, t in [0, 1], meets |x| <= halves ((..., B, 2))."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / d
-        t1 = (-halves - a) * inv
-        t2 = (halves - a) * inv
-    lo = np.minimum(t1, t2)
-    hi = np.maximum(t1, t2)
-    # A direction parallel to a slab: inside the slab for every t, or never.
-    flat = d == 0.0
-    inside = np.abs(a) <= halves
-    lo = np.where(flat, np.where(inside, -np.inf, np.inf), lo)
-    hi = np.where(flat, np.where(inside, np.inf, -np.inf), hi)
-    enter = np.maximum(np.maximum(lo[..., 0], lo[..., 1]), 0.0)
-    leave = np.minimum(np.minimum(hi[..., 0], hi[..., 1]), 1.0)
-    return enter <= leave
+    """Slab test in box frames: a + t d, t in [0, 1], meets |x| <= halves ((..., B, 2))."""
+    return _slab_xz(a[..., 0], a[..., 1], d[..., 0], d[..., 1], halves)
 
 
 def segments_hit_boxes(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray:
     """(..., B) bool: the closed segment a -> b ((..., 2) each, broadcast) meets the closed box."""
-    la = to_local(a, boxes)
-    lb = to_local(b, boxes)
-    return _slab_hits(la, lb - la, boxes.halves)
+    ax, az = _local_xz(a, boxes)
+    bx, bz = _local_xz(b, boxes)
+    return _slab_xz(ax, az, bx - ax, bz - az, boxes.halves)
 
 
 def segments_blocked(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray:

@@ -34,7 +34,15 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
-from .geometry import Boxes, _slab_hits, box_corners, points_in_boxes, segments_hit_boxes, to_local
+from .geometry import (
+    Boxes,
+    _local_xz,
+    _slab_xz,
+    box_corners,
+    points_in_boxes,
+    segments_hit_boxes,
+    to_local,
+)
 
 MARGIN = 1e-3  # m of clearance the planner keeps beyond the agent radius
 
@@ -104,6 +112,11 @@ class Plan:
     adjacency: csr_matrix
     obstacles: Boxes
 
+    def __post_init__(self):
+        # Node coordinates in every obstacle's frame, shared by all queries: (1, N, C) each.
+        nx, nz = _local_xz(self.nodes, self.obstacles)
+        self._node_local = (nx[None], nz[None])
+
     @property
     def n_nodes(self) -> int:
         return int(self.nodes.shape[0])
@@ -113,9 +126,9 @@ class Plan:
         positions = np.asarray(positions, dtype=float).reshape(-1, 2)
         if self.obstacles.n == 0:
             return np.ones((len(positions), self.n_nodes), dtype=bool)
-        lp = to_local(positions, self.obstacles)[:, None]  # (A, 1, C, 2)
-        ln = to_local(self.nodes, self.obstacles)[None]  # (1, N, C, 2)
-        return ~_slab_hits(lp, ln - lp, self.obstacles.halves).any(axis=-1)
+        px, pz = _local_xz(positions[:, None], self.obstacles)  # (A, 1, C)
+        nx, nz = self._node_local
+        return ~_slab_xz(px, pz, nx - px, nz - pz, self.obstacles.halves).any(axis=-1)
 
     def query(self, positions: np.ndarray) -> Waypoints:
         """Next waypoint of agents at positions (A, 2), from this one plan (no per-agent loop)."""
@@ -146,20 +159,45 @@ class Plan:
             node[out], point[out], reachable[out], cost[out] = sub
         return Waypoints(node, point, reachable, cost)
 
+    def _sees(self, positions: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+        """(P,) bool: the segment from positions (P, 2) to node indices (P,) is free."""
+        if self.obstacles.n == 0:
+            return np.ones(len(positions), dtype=bool)
+        px, pz = _local_xz(positions, self.obstacles)  # (P, C)
+        nx, nz = self._node_local[0][0, nodes], self._node_local[1][0, nodes]
+        return ~_slab_xz(px, pz, nx - px, nz - pz, self.obstacles.halves).any(axis=-1)
+
     def _query_free(self, positions: np.ndarray) -> Waypoints:
-        vis = self.visible(positions)  # (A, N)
+        """Best visible node by |p - node| + dist(node) for agents outside every obstacle.
+
+        Candidates are tried in order of that cost, so the first visible one is the answer and
+        most agents need one or two segment tests instead of one per node.
+        """
+        a = len(positions)
         gap = np.hypot(*np.moveaxis(positions[:, None, :] - self.nodes[None], -1, 0))  # (A, N)
-        total = np.where(vis, gap + self.dist, np.inf)
-        best = np.argmin(total, axis=1)
-        rows = np.arange(len(positions))
-        cost = total[rows, best]
-        ok = np.isfinite(cost)
-        node = np.where(ok, best, -1)
-        point = np.where(ok[:, None], self.nodes[best], positions)
+        total = gap + self.dist
+        order = np.argsort(total, axis=1)
+        best = np.full(a, -1, dtype=np.int64)
+        pending = np.arange(a)
+        for k in range(self.n_nodes):
+            cand = order[pending, k]
+            finite = np.isfinite(total[pending, cand])
+            hit = finite.copy()
+            if finite.any():
+                hit[finite] = self._sees(positions[pending[finite]], cand[finite])
+            best[pending[hit]] = cand[hit]
+            pending = pending[~hit & finite]
+            if len(pending) == 0:
+                break
+        ok = best >= 0
+        rows = np.arange(a)
+        cost = np.where(ok, total[rows, np.maximum(best, 0)], np.inf)
+        node = best
+        point = np.where(ok[:, None], self.nodes[np.maximum(best, 0)], positions)
         reachable = ok & self.target_free
         if not ok.all():
             bad = np.flatnonzero(~ok)
-            n2, p2, c2 = self._fallback(positions[bad], vis[bad], gap[bad])
+            n2, p2, c2 = self._fallback(positions[bad], self.visible(positions[bad]), gap[bad])
             node[bad], point[bad], cost[bad] = n2, p2, c2
         return Waypoints(node, point, reachable, cost)
 
@@ -225,8 +263,9 @@ def plan(snapshot, target, radius: float | None = None) -> Plan:
     nodes = np.vstack([goal[None], corners])
     n = len(nodes)
     if obstacles.n:
-        ln = to_local(nodes, obstacles)  # (N, C, 2)
-        hit = _slab_hits(ln[:, None], ln[None, :] - ln[:, None], obstacles.halves).any(axis=-1)
+        nx, nz = _local_xz(nodes, obstacles)  # (N, C)
+        ax, az = nx[:, None], nz[:, None]
+        hit = _slab_xz(ax, az, nx[None] - ax, nz[None] - az, obstacles.halves).any(axis=-1)
     else:
         hit = np.zeros((n, n), dtype=bool)
     length = np.hypot(*np.moveaxis(nodes[:, None] - nodes[None], -1, 0))

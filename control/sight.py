@@ -22,11 +22,25 @@ from .geometry import Boxes, segments_hit_boxes, wrap_angle
 
 
 def _unblocked(eyes: np.ndarray, points: np.ndarray, crates: Boxes) -> np.ndarray:
-    """(..., E) bool: segment from each eye (E, 2) to each point (..., 2) meets no crate."""
-    if crates.n == 0:
-        return np.ones(np.shape(points)[:-1] + (eyes.shape[0],), dtype=bool)
-    hits = segments_hit_boxes(eyes, np.asarray(points)[..., None, :], crates)  # (..., E, C)
-    return ~hits.any(axis=-1)
+    """(M,) bool: segment from eye (M, 2) to point (M, 2), pairwise, meets no crate."""
+    if crates.n == 0 or len(points) == 0:
+        return np.ones(len(points), dtype=bool)
+    return ~segments_hit_boxes(eyes, points, crates).any(axis=-1)
+
+
+def _sight(snapshot, points: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    """(..., E) bool: candidate (agent, enemy) pairs whose sight line no crate blocks.
+
+    Only the candidate pairs (in view, present) pay for the segment tests.
+    """
+    out = np.zeros(candidates.shape, dtype=bool)
+    flat = candidates.reshape(-1, candidates.shape[-1])
+    pts = points.reshape(-1, 2)
+    a, e = np.nonzero(flat)
+    if len(a):
+        ok = _unblocked(snapshot.enemy_position[e], pts[a], snapshot.crates)
+        out.reshape(flat.shape)[a[ok], e[ok]] = True
+    return out
 
 
 def in_view(snapshot, points: np.ndarray) -> np.ndarray:
@@ -47,8 +61,7 @@ def enemy_sees(snapshot, points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=float)
     if snapshot.n_enemies == 0:
         return np.zeros(points.shape[:-1] + (0,), dtype=bool)
-    view = in_view(snapshot, points)
-    return view & _unblocked(snapshot.enemy_position, points, snapshot.crates)
+    return _sight(snapshot, points, in_view(snapshot, points))
 
 
 def agent_sees(snapshot, points: np.ndarray) -> np.ndarray:
@@ -56,7 +69,29 @@ def agent_sees(snapshot, points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=float)
     if snapshot.n_enemies == 0:
         return np.zeros(points.shape[:-1] + (0,), dtype=bool)
-    return snapshot.enemy_present & _unblocked(snapshot.enemy_position, points, snapshot.crates)
+    present = np.broadcast_to(snapshot.enemy_present, points.shape[:-1] + (snapshot.n_enemies,))
+    return _sight(snapshot, points, present)
+
+
+def enemy_sees_one(snapshot, points: np.ndarray, enemy: np.ndarray) -> np.ndarray:
+    """(...) bool: enemy `enemy` ((...) int, -1 = none) sees the agent at point (..., 2)."""
+    points = np.asarray(points, dtype=float)
+    idx = np.broadcast_to(np.asarray(enemy, dtype=np.int64), points.shape[:-1])
+    out = np.zeros(idx.shape, dtype=bool)
+    if snapshot.n_enemies == 0:
+        return out
+    flat_i, flat_p, flat_o = idx.reshape(-1), points.reshape(-1, 2), out.reshape(-1)
+    m = np.flatnonzero(flat_i >= 0)
+    e = flat_i[m]
+    d = flat_p[m] - snapshot.enemy_position[e]
+    dist = np.hypot(d[:, 0], d[:, 1])
+    ok = snapshot.enemy_present[e] & (dist <= snapshot.enemy_range[e])
+    fov = snapshot.enemy_fov[e]
+    off = np.abs(wrap_angle(np.arctan2(d[:, 0], d[:, 1]) - snapshot.enemy_heading[e]))
+    ok &= (fov >= 2.0 * np.pi) | (off <= 0.5 * fov) | (dist == 0)
+    k = m[ok]
+    flat_o[k] = _unblocked(snapshot.enemy_position[flat_i[k]], flat_p[k], snapshot.crates)
+    return out
 
 
 def seen(snapshot, points: np.ndarray) -> np.ndarray:

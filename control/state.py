@@ -32,8 +32,8 @@ import numpy as np
 
 from mocap.errors import ConfigError
 
-from .geometry import points_in_boxes
-from .sight import enemy_sees
+from .geometry import point_box_distance
+from .sight import enemy_sees, enemy_sees_one
 
 MODES = ("full", "no-obstacles", "no-enemies")
 
@@ -123,22 +123,46 @@ class StateSpec:
         """(S,) sector centre angle in radians relative to the agent's heading."""
         return 2.0 * np.pi * np.arange(self.sectors) / self.sectors
 
+    def bin_xz(self, positions: np.ndarray, headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World x and z (..., R*S) of the bin centres of agents at positions (..., 2), headings."""
+        positions = np.asarray(positions, dtype=float)
+        h = np.asarray(headings, dtype=float)[..., None]
+        sh, ch = np.sin(h), np.cos(h)
+        r = np.repeat(self.bin_radii, self.sectors)
+        phi = np.tile(self.bin_angles, self.rings)
+        rc, rs = r * np.cos(phi), r * np.sin(phi)
+        # (sin(h + phi), cos(h + phi)) by the angle sums, so no trigonometry per bin.
+        x = positions[..., 0, None] + sh * rc + ch * rs
+        return x, positions[..., 1, None] + ch * rc - sh * rs
+
     def bin_centers(self, positions: np.ndarray, headings: np.ndarray) -> np.ndarray:
         """(..., R*S, 2) world bin centres of agents at positions (..., 2) with headings (...)."""
-        positions = np.asarray(positions, dtype=float)
-        ang = np.asarray(headings, dtype=float)[..., None] + self.bin_angles  # (..., S)
-        dirs = np.stack([np.sin(ang), np.cos(ang)], axis=-1)  # (..., S, 2)
-        offs = self.bin_radii[:, None, None] * dirs[..., None, :, :]  # (..., R, S, 2)
-        offs = offs.reshape(offs.shape[:-3] + (self.n_bins, 2))
-        return positions[..., None, :] + offs
+        return np.stack(self.bin_xz(positions, headings), axis=-1)
 
 
 def occupancy(spec: StateSpec, snapshot, positions: np.ndarray, headings: np.ndarray) -> np.ndarray:
     """(..., R*S) bool: bin centre inside a crate, agents at positions (..., 2), headings (...)."""
-    centers = spec.bin_centers(positions, headings)
+    positions = np.asarray(positions, dtype=float)
+    bx, bz = spec.bin_xz(positions, headings)  # (..., B)
+    out = np.zeros(bx.shape, dtype=bool)
     if snapshot.n_crates == 0:
-        return np.zeros(centers.shape[:-1], dtype=bool)
-    return points_in_boxes(centers, snapshot.crates).any(axis=-1)
+        return out
+    flat_p = positions.reshape(-1, 2)
+    bx, bz = bx.reshape(len(flat_p), -1), bz.reshape(len(flat_p), -1)
+    flat_o = out.reshape(len(flat_p), -1)
+    crates = snapshot.crates
+    # Only crates within the outer bin radius of an agent can hold its bin centres: test those
+    # (agent, crate) pairs, one crate at a time (crates are few, agents many).
+    near = point_box_distance(flat_p, crates) <= spec.bin_radii[-1]  # (A, C)
+    cos, sin = np.cos(crates.headings), np.sin(crates.headings)
+    for c in np.flatnonzero(near.any(axis=0)):
+        idx = np.flatnonzero(near[:, c])
+        dx = bx[idx] - crates.centers[c, 0]
+        dz = bz[idx] - crates.centers[c, 1]
+        inside = np.abs(dx * cos[c] - dz * sin[c]) <= crates.halves[c, 0]
+        inside &= np.abs(dx * sin[c] + dz * cos[c]) <= crates.halves[c, 1]
+        flat_o[idx] |= inside
+    return out
 
 
 def _assemble(spec: StateSpec, snapshot, positions, headings, enemy_bit) -> np.ndarray:
@@ -177,16 +201,10 @@ def predicted_state(
     positions = np.asarray(positions, dtype=float)
     bit = None
     if spec.uses_enemy:
-        vis = enemy_sees(ahead, positions)  # (..., E)
         if enemies == "all":
-            bit = vis.any(axis=-1)
+            bit = enemy_sees(ahead, positions).any(axis=-1)
         elif enemies == "last-seen":
-            idx = np.broadcast_to(np.asarray(last_seen, dtype=np.int64), positions.shape[:-1])
-            if vis.shape[-1] == 0:
-                bit = np.zeros(idx.shape, dtype=bool)
-            else:
-                got = np.take_along_axis(vis, np.maximum(idx, 0)[..., None], axis=-1)[..., 0]
-                bit = got & (idx >= 0)
+            bit = enemy_sees_one(ahead, positions, last_seen)
         else:
             raise ConfigError(
                 f"predicted_state: enemies must be 'last-seen' or 'all', got {enemies!r}"

@@ -12,7 +12,7 @@ from shapely.ops import unary_union
 
 from control.geometry import box_corners
 from control.reward import RewardWeights, combine, intersects, reward, reward_terms
-from control.sight import agent_sees, enemy_sees, nearest_seen_enemy, seen
+from control.sight import agent_sees, enemy_sees, enemy_sees_one, nearest_seen_enemy, seen
 from control.world import Crate, Enemy, Track, World
 from mocap.errors import ConfigError
 
@@ -145,3 +145,15 @@ def test_memory_keeps_the_nearest_seen_enemy():
     hidden = np.array([[0.0, 0.0]])  # inside the crate: sees nobody, keeps its memory
     np.testing.assert_array_equal(nearest_seen_enemy(s, hidden, np.array([1])), [1])
     np.testing.assert_array_equal(nearest_seen_enemy(s, hidden), [-1])
+
+
+def test_one_remembered_enemy_equals_gathering_all():
+    rng = np.random.default_rng(12)
+    w = random_scene(rng)
+    s = w.at(5.5)
+    pts = rng.uniform(-8, 8, (500, 3, 2))
+    idx = rng.integers(-1, s.n_enemies, (500, 3))
+    full = enemy_sees(s, pts)
+    want = np.take_along_axis(full, np.maximum(idx, 0)[..., None], axis=-1)[..., 0] & (idx >= 0)
+    np.testing.assert_array_equal(enemy_sees_one(s, pts, idx), want)
+    assert want.any() and not want.all()
