@@ -6,13 +6,15 @@ How a clip is made (all arrays over frames, no per-frame loop):
    heading h(t).
 2. A gait phase phi(t) = integral of the stride frequency; footstep k (left when k is even) starts
    its stance at phase k/2 and holds it for a duty fraction beta (walk 0.6: double support;
-   run 0.36: flight phase). Each footstep is planted where the planned path is at mid-stance,
-   half a hip width to its side, and stays there: the foot rolls heel -> flat -> ball about a
-   fixed contact point, so it does not slide.
-3. The pelvis path runs through the footsteps (PCHIP in phase), sways toward the stance foot, and
-   its height is the soft minimum of a nominal height and the heights at which each leg still
-   reaches its foot: the walking bob (high at mid-stance) comes from leg length itself.
-4. Legs by analytic two-bone IK toward the ankle targets, knees toward the foot's forward
+   run 0.36: flight phase). Each footstep is planted where the planned path is when the pelvis
+   passes over it, half a step width to its side, and stays there: the foot rolls heel -> flat
+   -> heel off about fixed contact points (heel, then toe joint), so it does not slide.
+3. The pelvis path runs through the footsteps (PCHIP in phase) and sways toward the stance foot.
+   Its height is the soft minimum of a nominal height (with the gait's bob) and the heights at
+   which each leg still reaches its foot, smoothed from below, so legs never overstretch.
+4. A second pass raises each heel as far as its leg needs in the push-off (the knee flexes into
+   toe-off instead of snapping); the swing is a quintic that leaves with the body's velocity.
+5. Legs by analytic two-bone IK toward the ankle targets, knees toward the foot's forward
    direction; spine counter-rotates, arms counter-swing, head keeps facing the heading.
 Everything that moves scales with the speed envelope or the length of the step, so the clips pass
 continuously through the standing pose: a walk that starts or stops shares frames with standing,
@@ -35,10 +37,11 @@ from scipy.interpolate import PchipInterpolator
 from scipy.ndimage import minimum_filter1d
 
 from . import quat
+from .errors import SkulkError
 from .skeleton import Clip, Skeleton
 from .writer import write_bvh
 
-GENERATOR_VERSION = 2  # bump when the clips change: the cache folder name carries it
+GENERATOR_VERSION = 3  # bump when the clips change: the cache folder name carries it
 SYNTH_UNIT = "m"  # synthetic BVH files are written in meters (Blender imports them as-is)
 
 _ROT = ("Zrotation", "Xrotation", "Yrotation")
@@ -494,7 +497,7 @@ def _gait_clip(name: str, profiles: Profiles, style: GaitStyle, fps: float, pad:
     # Walking: highest as the pelvis passes over the stance foot (the legs' reach adds the dip
     # of double support). Running: lowest at mid-stance (phase beta/2 and 0.5 + beta/2).
     walk_bob = np.cos(4 * np.pi * (phi - _duty(g) * OVER_WALK))
-    nominal = stand_h - s * ((1 - g) * (0.03 - 0.01 * walk_bob) + g * (0.07 + 0.045 * run_bob))
+    nominal = stand_h - s * ((1 - g) * (0.03 - 0.015 * walk_bob) + g * (0.07 + 0.045 * run_bob))
     nominal -= (1 - s) * 0.001 * (1 + np.sin(2 * np.pi * 0.27 * t))
     limits = [nominal]
     for side in (0, 1):
@@ -537,7 +540,7 @@ def _gait_clip(name: str, profiles: Profiles, style: GaitStyle, fps: float, pad:
     chest_q = quat.mul(quat.from_angle_y(spine_yaw), quat.mul(_rx(-0.2 * lean), _rz(-0.3 * roll)))
     local["Spine"], local["Chest"] = spine_q, chest_q
     chest_world = quat.mul(quat.mul(pelvis_rot, spine_q), chest_q)
-    neck_q = _rx(np.radians(-2.0) + 0.0 * t)
+    neck_q = _rx(np.full(n, np.radians(-2.0)))
     local["Neck"] = neck_q
     neck_world = quat.mul(chest_world, neck_q)
     # Head: face the heading, level, with a small nod in the gait and idle drift when standing.
@@ -581,7 +584,7 @@ def _style(rng: np.random.Generator) -> GaitStyle:
     return GaitStyle(
         walk_speed=1.3 * rng.uniform(0.93, 1.07),
         run_speed=3.5 * rng.uniform(0.94, 1.06),
-        walk_cadence=0.9 * rng.uniform(0.95, 1.05),
+        walk_cadence=0.95 * rng.uniform(0.95, 1.05),
         run_cadence=1.4 * rng.uniform(0.95, 1.05),
         step_width=rng.uniform(0.09, 0.11),
         arm_swing=rng.uniform(0.3, 0.4),
@@ -680,8 +683,14 @@ def default_clips_dir() -> Path:
     target = cache_root() / "synthetic-clips" / f"v{GENERATOR_VERSION}"
     if target.is_dir():
         return target
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    except OSError as exc:
+        raise SkulkError(
+            f"{target.parent}: cannot create the synthetic clips cache ({exc.strerror or exc}); "
+            "set SKULK_CACHE to a writable folder"
+        ) from None
     try:
         write_synthetic_clips(tmp, seed=0)
         try:
@@ -695,14 +704,10 @@ def default_clips_dir() -> Path:
     return target
 
 
-def foot_joints(skeleton: Skeleton) -> list[int]:
-    """Indices of the built-in humanoid's foot (ankle) joints, left then right."""
-    return [skeleton.index("LeftFoot"), skeleton.index("RightFoot")]
-
-
 __all__ = [
     "GENERATOR_VERSION",
     "SYNTH_UNIT",
+    "cache_root",
     "default_clips_dir",
     "humanoid",
     "synth_clips",

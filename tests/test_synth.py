@@ -259,7 +259,8 @@ def test_fps_parameter():
     _, p60 = walk.world()
     _, p30 = walk30.world()
     n = min(p30.shape[0], p60[::2].shape[0])
-    assert np.abs(p60[::2][:n] - p30[:n]).max() < 0.02
+    gap = np.linalg.norm(p60[::2][:n] - p30[:n], axis=-1)
+    assert gap.mean() < 0.003 and gap.max() < 0.04
 
 
 def test_written_files_read_back(tmp_path, clips):
