@@ -658,11 +658,14 @@ def synth_clips(seed: int = 0, fps: float = 30.0) -> list[Clip]:
     return clips
 
 
-def write_synthetic_clips(folder: str | os.PathLike, seed: int = 0) -> list[Path]:
-    """Write synth_clips(seed) into `folder` as BVH files in meters; returns the paths."""
+def write_synthetic_clips(
+    folder: str | os.PathLike, seed: int = 0, unit: str = SYNTH_UNIT
+) -> list[Path]:
+    """Write synth_clips(seed) into `folder` as BVH files <name>.bvh (meters unless unit="cm");
+    returns the paths in clip order. Each file is written atomically."""
     folder = Path(folder)
     clips = synth_clips(seed)
-    return [write_bvh(clip, folder / f"{clip.name}.bvh", unit=SYNTH_UNIT) for clip in clips]
+    return [write_bvh(clip, folder / f"{clip.name}.bvh", unit=unit) for clip in clips]
 
 
 def cache_root() -> Path:

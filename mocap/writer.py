@@ -168,6 +168,9 @@ def bvh_text(clip: Clip, unit: str = "m") -> str:
         )
     if not (np.isfinite(clip.positions).all() and np.isfinite(clip.rotations).all()):
         raise ConfigError(f"clip {name!r} holds NaN or infinite values")
+    bad_names = [n for n in sk.names if not n or any(c.isspace() for c in n)]
+    if bad_names:
+        raise ConfigError(f"clip {name!r}: joint name {bad_names[0]!r} is empty or has whitespace")
     if not (np.isfinite(clip.frame_time) and clip.frame_time > 0):
         raise ConfigError(f"clip {name!r}: frame time {clip.frame_time} must be positive")
     channels = [joint_channels(clip, j) for j in range(sk.n_joints)]

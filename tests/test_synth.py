@@ -294,6 +294,14 @@ def test_pipeline_synth(tmp_path, capsys):
     for kind in KINDS:
         assert f"synth_{kind}_000" in table
     assert "speed_m_s" in table and "turn_deg" in table
+    # Centimetre files hold 100x the numbers and read back to the same motion in meters.
+    cm = tmp_path / "cm"
+    assert main(["synth", "-o", str(cm), "--seed", "1", "--unit", "cm"]) == 0
+    capsys.readouterr()
+    a, b = read_bvh(out / "synth_run_001.bvh"), read_bvh(cm / "synth_run_001.bvh")
+    assert b.skeleton.offsets[0, 1] == pytest.approx(a.skeleton.offsets[0, 1])
+    assert "OFFSET 0.000000 100.000000" in (cm / "synth_run_001.bvh").read_text()[:200]
+    assert np.abs(a.world()[1] - b.world()[1]).max() < 1e-5
     # Bad input: exit 2 with one line naming the problem, nothing written.
     assert main(["synth", "-o", str(out), "--seed", "-1"]) == 2
     assert "--seed" in capsys.readouterr().err

@@ -158,3 +158,57 @@ def test_round_trip_synthetic_clips(tmp_path, unit):
         assert fk_gap(clip, back) < TOL, clip.name
         assert back.skeleton.channels == clip.skeleton.channels
         assert back.frame_time == clip.frame_time  # 1/30 exactly, not 0.0333333
+
+
+def test_bad_clips_are_refused_with_one_line(tmp_path):
+    from mocap.errors import SkulkError
+
+    good = random_clip(10)
+    cases = {
+        "no frames": Clip(good.skeleton, good.positions[:0], good.rotations[:0], 1 / 30, "empty"),
+        "do not match": Clip(good.skeleton, good.positions[:, :3], good.rotations, 1 / 30, "bad"),
+        "must be positive": Clip(good.skeleton, good.positions, good.rotations, 0.0, "zero"),
+    }
+    for message, clip in cases.items():
+        with pytest.raises(ConfigError, match=message):
+            write_bvh(clip, tmp_path / "x.bvh")
+    two_roots = Skeleton(
+        names=("a", "b"), parents=np.array([-1, -1]), offsets=np.zeros((2, 3)), channels=((), ())
+    )
+    clip = Clip(two_roots, np.zeros((3, 2, 3)), quat.identity((3, 2)), 1 / 30, "forest")
+    with pytest.raises(ConfigError, match="exactly one root"):
+        write_bvh(clip, tmp_path / "x.bvh")
+    spaced = Skeleton(
+        names=("a", "left hand"), parents=np.array([-1, 0]), offsets=np.zeros((2, 3)),
+        channels=((), ()),
+    )
+    clip = Clip(spaced, np.zeros((3, 2, 3)), quat.identity((3, 2)), 1 / 30, "spaced")
+    with pytest.raises(ConfigError, match="whitespace"):
+        write_bvh(clip, tmp_path / "x.bvh")
+    # A folder that cannot exist (its parent is a file): SkulkError naming the path.
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(SkulkError, match="cannot write") as info:
+        write_bvh(good, blocker / "x.bvh")
+    assert "\n" not in str(info.value)
+    assert not (tmp_path / "x.bvh").exists()
+
+
+def test_joints_not_in_depth_first_order_come_back_depth_first(tmp_path):
+    # Breadth-first order: pelvis, spine, leg, head, shin, foot (parents still come first).
+    clip = random_clip(8)
+    order = [0, 1, 3, 2, 4, 5]
+    sk = clip.skeleton
+    new_index = {old: new for new, old in enumerate(order)}
+    bfs = Skeleton(
+        names=tuple(sk.names[o] for o in order),
+        parents=np.array([new_index[sk.parents[o]] if sk.parents[o] >= 0 else -1 for o in order]),
+        offsets=sk.offsets[order],
+        channels=tuple(sk.channels[o] for o in order),
+        end_sites=np.array([new_index[e] for e in sk.end_sites]),
+        end_offsets=sk.end_offsets,
+    )
+    shuffled = Clip(bfs, clip.positions[:, order], clip.rotations[:, order], clip.frame_time)
+    back = read_bvh(write_bvh(shuffled, tmp_path / "bfs.bvh"))
+    assert back.skeleton.names == sk.names  # depth-first, as the original
+    assert fk_gap(clip, back) < TOL

@@ -14,6 +14,7 @@ from mocap.bvh import read_bvh
 from mocap.errors import ConfigError
 from mocap.skeleton import Clip
 from mocap.synth import SYNTH_UNIT, default_clips_dir, synth_clips, write_synthetic_clips
+from mocap.writer import WRITE_UNITS
 
 HELP = "write procedural stand/walk/run/turn clips as BVH files (the default data of every stage)"
 EXAMPLE = "pipeline synth -o clips/ --seed 0"
@@ -29,6 +30,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "read when given no clips, written once for seed 0)",
     )
     parser.add_argument("--seed", type=int, default=0, help="random seed of the clip variations")
+    parser.add_argument(
+        "--unit",
+        choices=sorted(WRITE_UNITS),
+        default=SYNTH_UNIT,
+        help=f"length unit of the files (default {SYNTH_UNIT}; Blender imports meters as-is)",
+    )
 
 
 def clip_table(clips: list[Clip], paths: list[Path]) -> pd.DataFrame:
@@ -64,8 +71,10 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ConfigError(f"--seed must be a whole number >= 0, got {args.seed}")
     if args.output is None:
-        if args.seed != 0:
-            raise ConfigError("--seed needs -o FOLDER (the cache folder always holds seed 0)")
+        if args.seed != 0 or args.unit != SYNTH_UNIT:
+            raise ConfigError(
+                "--seed and --unit need -o FOLDER (the cache folder holds seed 0 in meters)"
+            )
         folder = default_clips_dir()
         paths = sorted(folder.glob("*.bvh"))
         clips = [read_bvh(p) for p in paths]
@@ -73,9 +82,10 @@ def run(args: argparse.Namespace) -> int:
         if args.output.exists() and not args.output.is_dir():
             raise ConfigError(f"{args.output}: exists and is not a folder")
         clips = synth_clips(seed=args.seed)
-        paths = write_synthetic_clips(args.output, seed=args.seed)
+        paths = write_synthetic_clips(args.output, seed=args.seed, unit=args.unit)
         folder = args.output
     table = clip_table(clips, paths)
     print(table.to_string(index=False))
-    print(f"wrote {len(paths)} clips ({SYNTH_UNIT}) to {folder}", file=sys.stderr)
+    unit = SYNTH_UNIT if args.output is None else args.unit
+    print(f"wrote {len(paths)} clips ({unit}) to {folder}", file=sys.stderr)
     return 0
