@@ -214,12 +214,15 @@ def aligned_rms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     about Y and ground translation (closed form, as in Kovar et al. 2002 for one frame)."""
     a = a - a.mean(axis=1, keepdims=True) * [1, 0, 1]
     b = b - b.mean(axis=1, keepdims=True) * [1, 0, 1]
+    def inner(u, v):  # (n, J) x (m, J) -> (n, m); einsum, not BLAS: tiny and thread-free
+        return np.einsum("nj,mj->nm", u, v)
+
     ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
     bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
-    cross = ax @ bz.T - az @ bx.T
-    dot = ax @ bx.T + az @ bz.T
+    cross = inner(ax, bz) - inner(az, bx)
+    dot = inner(ax, bx) + inner(az, bz)
     norms = (a**2).sum(axis=(1, 2))[:, None] + (b**2).sum(axis=(1, 2))[None]
-    sq = norms - 2 * (np.hypot(cross, dot) + ay @ by.T)
+    sq = norms - 2 * (np.hypot(cross, dot) + inner(ay, by))
     return np.sqrt(np.maximum(sq, 0) / a.shape[1])
 
 
