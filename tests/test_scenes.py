@@ -242,28 +242,30 @@ def _pipeline(*args):
     )
 
 
-def test_pipeline_scene_renders_each_shipped_scene(tmp_path):
+def _color_count(rgb, color, tol=14):
+    return int(np.all(np.abs(rgb - np.array(color)) < tol, axis=-1).sum())
+
+
+def test_pipeline_scene_renders_each_shipped_scene(tmp_path, capsys):
     import imageio.v3 as iio
+
+    from pipeline.cli import main
 
     for name, t in (("crate-push", 3.0), ("hide", 5.0), ("patrol", 12.0)):
         out = tmp_path / f"{name}.png"
-        r = _pipeline(name, "--t", str(t), "-o", str(out))
-        assert r.returncode == 0, r.stderr
-        assert f"scene {name}: t = {t:.2f} s" in r.stdout
+        assert main(["scene", name, "--t", str(t), "-o", str(out)]) == 0
+        assert f"scene {name}: t = {t:.2f} s" in capsys.readouterr().out
         img = iio.imread(out)
         assert img.shape[1] == 1600 and img.shape[0] > 500
-        # Crate brown and (where there is an enemy) the sight's pink are in the picture.
         rgb = img[..., :3].astype(int)
-        brown = np.all(np.abs(rgb - [160, 112, 60]) < 12, axis=-1).sum()
-        assert brown > 2000, name
-        if name != "crate-push":
-            pink = (
-                (rgb[..., 0] > 235)
-                & (rgb[..., 1] > 180)
-                & (rgb[..., 1] < 215)
-                & (rgb[..., 2] > 180)
-            )
-            assert pink.sum() > 5000, name
+        # Crates (brown), the planner path (orange), the agent (blue) and, where there is an
+        # enemy, its sight (pink: red at 28% over the ground) are all in the picture.
+        assert _color_count(rgb, (160, 112, 60)) > 2000, name
+        assert _color_count(rgb, (255, 140, 0), 40) > 300, name
+        assert _color_count(rgb, (31, 95, 191)) > 300, name
+        pink = _color_count(rgb, (241, 195, 194), 12)
+        assert (pink > 5000) if name != "crate-push" else (pink < 100), name
+    # The command itself, from the shell.
     r = _pipeline("--list")
     assert r.returncode == 0 and r.stdout.split()[0] == "crate-push" and "hide" in r.stdout
     r = _pipeline("hide", "--agent", "2,0", "--t", "3")
@@ -282,11 +284,19 @@ def test_pipeline_scene_renders_each_shipped_scene(tmp_path):
         ((), "give a scene name"),
     ],
 )
-def test_pipeline_scene_bad_input_exits_2(tmp_path, args, message):
-    r = _pipeline(*args)
-    assert r.returncode == 2
-    assert (
-        message in r.stderr
-        and len(r.stderr.strip().splitlines()) == 1
-        and "Traceback" not in r.stderr
+def test_pipeline_scene_bad_input_exits_2(tmp_path, capsys, args, message):
+    from pipeline.cli import main
+
+    assert main(["scene", *args]) == 2  # in process: the same entry point as the command
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_pipeline_scene_bad_file_exits_2_from_the_shell(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(GOOD.replace("size = [1.0, 1.0]", "size = 3"))
+    r = _pipeline(str(bad), "-o", str(tmp_path / "out.png"))
+    assert r.returncode == 2 and not (tmp_path / "out.png").exists()
+    assert r.stderr.strip() == (
+        "pipeline scene: error: bad.toml: crates[0].size: expected [x, z] numbers, got 3"
     )
