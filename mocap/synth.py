@@ -41,7 +41,7 @@ from .errors import SkulkError
 from .skeleton import Clip, Skeleton
 from .writer import write_bvh
 
-GENERATOR_VERSION = 3  # bump when the clips change: the cache folder name carries it
+GENERATOR_VERSION = 4  # bump when the clips change: the cache folder name carries it
 SYNTH_UNIT = "m"  # synthetic BVH files are written in meters (Blender imports them as-is)
 
 _ROT = ("Zrotation", "Xrotation", "Yrotation")
@@ -91,6 +91,7 @@ MAX_HEEL_UP = np.radians(60.0)  # steepest foot pitch at push-off
 SMOOTH_S = 0.07  # the pelvis height is smoothed over +-this many seconds
 CARRY = 0.7  # fraction of the body velocity the foot leaves the ground with
 TOE_OFF_REACH = 0.955  # hip-ankle distance / leg length at toe-off (knee ~35 deg)
+STAND_WIDTH = 0.10  # half the distance between the feet when standing, m
 # Where in its stance (fraction) a footstep is under the pelvis.
 OVER_WALK = 0.4
 OVER_RUN = 0.45
@@ -250,11 +251,13 @@ def _footsteps(phi, t_of_phase, profiles: Profiles, style: GaitStyle, path_at) -
     beta = _duty(g_k)
     over = k / 2.0 + beta * (OVER_WALK + (OVER_RUN - OVER_WALK) * g_k)
     centre, h_k = path_at(t_of_phase(over))
-    width = style.step_width + (0.05 - style.step_width) * g_k
+    s_k = np.interp(t_of_phase(over), profiles.t, profiles.s)
+    # Every clip stands with the same stance, so standing poses match across clips.
+    walk_width = STAND_WIDTH + (style.step_width - STAND_WIDTH) * s_k
+    width = walk_width + (0.05 - walk_width) * g_k
     sign = np.where(k % 2 == 0, 1.0, -1.0)
     plant = centre + (sign * width)[:, None] * _left(h_k)
     yaw = h_k + sign * np.radians(6.0)  # toes turned slightly out
-    s_k = np.interp(t_of_phase(over), profiles.t, profiles.s)
     t_off = t_of_phase(k / 2.0 + beta)
     swing_time = t_of_phase(k / 2.0 + 1.0) - t_off
     dt = 0.01
@@ -630,13 +633,18 @@ def _profiles(kind: str, variant: int, rng: np.random.Generator, fps: float):
         t, pad = _grid(duration, fps)
         turn = np.radians(rng.uniform(85.0, 100.0)) * (1.0 if kind == "turn-left" else -1.0)
         length = rng.uniform(1.4, 2.0)
-        begin = 0.5 * (duration - length) + rng.uniform(-0.3, 0.3)
+        # variant 0: walking in, turn, stop and stand; 1: stand, start, turn, walk on.
+        if variant == 0:
+            begin = 0.3 * (duration - length) + rng.uniform(0.0, 0.2)
+            start, stop = -10.0, duration - 0.4 - 1.1
+        else:
+            begin = 0.6 * (duration - length) + rng.uniform(-0.2, 0.0)
+            start, stop = 0.4, duration + 10.0
         h0 = rng.uniform(-0.3, 0.3)
         heading = h0 + turn * _smoothstep((t - begin) / length)
-        start = 0.4 if variant == 1 else -10.0
         # Slow down by 12% through the turn.
         slow = _ramp(t, begin - 0.3, 0.6) * (1 - _ramp(t, begin + length, 0.6))
-        s = _ramp(t, start, 1.1) * (1 - 0.12 * slow)
+        s = _ramp(t, start, 1.1) * (1 - _ramp(t, stop, 1.1)) * (1 - 0.12 * slow)
         return Profiles(t, s, np.zeros_like(t), heading), pad
     raise ValueError(f"unknown synthetic clip kind {kind!r}")
 

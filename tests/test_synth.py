@@ -109,6 +109,17 @@ def test_walk_starts_and_stops_standing(clips):
     walk0 = clips["synth_walk_000"]  # stand, walk, stand
     assert window_speed(walk0, 0.0, 0.4) < 0.05
     assert window_speed(walk0, walk0.duration - 0.4, walk0.duration) < 0.05
+    # Turns: the first of each kind stops at the end, the second starts from standing.
+    for kind in ("turn_left", "turn_right"):
+        stop, start = of_kind(clips, kind)
+        assert window_speed(stop, stop.duration - 0.3, stop.duration) < 0.05
+        assert window_speed(start, 0.0, 0.3) < 0.05
+    # Standing means the same stance everywhere: feet side by side, 20 cm apart.
+    sk = humanoid()
+    for c in [walk0, clips["synth_stand_000"], of_kind(clips, "turn_left")[0]]:
+        _, pos = c.world()
+        gap = pos[-1, sk.index("LeftFoot")] - pos[-1, sk.index("RightFoot")]
+        assert np.hypot(gap[0], gap[2]) == pytest.approx(0.2, abs=0.01), c.name
 
 
 @pytest.mark.parametrize("kind, sign", [("turn_left", 1.0), ("turn_right", -1.0)])
