@@ -41,7 +41,7 @@ from .errors import SkulkError
 from .skeleton import Clip, Skeleton
 from .writer import write_bvh
 
-GENERATOR_VERSION = 4  # bump when the clips change: the cache folder name carries it
+GENERATOR_VERSION = 5  # bump when the clips change: the cache folder name carries it
 SYNTH_UNIT = "m"  # synthetic BVH files are written in meters (Blender imports them as-is)
 
 _ROT = ("Zrotation", "Xrotation", "Yrotation")
@@ -71,7 +71,7 @@ _JOINTS = [
     ("RightFoot", "RightLeg", (0.0, -0.43, 0.0)),
     ("RightToe", "RightFoot", (0.0, -0.055, 0.13)),
 ]
-_END_SITES = [("Head", (0.0, 0.18, 0.0)), ("LeftHand", (0.17, 0.0, 0.0)),
+_END_SITES = [("Head", (0.0, 0.21, 0.0)), ("LeftHand", (0.17, 0.0, 0.0)),
               ("RightHand", (-0.17, 0.0, 0.0)), ("LeftToe", (0.0, 0.0, 0.06)),
               ("RightToe", (0.0, 0.0, 0.06))]
 

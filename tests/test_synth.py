@@ -85,7 +85,7 @@ def test_humanoid_skeleton_faces_z_left_is_x_and_is_175_tall(clips):
     ends = end_site_positions(stand.skeleton, rot, pos)
     allpts = np.concatenate([pos, ends], axis=1)
     height = allpts[..., 1].max(axis=1) - allpts[..., 1].min(axis=1)
-    assert np.all(np.abs(height - 1.75) < 0.04), height.min()
+    assert np.all(np.abs(height - 1.75) < 0.02), height.min()
     assert np.all(pos[:, sk.index("LeftUpLeg"), 0] > pos[:, sk.index("RightUpLeg"), 0])
     # Standing on the ground: lowest point within 3 cm of y = 0.
     assert np.abs(allpts[..., 1].min(axis=1)).max() < 0.03
