@@ -212,3 +212,21 @@ def test_joints_not_in_depth_first_order_come_back_depth_first(tmp_path):
     back = read_bvh(write_bvh(shuffled, tmp_path / "bfs.bvh"))
     assert back.skeleton.names == sk.names  # depth-first, as the original
     assert fk_gap(clip, back) < TOL
+
+
+def test_an_independent_reader_agrees(tmp_path):
+    # bvhio (another BVH reader) sees in our files the motion we wrote: synthetic and toolkit clips.
+    import bvhio
+
+    from mocap.synth import synth_clips
+
+    walk = [c for c in synth_clips(seed=0) if c.name == "synth_turn_left_000"][0]
+    for clip in (walk, random_clip(30)):
+        path = write_bvh(clip, tmp_path / f"{clip.name}.bvh", unit="cm")
+        root = bvhio.readAsHierarchy(str(path))
+        joints = {joint.Name: joint for joint, _, _ in root.layout()}
+        _, ours = clip.world()
+        for f in np.linspace(0, clip.n_frames - 1, 6).round().astype(int):
+            root.loadPose(int(f), recursive=True)
+            theirs = np.array([list(joints[n].PositionWorld) for n in clip.skeleton.names]) * 0.01
+            np.testing.assert_allclose(theirs, ours[f], atol=1e-5)
