@@ -35,7 +35,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     when.add_argument("--frame", type=int, default=None, help="time as a frame number")
     parser.add_argument("-o", "--output", type=Path, default=None, help="PNG picture to write")
     parser.add_argument(
-        "--agent", default=None, help="agent position X,Z in meters (default: the scene's start)"
+        "--agent",
+        default=None,
+        help="agent position X,Z in meters (default: the scene's start; write --agent=-1,2 "
+        "when X is negative)",
     )
     parser.add_argument(
         "--heading", type=float, default=None, help="agent heading in degrees (default: start's)"

@@ -138,12 +138,14 @@ def plot_scene(
     sight_step: float = 0.1,
     title: str | None = None,
     window: tuple[int, int] | None = None,
+    show_agent: bool = True,
 ) -> Path:
     """Render `scene` at time t s to the PNG `path`; returns the path.
 
     agent: (2,) m position of the agent (default: the scene's start), heading rad (default: the
     scene's start heading); spec: the state layout whose bins are drawn (default StateSpec());
-    trajectories: optional name -> (F, 2) ground paths to overlay.
+    trajectories: optional name -> (F, 2) ground paths to overlay (a dot at each start);
+    show_agent=False leaves out the agent, its bins and its planner path (a trajectories picture).
     """
     import pyvista as pv
 
@@ -204,74 +206,22 @@ def plot_scene(
         if moved:
             legend.append(("crate motion", COLORS["track"]))
 
-    # Shape-context bins around the agent: occupied ones filled.
-    occ = occupancy(spec, snap, agent, heading)
-    rings = _bin_rings(spec, agent, heading)
-    outline = pv.merge([_polyline(r, _BINS, closed=True) for r in rings])
-    plotter.add_mesh(outline, color=COLORS["bins"], line_width=1, opacity=0.7)
-    if occ.any():
-        full = _polygons([rings[i] for i in np.flatnonzero(occ)], _BINS)
-        plotter.add_mesh(full, color=COLORS["bins"], opacity=0.55)
-    legend.append((f"occupied bins ({int(occ.sum())}/{spec.n_bins})", COLORS["bins"]))
-
-    # Planner path from the agent and its next waypoint.
-    p = plan(snap, scene.target, scene.world.agent_radius)
-    line = p.path(agent)
-    wp = p.query(agent[None])
-    plotter.add_mesh(
-        _polyline(line, _PATH), color=COLORS["path"], line_width=5, render_lines_as_tubes=True
-    )
-    label = "planner path" + ("" if wp.reachable[0] else " (target unreachable)")
-    legend.append((label, COLORS["path"]))
-    plotter.add_mesh(
-        pv.PolyData(_xyz(wp.point, _MARK)),
-        color=COLORS["path"],
-        point_size=16,
-        render_points_as_spheres=True,
-    )
-    legend.append(("next waypoint", COLORS["path"]))
-
-    # Target, agent, enemies.
-    tgt = scene.target
-    cross = np.array(
-        [
-            [[tgt[0] - 0.4, _MARK, tgt[1] - 0.4], [tgt[0] + 0.4, _MARK, tgt[1] + 0.4]],
-            [[tgt[0] - 0.4, _MARK, tgt[1] + 0.4], [tgt[0] + 0.4, _MARK, tgt[1] - 0.4]],
-        ]
-    )
-    plotter.add_mesh(_segments(cross), color=COLORS["target"], line_width=6)
-    legend.append(("target", COLORS["target"]))
-    r = scene.world.agent_radius
-    plotter.add_mesh(_polygons([_disc(agent, r, _MARK)], _MARK), color=COLORS["agent"])
-    tip = agent + 2.2 * r * np.array([math.sin(heading), math.cos(heading)])
-    plotter.add_mesh(
-        _segments(np.array([[_xyz(agent, _MARK), _xyz(tip, _MARK)]])),
-        color=COLORS["agent"],
-        line_width=4,
-    )
-    legend.append(("agent (heading)", COLORS["agent"]))
-    any_absent = False
-    for e in range(snap.n_enemies):
-        pos, h = snap.enemy_position[e], snap.enemy_heading[e]
-        color = COLORS["enemy"] if snap.enemy_present[e] else COLORS["absent"]
-        any_absent |= not snap.enemy_present[e]
-        plotter.add_mesh(_polygons([_disc(pos, 0.35, _MARK)], _MARK), color=color)
-        tip = pos + 0.9 * np.array([math.sin(h), math.cos(h)])
-        plotter.add_mesh(
-            _segments(np.array([[_xyz(pos, _MARK), _xyz(tip, _MARK)]])), color=color, line_width=4
-        )
-        track = scene.world.enemies[e].track
-        if len(track.times) > 1:
-            plotter.add_mesh(
-                _polyline(track.values[:, :2], _TRACK), color=color, line_width=2, opacity=0.6
-            )
-    if snap.n_enemies:
-        legend.append(("enemy (facing)", COLORS["enemy"]))
-    if any_absent:
-        legend.append(("enemy, absent now", COLORS["absent"]))
+    if show_agent:
+        _agent_layers(plotter, scene, snap, agent, heading, spec, legend)
+    _target(plotter, scene.target, legend)
+    _enemies(plotter, scene, snap, legend)
     for k, (name, traj) in enumerate((trajectories or {}).items()):
-        color = ["#0b7285", "#c2255c", "#5c940d", "#364fc7"][k % 4]
-        plotter.add_mesh(_polyline(np.asarray(traj), _PATH), color=color, line_width=3)
+        color = ["#0b7285", "#c2255c", "#5c940d", "#364fc7", "#e67700"][k % 5]
+        traj = np.asarray(traj, dtype=float)
+        plotter.add_mesh(
+            _polyline(traj, _PATH), color=color, line_width=4, render_lines_as_tubes=True
+        )
+        plotter.add_mesh(
+            pv.PolyData(_xyz(traj[:1], _MARK)),
+            color=color,
+            point_size=12,
+            render_points_as_spheres=True,
+        )
         legend.append((name, color))
 
     leg = plotter.add_legend(
@@ -291,6 +241,78 @@ def plot_scene(
     )
     _top_camera(plotter, (x0, x1, z0, z1), window)
     return save_png(plotter, path)
+
+
+def _agent_layers(plotter, scene, snap, agent, heading, spec, legend) -> None:
+    """The agent's bins (occupied ones filled), its planner path and next waypoint, its disc."""
+    import pyvista as pv
+
+    occ = occupancy(spec, snap, agent, heading)
+    rings = _bin_rings(spec, agent, heading)
+    outline = pv.merge([_polyline(r, _BINS, closed=True) for r in rings])
+    plotter.add_mesh(outline, color=COLORS["bins"], line_width=1, opacity=0.7)
+    if occ.any():
+        full = _polygons([rings[i] for i in np.flatnonzero(occ)], _BINS)
+        plotter.add_mesh(full, color=COLORS["bins"], opacity=0.55)
+    legend.append((f"occupied bins ({int(occ.sum())}/{spec.n_bins})", COLORS["bins"]))
+    p = plan(snap, scene.target, scene.world.agent_radius)
+    line = p.path(agent)
+    wp = p.query(agent[None])
+    plotter.add_mesh(
+        _polyline(line, _PATH), color=COLORS["path"], line_width=5, render_lines_as_tubes=True
+    )
+    label = "planner path" + ("" if wp.reachable[0] else " (target unreachable)")
+    legend.append((label, COLORS["path"]))
+    plotter.add_mesh(
+        pv.PolyData(_xyz(wp.point, _MARK)),
+        color=COLORS["path"],
+        point_size=16,
+        render_points_as_spheres=True,
+    )
+    legend.append(("next waypoint", COLORS["path"]))
+    r = scene.world.agent_radius
+    plotter.add_mesh(_polygons([_disc(agent, r, _MARK)], _MARK), color=COLORS["agent"])
+    tip = agent + 2.2 * r * np.array([math.sin(heading), math.cos(heading)])
+    plotter.add_mesh(
+        _segments(np.array([[_xyz(agent, _MARK), _xyz(tip, _MARK)]])),
+        color=COLORS["agent"],
+        line_width=4,
+    )
+    legend.append(("agent (heading)", COLORS["agent"]))
+
+
+def _target(plotter, tgt, legend) -> None:
+    cross = np.array(
+        [
+            [[tgt[0] - 0.4, _MARK, tgt[1] - 0.4], [tgt[0] + 0.4, _MARK, tgt[1] + 0.4]],
+            [[tgt[0] - 0.4, _MARK, tgt[1] + 0.4], [tgt[0] + 0.4, _MARK, tgt[1] - 0.4]],
+        ]
+    )
+    plotter.add_mesh(_segments(cross), color=COLORS["target"], line_width=6)
+    legend.append(("target", COLORS["target"]))
+
+
+def _enemies(plotter, scene, snap, legend) -> None:
+    """Each enemy as a disc with a facing tick (grey while absent) and its patrol path."""
+    any_absent = False
+    for e in range(snap.n_enemies):
+        pos, h = snap.enemy_position[e], snap.enemy_heading[e]
+        color = COLORS["enemy"] if snap.enemy_present[e] else COLORS["absent"]
+        any_absent |= not snap.enemy_present[e]
+        plotter.add_mesh(_polygons([_disc(pos, 0.35, _MARK)], _MARK), color=color)
+        tip = pos + 0.9 * np.array([math.sin(h), math.cos(h)])
+        plotter.add_mesh(
+            _segments(np.array([[_xyz(pos, _MARK), _xyz(tip, _MARK)]])), color=color, line_width=4
+        )
+        track = scene.world.enemies[e].track
+        if len(track.times) > 1:
+            plotter.add_mesh(
+                _polyline(track.values[:, :2], _TRACK), color=color, line_width=2, opacity=0.6
+            )
+    if snap.n_enemies and snap.enemy_present.any():
+        legend.append(("enemy (facing)", COLORS["enemy"]))
+    if any_absent:
+        legend.append(("enemy, absent now", COLORS["absent"]))
 
 
 def _frame(extent) -> tuple[float, float, float, float]:
