@@ -1,0 +1,525 @@
+"""Pictures of evaluation runs: Figure 4 trajectories, a strip of poses, an animation.
+
+- `plot_trajectories(scene, runs, path)`: the paper's Figure 4, a top view of a scene (crates at
+  t = 0, the paths of moving crates, the enemies' sight at t = 0) with the root path of several
+  controllers; frames where a run is seen are marked with dots, frames in collision with crosses.
+- `plot_pose_strip(graph, run, scene, path)`: the paper's Figures 1, 2 and 5, panels at chosen
+  times: the world at that time (crates, enemies and what they see), the path walked so far, the
+  skeleton, and faint poses every second before it.
+- `animate_run(graph, run, scene, path)`: a GIF (or MP4 by the file's suffix) of the skeleton
+  moving through the scene with its crates and enemies, at real time (every `stride`-th frame).
+
+Views: top views look straight down with x to the right and z growing down the page (as in
+pipeline/plots/world.py); the 3D panels look from the south-west, above the scene. Meters.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from control.geometry import box_corners
+from control.sight import enemy_sees
+from pipeline.plots import new_plotter, save_png
+
+CRATE_HEIGHT = 1.0  # m, how tall crates are drawn
+RUN_COLORS = ("#1f5fbf", "#d6336c", "#2b8a3e", "#e67700", "#6741d9", "#0b7285", "#862e9c")
+C_CRATE, C_SIGHT, C_ENEMY, C_ABSENT = "#a0703c", "#e8464a", "#7a0d10", "#9a9a9a"
+C_TARGET, C_TRACK, C_GROUND, C_SKEL = "#1a9641", "#6b4a2a", "#f4f4f0", "#1f3f8f"
+
+
+def _xyz(p2: np.ndarray, y: float = 0.0) -> np.ndarray:
+    p = np.asarray(p2, dtype=float)
+    return np.stack([p[..., 0], np.full(p.shape[:-1], y), p[..., 1]], axis=-1)
+
+
+def _polyline(points2: np.ndarray, y: float):
+    import pyvista as pv
+
+    return pv.lines_from_points(_xyz(points2, y))
+
+
+def _segments(segs: np.ndarray):
+    """PolyData of S separate 3D segments (S, 2, 3)."""
+    import pyvista as pv
+
+    segs = np.asarray(segs, dtype=float).reshape(-1, 2, 3)
+    n = len(segs)
+    lines = np.column_stack([np.full(n, 2), 2 * np.arange(n), 2 * np.arange(n) + 1]).ravel()
+    return pv.PolyData(segs.reshape(-1, 3), lines=lines)
+
+
+def _flat(rings: Sequence[np.ndarray], y: float):
+    """Filled ground polygons from rings (K_i, 2)."""
+    import pyvista as pv
+
+    pts, faces, n = [], [], 0
+    for ring in rings:
+        pts.append(_xyz(ring, y))
+        faces += [len(ring), *range(n, n + len(ring))]
+        n += len(ring)
+    return pv.PolyData(np.vstack(pts), faces=np.array(faces))
+
+
+def _box_points(corners: np.ndarray, height: float) -> np.ndarray:
+    """(C * 8, 3) points of C crates (C, 4, 2) as cuboids from the ground to `height`."""
+    lo = _xyz(corners, 0.0)
+    hi = _xyz(corners, height)
+    return np.concatenate([lo, hi], axis=1).reshape(-1, 3)
+
+
+def _box_mesh(n: int, points: np.ndarray):
+    import pyvista as pv
+
+    quads = [(0, 1, 2, 3), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+    faces = []
+    for c in range(n):
+        for q in quads:
+            faces += [4, *(8 * c + i for i in q)]
+    return pv.PolyData(points, faces=np.array(faces))
+
+
+def sight_fan(snapshot, e: int, extent, n_rays: int = 360, step: float = 0.05) -> np.ndarray:
+    """(n_rays + 1, 2) fan of enemy e's sight: its eye, then per ray the farthest point it sees
+    (sampled every `step` m inside `extent` (xmin, xmax, zmin, zmax); crates, range and field of
+    view respected)."""
+    x0, x1, z0, z1 = extent
+    eye = snapshot.enemy_position[e]
+    ang = np.linspace(-math.pi, math.pi, n_rays, endpoint=False)
+    dirs = np.stack([np.sin(ang), np.cos(ang)], axis=-1)
+    reach = math.hypot(x1 - x0, z1 - z0)
+    dist = np.arange(1, int(reach / step) + 1) * step
+    pts = eye + dist[None, :, None] * dirs[:, None, :]  # (R, S, 2)
+    inside = (pts[..., 0] >= x0) & (pts[..., 0] <= x1) & (pts[..., 1] >= z0) & (pts[..., 1] <= z1)
+    seen = enemy_sees(snapshot, pts)[..., e] & inside
+    # Sight along a ray stops at the first crate: keep the seen prefix of each ray.
+    prefix = np.cumprod(seen, axis=1).astype(bool)
+    far = np.where(prefix.any(axis=1), dist[np.maximum(prefix.sum(axis=1) - 1, 0)], 0.0)
+    far = np.where(prefix[:, 0], far, 0.0)
+    return np.vstack([eye, eye + far[:, None] * dirs])
+
+
+def view_extent(scene, paths: Sequence[np.ndarray] = (), pad: float = 1.0):
+    """(xmin, xmax, zmin, zmax) m: the scene's picture extent grown to hold every path (P_i, 2)."""
+    x0, x1, z0, z1 = scene.extent()
+    for p in paths:
+        if len(p):
+            lo, hi = np.min(p, axis=0) - pad, np.max(p, axis=0) + pad
+            x0, x1 = min(x0, lo[0]), max(x1, hi[0])
+            z0, z1 = min(z0, lo[1]), max(z1, hi[1])
+    return (float(x0), float(x1), float(z0), float(z1))
+
+
+def _fan_faces(n_rays: int) -> np.ndarray:
+    k = np.arange(n_rays, dtype=np.int64)
+    return np.column_stack([np.full(n_rays, 3), np.zeros_like(k), 1 + k, 1 + (k + 1) % n_rays])
+
+
+def _bones(skeleton) -> np.ndarray:
+    """(B, 2) joint index pairs of the bones below and including the pelvis."""
+    p = skeleton.pelvis
+    parents = np.asarray(skeleton.parents)
+    under = np.zeros(len(parents), dtype=bool)
+    under[p] = True
+    for j in range(len(parents)):  # parents precede children (BVH depth-first order)
+        if parents[j] >= 0 and under[parents[j]]:
+            under[j] = True
+    return np.array([(j, parents[j]) for j in range(len(parents)) if under[j] and j != p])
+
+
+def _grid(plotter, extent, labels: bool = True) -> None:
+    x0, x1, z0, z1 = extent
+    span = max(x1 - x0, z1 - z0)
+    step = next(s for s in (0.5, 1, 2, 5, 10, 20, 50, 1e9) if span / s <= 12)
+    xs = np.arange(math.ceil(x0 / step), math.floor(x1 / step) + 1) * step
+    zs = np.arange(math.ceil(z0 / step), math.floor(z1 / step) + 1) * step
+    segs = [[[x, 0.002, z0], [x, 0.002, z1]] for x in xs]
+    segs += [[[x0, 0.002, z], [x1, 0.002, z]] for z in zs]
+    plotter.add_mesh(_segments(np.array(segs)), color="#d0d0d0", line_width=1)
+    if not labels:
+        return
+    bottom, left = z1 + 0.03 * span, x0 - 0.03 * span
+    pts = [[x, 0.1, bottom] for x in xs] + [[left, 0.1, z] for z in zs]
+    text = [f"{x + 0.0:g}" for x in xs] + [f"{z + 0.0:g}" for z in zs]
+    pts += [[(x0 + x1) / 2, 0.1, bottom + 0.04 * span], [left - 0.04 * span, 0.1, (z0 + z1) / 2]]
+    text += ["x (m)", "z (m)"]
+    plotter.add_point_labels(
+        np.array(pts),
+        text,
+        font_size=14,
+        shape=None,
+        show_points=False,
+        always_visible=True,
+        text_color="black",
+        justification_horizontal="center",
+    )
+
+
+def _legend(plotter, items: list[tuple[str, str]], width: float = 0.22) -> None:
+    height = min(0.6, 0.04 * len(items))
+    leg = plotter.add_legend(
+        labels=[list(i) for i in items], bcolor="white", face="rectangle", size=(width, height)
+    )
+    leg.SetPosition(1.0 - width - 0.01, 0.92 - height)
+    leg.SetPosition2(width, height)
+
+
+def _top_camera(plotter, extent, window, share: float = 0.74) -> None:
+    """Parallel camera straight above: x right, z down; the scene in the left `share`."""
+    x0, x1, z0, z1 = extent
+    span = max(x1 - x0, z1 - z0)
+    fx0, fx1 = x0 - 0.1 * span, x1 + 0.02 * span
+    top, bottom = z0 - 0.09 * span, z1 + 0.1 * span
+    aspect = window[0] / window[1]
+    w, h = fx1 - fx0, bottom - top
+    half_h = max(h / 2, w / (2 * aspect * share))
+    focal = np.array([(fx0 + fx1) / 2 + half_h * aspect * (1 - share), 0.0, (top + bottom) / 2])
+    cam = plotter.camera
+    cam.focal_point = focal
+    cam.position = focal + np.array([0.0, 100.0, 0.0])
+    cam.up = (0.0, 0.0, -1.0)
+    plotter.enable_parallel_projection()
+    cam.parallel_scale = half_h
+    plotter.renderer.ResetCameraClippingRange()
+
+
+def _target_cross(target, y: float, size: float = 0.4) -> np.ndarray:
+    x, z = target
+    return np.array(
+        [
+            [[x - size, y, z - size], [x + size, y, z + size]],
+            [[x - size, y, z + size], [x + size, y, z - size]],
+        ]
+    )
+
+
+def plot_trajectories(
+    scene,
+    runs: Mapping[str, object],
+    path: str | os.PathLike,
+    *,
+    t: float = 0.0,
+    title: str | None = None,
+    window: tuple[int, int] = (1600, 1000),
+) -> Path:
+    """Figure 4: the root paths of `runs` (name -> evaluation Run) in `scene` seen from above.
+
+    The world is drawn at time t s (sight of the enemies present then, crates where they are);
+    moving crates show the path of their centre over the run. Dots: frames a run is seen;
+    crosses: frames in collision. Start: circle; target: green cross."""
+    import pyvista as pv
+
+    snap = scene.world.at(t)
+    ext = view_extent(scene, [r.positions for r in runs.values()])
+    plotter = new_plotter(window)
+    plotter.enable_lightkit()
+    plotter.remove_all_lights()
+    x0, x1, z0, z1 = ext
+    plotter.add_mesh(
+        _flat([np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])], 0.0), color=C_GROUND
+    )
+    _grid(plotter, ext)
+    items: list[tuple[str, str]] = []
+    if any(snap.enemy_present):
+        for e in np.flatnonzero(snap.enemy_present):
+            fan = sight_fan(snap, int(e), ext)
+            mesh = pv.PolyData(_xyz(fan, 0.01), faces=_fan_faces(len(fan) - 1).ravel())
+            plotter.add_mesh(mesh, color=C_SIGHT, opacity=0.22)
+        items.append((f"enemy sight (t = {t:g} s)", C_SIGHT))
+    if snap.n_crates:
+        plotter.add_mesh(
+            _flat(list(box_corners(snap.crates)), 0.02),
+            color=C_CRATE,
+            show_edges=True,
+            edge_color="#4a3015",
+            line_width=2,
+        )
+        items.append(("crate", C_CRATE))
+        dur = max(r.n_frames for r in runs.values()) / scene.fps if runs else scene.duration
+        times = np.linspace(0.0, dur, 300)
+        centres = np.array([scene.world.at(tt).crates.centers for tt in times])  # (T, C, 2)
+        moved = np.ptp(centres, axis=0).max(axis=1) > 1e-6
+        for i in np.flatnonzero(moved):
+            plotter.add_mesh(_polyline(centres[:, i], 0.015), color=C_TRACK, line_width=2)
+        if moved.any():
+            items.append(("crate motion", C_TRACK))
+    for e in range(snap.n_enemies):
+        pos, h = snap.enemy_position[e], snap.enemy_heading[e]
+        col = C_ENEMY if snap.enemy_present[e] else C_ABSENT
+        plotter.add_mesh(
+            pv.Disc(center=_xyz(pos, 0.05), inner=0, outer=0.35, normal=(0, 1, 0)), color=col
+        )
+        tip = pos + 0.9 * np.array([math.sin(h), math.cos(h)])
+        plotter.add_mesh(
+            _segments(np.array([[_xyz(pos, 0.05), _xyz(tip, 0.05)]])), color=col, line_width=4
+        )
+        track = scene.world.enemies[e].track
+        if len(track.times) > 1:
+            plotter.add_mesh(
+                _polyline(track.values[:, :2], 0.015), color=col, line_width=2, opacity=0.6
+            )
+    if snap.n_enemies:
+        items.append(("enemy (facing)", C_ENEMY))
+    plotter.add_mesh(_segments(_target_cross(scene.target, 0.06)), color=C_TARGET, line_width=6)
+    items.append(("target", C_TARGET))
+    start = np.asarray(scene.start, dtype=float)
+    plotter.add_mesh(
+        pv.Disc(center=_xyz(start, 0.06), inner=0.25, outer=0.4, normal=(0, 1, 0)), color="black"
+    )
+    items.append(("start", "black"))
+    for k, (name, run) in enumerate(runs.items()):
+        col = RUN_COLORS[k % len(RUN_COLORS)]
+        xy = run.positions
+        plotter.add_mesh(
+            _polyline(xy, 0.07 + 0.002 * k), color=col, line_width=5, render_lines_as_tubes=True
+        )
+        if run.seen.any():
+            pts = pv.PolyData(_xyz(xy[run.seen][::3], 0.08))
+            plotter.add_mesh(pts, color=col, point_size=9, render_points_as_spheres=True)
+        if run.collide.any():
+            c = xy[run.collide][::3]
+            s = 0.12
+            crosses = np.concatenate(
+                [
+                    np.stack([_xyz(c + [-s, -s], 0.09), _xyz(c + [s, s], 0.09)], axis=1),
+                    np.stack([_xyz(c + [-s, s], 0.09), _xyz(c + [s, -s], 0.09)], axis=1),
+                ]
+            )
+            plotter.add_mesh(_segments(crosses), color=col, line_width=3)
+        m = run.metrics()
+        items.append(
+            (
+                f"{name}: {m['mean_reward']:.1f}/frame, seen {m['seen_frames']}, "
+                f"hit {m['collision_frames']}",
+                col,
+            )
+        )
+    if any(r.seen.any() for r in runs.values()):
+        items.append(("dots: seen, crosses: collision", "#555555"))
+    _legend(plotter, items, width=0.3)
+    n = max((r.n_frames for r in runs.values()), default=scene.frames)
+    plotter.add_title(
+        title or f"{scene.name}: root paths over {n} frames ({n / scene.fps:.0f} s), top view",
+        font_size=12,
+        color="black",
+    )
+    _top_camera(plotter, ext, window, share=0.68)
+    return save_png(plotter, path)
+
+
+class ScenePainter:
+    """A reusable 3D view of a scene, a skeleton and a path; `show(j)` poses it at run frame j.
+
+    graph: the MotionGraph the run played (skeleton, frames); run: an evaluation Run.
+    """
+
+    def __init__(self, graph, run, scene, window=(960, 600), ghosts: float = 1.0, top=False):
+        import pyvista as pv
+
+        from control.export import run_clip
+
+        self.scene, self.run, self.window = scene, run, window
+        clip = run_clip(graph, run)
+        _, self.joints = clip.world()  # (T, J, 3) m
+        self.bones = _bones(graph.skeleton)
+        self.ghost_every = int(round(ghosts * run.fps)) if ghosts else 0
+        self.plotter = p = new_plotter(window)
+        self.extent = ext = view_extent(scene, [run.positions])
+        x0, x1, z0, z1 = ext
+        p.add_mesh(
+            _flat([np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])], -0.08), color=C_GROUND
+        )
+        _grid(p, ext, labels=top)
+        p.add_mesh(_segments(_target_cross(scene.target, 0.02)), color=C_TARGET, line_width=6)
+        snap = scene.world.at(0.0)
+        self.n_crates = snap.n_crates
+        if snap.n_crates:
+            self.crates = _box_mesh(
+                snap.n_crates, _box_points(box_corners(snap.crates), CRATE_HEIGHT)
+            )
+            p.add_mesh(self.crates, color=C_CRATE, show_edges=True, edge_color="#4a3015")
+        self.n_rays = 240
+        self.fans, self.fan_actors, self.heads, self.head_actors = [], [], [], []
+        for _ in range(snap.n_enemies):
+            fan = pv.PolyData(np.zeros((self.n_rays + 1, 3)), faces=_fan_faces(self.n_rays).ravel())
+            self.fan_actors.append(p.add_mesh(fan, color=C_SIGHT, opacity=0.35))
+            self.fans.append(fan)
+            head = pv.Sphere(radius=0.3, center=(0, 1.6, 0))
+            self.head_actors.append(p.add_mesh(head, color=C_ENEMY))
+            self.heads.append((head, head.points.copy() - np.array([0, 1.6, 0])))
+        self.trail = pv.PolyData(np.repeat(_xyz(run.positions[:1], 0.06), 2, axis=0))
+        self.trail.lines = np.array([2, 0, 1])
+        p.add_mesh(self.trail, color="#ff8c00", line_width=3)
+        segs = self._skeleton_segments(0)
+        self.skel = _segments(segs)
+        p.add_mesh(self.skel, color=C_SKEL, line_width=5, render_lines_as_tubes=True)
+        self.ghost = _segments(segs)
+        if self.ghost_every:
+            p.add_mesh(self.ghost, color="#7f9ccf", line_width=2, opacity=0.6)
+        self.text = p.add_text("", position="upper_left", font_size=11, color="black")
+        if top:
+            _top_camera(p, ext, window, share=0.98)
+        else:
+            cx, cz = (x0 + x1) / 2, (z0 + z1) / 2
+            span = max(x1 - x0, z1 - z0)
+            p.camera.focal_point = (cx, 0.0, cz + 0.05 * span)
+            p.camera.position = (cx - 0.05 * span, 0.75 * span, cz + 0.95 * span)
+            p.camera.up = (0.0, 1.0, 0.0)
+            p.camera.view_angle = 34.0
+
+    def _skeleton_segments(self, j: int) -> np.ndarray:
+        pts = self.joints[j]
+        return np.stack([pts[self.bones[:, 0]], pts[self.bones[:, 1]]], axis=1)
+
+    def show(self, j: int, caption: str | None = None) -> None:
+        """Pose everything at run frame j (world time j / fps)."""
+        import pyvista as pv
+
+        run, scene = self.run, self.scene
+        t = j / run.fps
+        snap = scene.world.at(t)
+        if self.n_crates:
+            self.crates.points = _box_points(box_corners(snap.crates), CRATE_HEIGHT)
+        for e in range(snap.n_enemies):
+            on = bool(snap.enemy_present[e])
+            self.fan_actors[e].SetVisibility(on)
+            if on:
+                self.fans[e].points = _xyz(sight_fan(snap, e, self.extent, self.n_rays), 0.03)
+            head, base = self.heads[e]
+            head.points = base + _xyz(snap.enemy_position[e], 1.6)
+            self.head_actors[e].prop.color = C_ENEMY if on else C_ABSENT
+        xy = run.positions[: j + 1]
+        if len(xy) < 2:
+            xy = np.repeat(xy, 2, axis=0)
+        trail = pv.lines_from_points(_xyz(xy, 0.06))
+        self.trail.copy_from(trail)
+        self.skel.points = self._skeleton_segments(j).reshape(-1, 3)
+        if self.ghost_every:
+            past = np.arange(j % self.ghost_every, j, self.ghost_every)
+            # With no earlier pose the ghost is the current one (hidden under the solid skeleton).
+            segs = np.concatenate([self._skeleton_segments(k) for k in (*past, j)])
+            self.ghost.copy_from(_segments(segs))
+        seen = " SEEN" if run.seen[j] else ""
+        hit = " COLLISION" if run.collide[j] else ""
+        self.text.SetText(
+            2, caption or f"{scene.name} - {run.controller}: t = {t:5.1f} s{seen}{hit}"
+        )
+
+    def image(self) -> np.ndarray:
+        """(H, W, 3) uint8 of the current view."""
+        self.plotter.render()
+        return np.asarray(self.plotter.screenshot(return_img=True))[..., :3]
+
+    def close(self) -> None:
+        self.plotter.close()
+
+
+def _write_image(img: np.ndarray, path: Path) -> Path:
+    import imageio.v3 as iio
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    try:
+        iio.imwrite(tmp, img)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def strip_times(run, n: int = 4) -> np.ndarray:
+    """(n,) frames for a strip: evenly spread from start to arrival (or the end), plus extra
+    weight on the interesting parts is left to the caller."""
+    end = run.arrival_frame
+    end = run.n_frames - 1 if end is None else min(run.n_frames - 1, end + int(run.fps))
+    return np.unique(np.linspace(0, end, n).round().astype(int))
+
+
+def plot_pose_strip(
+    graph,
+    run,
+    scene,
+    path: str | os.PathLike,
+    frames: Sequence[int] | None = None,
+    *,
+    panel: tuple[int, int] = (800, 560),
+    columns: int = 2,
+) -> Path:
+    """Panels of the skeleton in the world at run frames `frames` (default: 4 spread from the
+    start to arrival), with the path so far and faint poses every second; a PNG grid."""
+    frames = strip_times(run) if frames is None else np.asarray(frames, dtype=int)
+    painter = ScenePainter(graph, run, scene, window=panel)
+    try:
+        imgs = []
+        for j in frames:
+            painter.show(int(j))
+            imgs.append(painter.image())
+    finally:
+        painter.close()
+    rows = -(-len(imgs) // columns)
+    h, w = imgs[0].shape[:2]
+    sheet = np.full((rows * h + (rows - 1) * 6, columns * w + (columns - 1) * 6, 3), 255, np.uint8)
+    for k, img in enumerate(imgs):
+        r, c = divmod(k, columns)
+        sheet[r * (h + 6) : r * (h + 6) + h, c * (w + 6) : c * (w + 6) + w] = img
+    return _write_image(sheet, Path(path))
+
+
+def animate_run(
+    graph,
+    run,
+    scene,
+    path: str | os.PathLike,
+    *,
+    stride: int = 3,
+    max_frames: int | None = None,
+    window: tuple[int, int] = (640, 400),
+) -> Path:
+    """A GIF or MP4 (by suffix) of the run at real time: every `stride`-th frame, at fps / stride
+    frames per second; `max_frames` caps the number of run frames shown (default: all)."""
+    import imageio.v2 as iio2
+
+    path = Path(path)
+    n = run.n_frames if max_frames is None else min(run.n_frames, int(max_frames))
+    fps = run.fps / stride
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    painter = ScenePainter(graph, run, scene, window=window, ghosts=0)
+    try:
+        if path.suffix.lower() == ".gif":
+            writer = iio2.get_writer(tmp, mode="I", duration=1.0 / fps, loop=0)
+        else:
+            writer = iio2.get_writer(tmp, fps=fps, macro_block_size=8)
+        with writer:
+            for j in range(0, n, stride):
+                painter.show(j)
+                writer.append_data(painter.image())
+        os.replace(tmp, path)
+    finally:
+        painter.close()
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def plot_reward_over_time(
+    runs: Mapping[str, object], path: str | os.PathLike, title: str = ""
+) -> Path:
+    """Reward per frame (Eq. 1) against time for several runs, as a pyvista chart PNG."""
+    import pyvista as pv
+
+    plotter = new_plotter((1200, 600))
+    chart = pv.Chart2D(x_label="time (s)", y_label="reward per frame")
+    for k, (name, run) in enumerate(runs.items()):
+        # The penalties dwarf the distance term: a 1-s running mean keeps both readable.
+        w = max(int(run.fps), 1)
+        r = np.convolve(run.reward, np.ones(w) / w, mode="same")
+        chart.line(run.times, r, color=RUN_COLORS[k % len(RUN_COLORS)], width=2.0, label=name)
+    chart.title = title or "reward per frame (1 s running mean)"
+    plotter.add_chart(chart)
+    return save_png(plotter, path)
