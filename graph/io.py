@@ -163,3 +163,65 @@ def _validate(path: str, d: dict[str, np.ndarray]) -> None:
     for ok, problem in checks:
         if not ok:
             raise ArtifactError(path, f"corrupt graph: {problem}")
+
+
+DISTANCES_KIND = "distances"
+DISTANCES_VERSION = 1
+_DIST_KEYS = (
+    "fps",
+    "window",
+    "ceiling",
+    "threshold",
+    "clip_names",
+    "clip_frames",
+    "window_clip",
+    "window_start",
+    "minima_src",
+    "minima_dst",
+    "minima_dist",
+    "small",
+    "small_step",
+)
+
+
+def save_distances(path: str | os.PathLike, d, clip_names, clip_frames, fps: float) -> Path:
+    """Write the distance stage (a graph.build.Distances) without any N x N array: the windows'
+    clip/start, candidate minima, the (C, C) default thresholds and the sampled matrix."""
+    return save_npz(
+        path,
+        DISTANCES_KIND,
+        DISTANCES_VERSION,
+        {
+            "fps": np.float64(fps),
+            "window": np.int64(d.win.k),
+            "ceiling": np.float64(d.ceiling),
+            "threshold": np.asarray(d.threshold, dtype=float),
+            "clip_names": np.array(clip_names, dtype=str),
+            "clip_frames": np.asarray(clip_frames, dtype=np.int64),
+            "window_clip": d.win.clip,
+            "window_start": d.win.start,
+            "minima_src": d.minima.src,
+            "minima_dst": d.minima.dst,
+            "minima_dist": d.minima.dist,
+            "small": d.minima.small,
+            "small_step": np.int64(d.minima.step),
+        },
+    )
+
+
+def load_distances(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Read a distances artifact (ArtifactError when wrong, stale or inconsistent)."""
+    d = load_npz(path, DISTANCES_KIND, DISTANCES_VERSION, required=_DIST_KEYS)
+    n = d["window_clip"].shape[0]
+    c = d["clip_names"].shape[0]
+    ok = (
+        d["window_start"].shape == (n,)
+        and d["threshold"].shape == (c, c)
+        and d["minima_src"].shape == d["minima_dst"].shape == d["minima_dist"].shape
+        and np.all((d["minima_src"] >= 0) & (d["minima_src"] < n))
+        and np.all((d["minima_dst"] >= 0) & (d["minima_dst"] < n))
+        and d["small"].ndim == 2
+    )
+    if not ok:
+        raise ArtifactError(str(path), "corrupt distances artifact: inconsistent shapes or indices")
+    return d

@@ -139,6 +139,9 @@ def find_minima(
     order = np.lexsort((dst, src))
     lower = np.isnan(small)
     small[lower] = small.T[lower]
+    pad = win.clip[np.arange(n_small) * step] < 0
+    small[pad] = np.nan
+    small[:, pad] = np.nan
     return Minima(src[order], dst[order], val[order], small, step)
 
 

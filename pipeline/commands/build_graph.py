@@ -1,0 +1,131 @@
+"""`pipeline build-graph [CLIPS_DIR|motions.npz] -o graph.npz`: the whole motion graph stage."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from graph.build import build_graph
+from graph.io import save_graph
+from graph.quality import transition_quality
+from graph.report import clip_table, kind_table, summary_table
+from mocap.errors import ConfigError
+
+from .distances import add_input_arguments, load, progress
+
+HELP = "motion graph from clips: distances, transitions, blends, pruning, branch annotations"
+EXAMPLE = "pipeline build-graph ../shared/mocap/bandai-namco -o graph.npz --plot-dir plots/"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_input_arguments(parser)
+    parser.add_argument("-o", "--output", default="graph.npz", help="graph artifact to write")
+    parser.add_argument(
+        "--threshold",
+        type=float,
+        metavar="METERS",
+        help="one transition threshold (RMS point distance over the window) for every clip pair; "
+        "default: 2 x the larger of the two clips' median 2-frame natural distance",
+    )
+    parser.add_argument(
+        "--plot-dir", metavar="DIR", help="write distances.png, graph.png, walk.png"
+    )
+    parser.add_argument("--clips-table", action="store_true", help="print the per-clip table")
+
+
+def quality_table(g) -> pd.DataFrame:
+    q = transition_quality(g)
+    row = {
+        "transition_jump_max_m": round(q["transition_jump_max"], 4),
+        "natural_jump_max_m": round(q["natural_jump_max"], 4),
+        "jump_ratio_max": round(float(np.max(q["jump_ratio"], initial=0)), 3),
+        "jump_ratio_p99": round(
+            float(np.percentile(q["jump_ratio"], 99)) if len(q["jump_ratio"]) else 0.0, 3
+        ),
+    }
+    if "blend_slide_mean" in q:
+        row["blend_slide_m_s"] = round(q["blend_slide_mean"], 3)
+        row["source_slide_m_s"] = round(q["source_slide_mean"], 3)
+        row["slide_ratio"] = round(q["blend_slide_mean"] / max(q["source_slide_mean"], 1e-9), 3)
+    return pd.DataFrame([row])
+
+
+def run(args) -> int:
+    if args.threshold is not None and not (np.isfinite(args.threshold) and args.threshold > 0):
+        raise ConfigError(f"--threshold must be a positive number of meters, got {args.threshold}")
+    clips = load(args)
+    t0 = time.perf_counter()
+    r = build_graph(
+        clips, threshold=args.threshold, window_seconds=args.window, progress=progress("distances")
+    )
+    g = r.graph
+    if g.n_edges == 0:
+        print("no strongly connected graph: no transitions under the threshold", file=sys.stderr)
+        return 1
+    save_graph(args.output, g)
+    dt = time.perf_counter() - t0
+    thr = np.asarray(r.threshold)
+    print(
+        f"threshold (RMS m): min {thr.min():.4f}  median {np.median(thr):.4f}  max {thr.max():.4f}"
+        f"  ({'fixed' if args.threshold is not None else 'per clip pair, default'})"
+    )
+    print(f"candidate transitions {len(r.candidates)}, built in {dt:.1f} s\n")
+    print(summary_table(g).to_string(index=False))
+    print("\ntransitions by kind (rows: from, columns: to; self = within one clip)")
+    print(kind_table(g).to_string())
+    print("\nquality")
+    print(quality_table(g).to_string(index=False))
+    ct = clip_table(g)
+    by_kind = ct.groupby("kind")[["frames", "kept_frames"]].sum()
+    by_kind["kept_fraction"] = (by_kind.kept_frames / by_kind.frames).round(3)
+    print("\nkept per kind")
+    print(by_kind.to_string())
+    if args.clips_table:
+        print("\nper clip")
+        print(ct.to_string(index=False))
+    if args.plot_dir:
+        write_plots(r, Path(args.plot_dir))
+    print(f"wrote {args.output}", file=sys.stderr)
+    return 0
+
+
+def write_plots(r, folder: Path, seed: int = 0) -> list[Path]:
+    """distances.png, graph.png and walk.png (a 20 s random walk) of a BuildResult."""
+    from graph.walk import random_walk
+    from pipeline.plots.graph import plot_distances, plot_graph, plot_walk
+
+    from .distances import _bounds
+
+    g = r.graph
+    d = r.distances
+    # Mark the transitions that survived pruning, in window indices.
+    win = d.win
+    tr = g.edge_kind == 1
+    key = win.clip * (int(g.clip_frames.max()) + 1) + win.start
+    span = int(g.clip_frames.max()) + 1
+    s_idx = np.searchsorted(
+        key, g.node_clip[g.edge_src[tr]] * span + g.node_frame[g.edge_src[tr]] + 1
+    )
+    d_idx = np.searchsorted(
+        key, g.node_clip[g.edge_dst[tr]] * span + g.node_frame[g.edge_dst[tr]] - g.window
+    )
+    out = [
+        plot_distances(
+            d.minima.small,
+            d.minima.step,
+            (s_idx, d_idx),
+            folder / "distances.png",
+            _bounds(d),
+            g.fps,
+        ),
+        plot_graph(g, folder / "graph.png"),
+        plot_walk(g, random_walk(g, 20.0, seed), folder / "walk.png"),
+    ]
+    for p in out:
+        print(f"wrote {p}", file=sys.stderr)
+    return out

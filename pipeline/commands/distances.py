@@ -1,0 +1,105 @@
+"""`pipeline distances [CLIPS_DIR|motions.npz] -o distances.npz`: the pose distance stage alone."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+
+from graph.build import compute_distances, prepare, window_frames
+from graph.io import save_distances
+from graph.sources import load_clips
+from mocap.errors import ConfigError
+
+HELP = "window pose distances with optimal 2D alignment: candidate transitions and a matrix picture"
+EXAMPLE = "pipeline distances ../shared/mocap/bandai-namco -o distances.npz --plot distances.png"
+
+
+def add_input_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "input",
+        nargs="?",
+        metavar="CLIPS_DIR|motions.npz",
+        help="folder of .bvh clips, one .bvh, or an ingest artifact (default: synthetic clips)",
+    )
+    parser.add_argument("--fps", type=float, default=30.0, help="frame rate to resample to")
+    parser.add_argument(
+        "--window",
+        type=float,
+        default=1.0 / 3.0,
+        metavar="SECONDS",
+        help="comparison window and blend length in seconds (default 1/3 s)",
+    )
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_input_arguments(parser)
+    parser.add_argument("-o", "--output", default="distances.npz", help="artifact to write")
+    parser.add_argument("--threshold", type=float, help="keep candidates up to this (RMS m) too")
+    parser.add_argument("--plot", metavar="PNG", help="distance matrix picture to write")
+
+
+def progress(desc: str):
+    """A tqdm wrapper to stderr for the library's `progress` hooks."""
+    from tqdm import tqdm
+
+    return lambda it: tqdm(it, desc=desc, file=sys.stderr, leave=False, disable=None)
+
+
+def load(args) -> list:
+    if not (np.isfinite(args.fps) and args.fps > 0):
+        raise ConfigError(f"--fps must be positive, got {args.fps}")
+    if not (np.isfinite(args.window) and args.window > 0):
+        raise ConfigError(f"--window must be positive seconds, got {args.window}")
+    clips, skipped = load_clips(args.input, args.fps)
+    for path, reason in skipped:
+        print(f"skipped {path}: {reason}", file=sys.stderr)
+    return clips
+
+
+def run(args) -> int:
+    if args.threshold is not None and not (np.isfinite(args.threshold) and args.threshold > 0):
+        raise ConfigError(f"--threshold must be a positive number of meters, got {args.threshold}")
+    clips = load(args)
+    t0 = time.perf_counter()
+    baked, _ = prepare(clips)
+    k = window_frames(baked[0].fps, args.window)
+    d = compute_distances(baked, k, threshold=args.threshold, progress=progress("distances"))
+    dt = time.perf_counter() - t0
+    names = [c.name for c in baked]
+    frames = [c.n_frames for c in baked]
+    save_distances(args.output, d, names, frames, baked[0].fps)
+    windows = int((d.win.clip >= 0).sum())
+    print(
+        pd.DataFrame(
+            [
+                {
+                    "clips": len(baked),
+                    "frames": sum(frames),
+                    "window_frames": k,
+                    "windows": windows,
+                    "minima": len(d.minima.src),
+                    "ceiling_m": round(d.ceiling, 4),
+                    "threshold_min_m": round(float(d.threshold.min()), 4),
+                    "threshold_max_m": round(float(d.threshold.max()), 4),
+                    "seconds": round(dt, 2),
+                }
+            ]
+        ).to_string(index=False)
+    )
+    if args.plot:
+        from pipeline.plots.graph import plot_distances
+
+        plot_distances(d.minima.small, d.minima.step, None, args.plot, clip_bounds=_bounds(d))
+        print(f"wrote {args.plot}", file=sys.stderr)
+    print(f"wrote {args.output}", file=sys.stderr)
+    return 0
+
+
+def _bounds(d) -> np.ndarray:
+    """Window index where each clip's windows begin (for picture grid lines)."""
+    clip = d.win.clip
+    return np.flatnonzero((clip >= 0) & (np.concatenate([[-1], clip[:-1]]) != clip))
