@@ -191,7 +191,18 @@ def plot_walk(g, edges: np.ndarray, path: str | os.PathLike, snapshots: int = 8)
     line = pv.lines_from_points(path_pts)
     line.point_data["time (s)"] = np.arange(len(states)) / g.fps
     p.add_mesh(
-        line, line_width=4, cmap="plasma", scalar_bar_args={"title": "time (s)"}, label="root path"
+        line,
+        line_width=4,
+        cmap="plasma",
+        scalar_bar_args={
+            "title": "time (s)",
+            "vertical": True,
+            "position_x": 0.88,
+            "position_y": 0.25,
+            "width": 0.05,
+            "height": 0.5,
+        },
+        label="root path",
     )
     lo, hi = path_pts.min(0), path_pts.max(0)
     size = float(max(hi[0] - lo[0], hi[2] - lo[2], 2.0)) * 1.1

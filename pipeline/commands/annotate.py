@@ -1,0 +1,50 @@
+"""`pipeline annotate graph.npz -o graph.npz`: recompute the branch-point annotations."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from graph.branches import annotate
+from graph.io import load_graph, save_graph
+from graph.report import branch_table
+from mocap.errors import ConfigError
+
+HELP = "recompute branch points and where each alternative takes the root after --seconds"
+EXAMPLE = "pipeline annotate graph.npz -o graph.npz"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("graph", metavar="graph.npz", help="graph artifact to read")
+    parser.add_argument("-o", "--output", help="graph artifact to write (default: overwrite)")
+    parser.add_argument(
+        "--seconds", type=float, default=1.0, help="look-ahead of the annotation (default 1 s)"
+    )
+    parser.add_argument("--rows", type=int, default=12, help="branch alternatives to print")
+
+
+def run(args) -> int:
+    if not (np.isfinite(args.seconds) and args.seconds > 0):
+        raise ConfigError(f"--seconds must be positive, got {args.seconds}")
+    g = load_graph(args.graph)
+    annotate(g, args.seconds)
+    g.info["annotation_seconds"] = float(args.seconds)
+    out = args.output or args.graph
+    save_graph(out, g)
+    table = branch_table(g)
+    print(
+        f"branch nodes {len(g.branch_nodes)} of {g.n_nodes}, alternatives {len(table)}, "
+        f"mean {len(table) / max(len(g.branch_nodes), 1):.2f} per branch node"
+    )
+    if len(table):
+        print(table.head(args.rows).to_string(index=False))
+        reach = np.hypot(table.dx_m, table.dz_m)
+        print(
+            f"\none-second reach (m): min {reach.min():.2f} median {np.median(reach):.2f} max "
+            f"{reach.max():.2f}; |heading change| (deg) median {np.median(abs(table.dyaw_deg)):.1f}"
+            f" max {abs(table.dyaw_deg).max():.1f}"
+        )
+    print(f"wrote {out}", file=sys.stderr)
+    return 0

@@ -1,0 +1,54 @@
+"""`pipeline walk graph.npz --seconds 60 -o walk.bvh`: a random walk through the graph as BVH."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+import pandas as pd
+
+from graph.io import load_graph
+from graph.quality import walk_quality
+from graph.walk import random_walk, walk_clip
+from mocap.errors import ConfigError
+
+HELP = "play a random walk through a motion graph and write it as a BVH file"
+EXAMPLE = "pipeline walk graph.npz --seconds 60 -o walk.bvh --seed 1"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("graph", metavar="graph.npz", help="graph artifact to read")
+    parser.add_argument("-o", "--output", default="walk.bvh", help="BVH file to write")
+    parser.add_argument("--seconds", type=float, default=60.0, help="length of the walk")
+    parser.add_argument("--seed", type=int, default=0, help="random seed of the walk")
+    parser.add_argument("--unit", default="m", help="length unit of the BVH file (m or cm)")
+    parser.add_argument("--plot", metavar="PNG", help="picture of the walk's root path")
+
+
+def run(args) -> int:
+    if not (np.isfinite(args.seconds) and 0 < args.seconds <= 24 * 3600):
+        raise ConfigError(f"--seconds must be between 0 and 86400, got {args.seconds}")
+    g = load_graph(args.graph)
+    edges = random_walk(g, args.seconds, args.seed)
+    clip = walk_clip(g, edges, name=f"walk_seed{args.seed}")
+    from mocap.writer import write_bvh
+
+    write_bvh(clip, args.output, unit=args.unit)
+    q = walk_quality(g, edges)
+    kinds = g.edge_kind[edges]
+    row = {
+        "seconds": round(clip.n_frames / g.fps, 2),
+        "frames": clip.n_frames,
+        "edges": len(edges),
+        "transitions": int((kinds == 1).sum()),
+        **{k: round(v, 4) for k, v in q.items()},
+    }
+    print(pd.DataFrame([row]).to_string(index=False))
+    if args.plot:
+        from pipeline.plots.graph import plot_walk
+
+        plot_walk(g, edges, args.plot)
+        print(f"wrote {args.plot}", file=sys.stderr)
+    print(f"wrote {args.output}", file=sys.stderr)
+    return 0
