@@ -40,7 +40,8 @@ def joint_channels(clip: Clip, j: int) -> tuple[str, ...]:
     """The channels joint `j` is written with: its own, completed where the clip needs more.
 
     A joint without channel information gets the defaults (root: 3 positions + ZXY rotation;
-    others: ZXY rotation, plus positions if they move) unless it never leaves its rest pose.
+    others: ZXY rotation, plus positions if they move) unless it is not the root and never
+    leaves its rest pose.
     Position components that move but have no channel add a full XYZ position block, and a joint
     that rotates without rotation channels gets ZXY ones, so nothing the clip holds is lost.
     """
@@ -48,10 +49,10 @@ def joint_channels(clip: Clip, j: int) -> tuple[str, ...]:
     own = tuple(sk.channels[j]) if j < len(sk.channels) and sk.channels[j] is not None else ()
     pos_moves, rot_moves = _moves(clip, j)
     if not own:
+        if sk.parents[j] < 0:
+            return DEFAULT_ROOT_CHANNELS  # always: a file needs at least one channel
         if not pos_moves.any() and not rot_moves:
             return ()
-        if sk.parents[j] < 0:
-            return DEFAULT_ROOT_CHANNELS
         own = DEFAULT_JOINT_CHANNELS
     pos = [c for c in own if c in POSITION_CHANNELS]
     rot = [c for c in own if c in ROTATION_CHANNELS]
@@ -181,16 +182,11 @@ def bvh_text(clip: Clip, unit: str = "m") -> str:
     out = io.StringIO()
     out.write(head)
     out.write(f"MOTION\nFrames: {clip.n_frames}\nFrame Time: {float(clip.frame_time)!r}\n")
-    if values.shape[1]:
-        # Rounding first (plus 0.0) prints values that round to zero as "0.0..", never "-0.0..".
-        rounded = np.where(
-            is_length, np.round(values, decimals), np.round(values, _ANGLE_DECIMALS)
-        ) + 0.0
-        row = " ".join(f"%.{decimals}f" if L else f"%.{_ANGLE_DECIMALS}f" for L in is_length) + "\n"
-        # One %-format over all numbers: the formatting runs in C with no per-frame Python loop.
-        out.write((row * clip.n_frames) % tuple(rounded.ravel().tolist()))
-    else:
-        out.write("\n" * clip.n_frames)
+    # Rounding first (plus 0.0) prints values that round to zero as "0.0..", never "-0.0..".
+    rounded = np.where(is_length, np.round(values, decimals), np.round(values, _ANGLE_DECIMALS))
+    row = " ".join(f"%.{decimals}f" if L else f"%.{_ANGLE_DECIMALS}f" for L in is_length) + "\n"
+    # One %-format over all numbers: the formatting runs in C with no per-frame Python loop.
+    out.write((row * clip.n_frames) % tuple((rounded + 0.0).ravel().tolist()))
     return out.getvalue()
 
 
@@ -209,7 +205,8 @@ def write_bvh(clip: Clip, path: str | os.PathLike, unit: str = "m") -> Path:
     except OSError as exc:
         raise SkulkError(f"{path}: cannot write ({exc.strerror or exc})") from None
     try:
-        with os.fdopen(fd, "w", encoding="ascii", newline="\n") as fh:
+        os.fchmod(fd, 0o644)  # mkstemp makes files private; a BVH is meant to be shared
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
             fh.write(text)
         os.replace(tmp, path)
     except BaseException as exc:
