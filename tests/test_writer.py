@@ -230,3 +230,18 @@ def test_an_independent_reader_agrees(tmp_path):
             root.loadPose(int(f), recursive=True)
             theirs = np.array([list(joints[n].PositionWorld) for n in clip.skeleton.names]) * 0.01
             np.testing.assert_allclose(theirs, ours[f], atol=1e-5)
+
+
+def test_still_toolkit_clip_and_file_mode(tmp_path):
+    # A skeleton with no channel info that never moves: the root still gets its 6 channels (a
+    # BVH needs numbers in every motion row); the still child gets none. Files are shareable.
+    sk = Skeleton(
+        names=("root", "kid"), parents=np.array([-1, 0]),
+        offsets=np.array([[0, 1.0, 0], [0, 0.7, 0]]), channels=((), ()),
+    )
+    clip = Clip(sk, np.broadcast_to(sk.offsets, (4, 2, 3)).copy(), quat.identity((4, 2)), 0.04)
+    path = write_bvh(clip, tmp_path / "still.bvh")
+    back = read_bvh(path, scale=1.0)
+    assert back.skeleton.channels == (DEFAULT_ROOT_CHANNELS, ())
+    assert fk_gap(clip, back) < TOL
+    assert path.stat().st_mode & 0o777 == 0o644
