@@ -6,7 +6,8 @@ Reference: bvhio's readAsHierarchy + loadPose path on the same files in the same
 every joint's PositionWorld each frame (so its FK is really done). Ours: mocap.bvh.read_bvh (unit
 detection included) + Clip.world(). Goal: at least 20x bvhio's frames per second, and a file with
 10x the frames (motion rows repeated) taking at most 12x the time.
-Data: ../shared/mocap/ next to the repository (all 166 clips unless --limit).
+Data: ../shared/mocap/ next to the repository (all 166 clips unless --limit). Times are the
+process's CPU seconds (time.process_time), best of --repeat runs for ours, one run for bvhio.
 """
 
 from __future__ import annotations
@@ -18,26 +19,30 @@ from pathlib import Path
 
 from mocap.bvh import read_bvh
 
+# CPU time of this process: both readers are single-threaded, and other jobs on a shared machine
+# then slow neither side's figure (wall time under load made 10x files look 15x slower).
+_clock = time.process_time
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "mocap"
 
 
 def ours(paths: list[Path]) -> tuple[int, float]:
     """(frames, seconds) to read and FK every file with mocap."""
-    t0 = time.perf_counter()
+    t0 = _clock()
     frames = 0
     for p in paths:
         clip = read_bvh(p)
         clip.world()
         frames += clip.n_frames
-    return frames, time.perf_counter() - t0
+    return frames, _clock() - t0
 
 
 def bvhio_path(paths: list[Path]) -> tuple[int, float]:
     """(frames, seconds) to read every file with bvhio and pose every frame."""
     import bvhio
 
-    t0 = time.perf_counter()
+    t0 = _clock()
     frames = 0
     for p in paths:
         root = bvhio.readAsHierarchy(str(p))
@@ -48,7 +53,7 @@ def bvhio_path(paths: list[Path]) -> tuple[int, float]:
             for j in joints:
                 j.PositionWorld  # noqa: B018 (the world position is what FK computes)
         frames += n
-    return frames, time.perf_counter() - t0
+    return frames, _clock() - t0
 
 
 def repeated_file(src: Path, times: int, folder: Path) -> Path:
@@ -71,6 +76,14 @@ def best_time(path: Path, repeat: int) -> float:
     return min(ours([path])[1] for _ in range(repeat))
 
 
+def report(label: str, frames: int, t_ours: float, t_ref: float) -> None:
+    fps_ours, fps_ref = frames / t_ours, frames / t_ref
+    print(f"{label}: {frames} frames")
+    print(f"  mocap (read_bvh + world):           {t_ours:8.3f} s {fps_ours:10,.0f} frames/s")
+    print(f"  bvhio (readAsHierarchy + loadPose): {t_ref:8.3f} s {fps_ref:10,.0f} frames/s")
+    print(f"  speed-up: {fps_ours / fps_ref:.1f}x (goal >= 20x)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--limit", type=int, default=None, help="use only the first N files")
@@ -82,17 +95,19 @@ def main() -> None:
         raise SystemExit(f"no BVH files under {SHARED}")
     size = sum(p.stat().st_size for p in paths) / 1e6
     print(f"files: {len(paths)} ({size:.1f} MB) under {SHARED}")
-
-    ours([paths[0]])  # warm imports and caches
-    runs = [ours(paths) for _ in range(args.repeat)]
-    frames, t_ours = min(runs, key=lambda r: r[1])
-    frames_ref, t_ref = bvhio_path(paths)
-    assert frames == frames_ref, (frames, frames_ref)
-    fps_ours, fps_ref = frames / t_ours, frames / t_ref
-    print(f"frames: {frames}")
-    print(f"mocap (read_bvh + world): {t_ours:8.3f} s  {fps_ours:12,.0f} frames/s")
-    print(f"bvhio (readAsHierarchy + loadPose): {t_ref:8.3f} s  {fps_ref:12,.0f} frames/s")
-    print(f"speed-up: {fps_ours / fps_ref:.1f}x (goal >= 20x)")
+    ours([paths[0]])  # warm imports
+    totals = {"ours": [0, 0.0], "bvhio": [0, 0.0]}
+    for group in sorted({p.parent for p in paths}):
+        files = [p for p in paths if p.parent == group]
+        runs = [ours(files) for _ in range(args.repeat)]
+        frames, t_ours = min(runs, key=lambda r: r[1])
+        frames_ref, t_ref = bvhio_path(files)
+        assert frames == frames_ref, (frames, frames_ref)
+        for key, t in (("ours", t_ours), ("bvhio", t_ref)):
+            totals[key][0] += frames
+            totals[key][1] += t
+        report(f"{group.name} ({len(files)} files)", frames, t_ours, t_ref)
+    report("all", totals["ours"][0], totals["ours"][1], totals["bvhio"][1])
 
     print("linearity (10x the motion rows; best of 5):")
     with tempfile.TemporaryDirectory() as tmp:

@@ -423,7 +423,7 @@ def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
     )
 
 
-_C2L_CHUNK = 2048  # frames per block: the block's temporaries stay in cache (linear time)
+_C2L_CHUNK = 512  # frames per block: the block's temporaries stay in cache (linear time)
 
 
 def channels_to_local(

@@ -153,7 +153,7 @@ def _qrot_soa(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return v + w * t + (u[_NEXT] * t[_PREV] - u[_PREV] * t[_NEXT])
 
 
-FK_CHUNK = 2048  # frames per block: keeps each block's arrays in cache, so time stays linear
+FK_CHUNK = 512  # frames per block: keeps each block's arrays in cache, so time stays linear
 
 
 def forward_kinematics(
