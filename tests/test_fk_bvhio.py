@@ -62,3 +62,31 @@ def test_detected_unit_is_centimeters(cmu_dir, bandai_dir):
         raw = read_bvh(path, scale=1.0)
         auto = read_bvh(path)
         np.testing.assert_allclose(auto.positions, raw.positions * 0.01, rtol=1e-12)
+
+
+def test_fk_over_leading_axes_blocks_and_upto(cmu_dir):
+    from mocap import skeleton as sk_module
+    from mocap.skeleton import forward_kinematics
+
+    clip = read_bvh(cmu_dir / "16_36.bvh")
+    sk = clip.skeleton
+    _, ref = clip.world()
+    # (agents, frames, J): the same answer as frame by frame, across block boundaries.
+    pos = np.stack([clip.positions, clip.positions[::-1]])
+    rot = np.stack([clip.rotations, clip.rotations[::-1]])
+    old = sk_module.FK_CHUNK
+    try:
+        sk_module.FK_CHUNK = 7  # many blocks, one partial
+        _, both = forward_kinematics(sk, pos, rot)
+    finally:
+        sk_module.FK_CHUNK = old
+    np.testing.assert_allclose(both[0], ref, atol=1e-12)
+    np.testing.assert_allclose(both[1], ref[::-1], atol=1e-12)
+    # Offsets shared by all frames broadcast against per-frame rotations.
+    _, shared = forward_kinematics(sk, sk.offsets, clip.rotations[:3])
+    assert shared.shape == (3, sk.n_joints, 3)
+    # upto: joints up to the pelvis only, the rest left at zero.
+    _, root = forward_kinematics(sk, clip.positions, clip.rotations, upto=sk.pelvis)
+    np.testing.assert_allclose(root[:, sk.pelvis], ref[:, sk.pelvis])
+    assert not root[:, sk.pelvis + 1 :].any()
+    np.testing.assert_allclose(clip.root_positions, ref[:, sk.pelvis])
