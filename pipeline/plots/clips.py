@@ -189,7 +189,10 @@ def plot_clips(
     ground = pv.PolyData(quad, faces=[4, 0, 1, 2, 3])
     plotter.add_mesh(ground, color="#eeeeee")
     for k, (color, paths) in enumerate(paths_by_color.items()):
-        label = labels[_PALETTE.index(color)] if by_kind else ("root paths" if k == 0 else None)
+        if by_kind:
+            label = labels[_PALETTE.index(color)]
+        else:
+            label = "root paths, a color per clip" if k == 0 else None
         mesh = pv.merge([_polyline(p) for p in paths]) if len(paths) > 1 else _polyline(paths[0])
         plotter.add_mesh(mesh, color=color, line_width=4, render_lines_as_tubes=True, label=label)
     plotter.add_mesh(
