@@ -313,8 +313,9 @@ class Navigator:
         self.reachable = np.zeros(0, dtype=bool)
         self.replans = 0
 
-    def _replan(self, snapshot) -> Plan:
+    def _replan(self, snapshot, t: float) -> Plan:
         self.plan = plan(snapshot, self.target, self.world.agent_radius)
+        self.plan.t = float(t)  # the caller's clock, whatever snapshot it passed
         self.replans += 1
         return self.plan
 
@@ -324,6 +325,28 @@ class Navigator:
         self.waypoints[idx] = wp.point
         self.reachable[idx] = wp.reachable
 
+    def _advance(self, positions: np.ndarray, grown: Boxes) -> np.ndarray:
+        """Agents within reach of a node move on to the next one once it is in sight (not while
+        still beside the crate whose corner it is: that line would cut the corner). Returns the
+        gaps (A,) m to the waypoints before moving on."""
+        gap = np.hypot(*(self.waypoints - positions).T)
+        for _ in range(3):  # a few nodes at once when they lie within reach of each other
+            step = np.flatnonzero(
+                (np.hypot(*(self.waypoints - positions).T) < self.reach) & (self.node > 0)
+            )
+            if len(step) == 0:
+                break
+            nxt = self.plan.succ[self.node[step]]
+            ok = nxt >= 0
+            if grown.n:
+                ok &= ~segments_hit_boxes(positions[step], self.plan.nodes[nxt], grown).any(axis=1)
+            if not ok.any():
+                break
+            step, nxt = step[ok], nxt[ok]
+            self.node[step] = nxt
+            self.waypoints[step] = self.plan.nodes[nxt]
+        return gap
+
     def reset(self, t: float, positions: np.ndarray, snapshot=None) -> np.ndarray:
         """Plan at time t s for agents at positions (A, 2); returns waypoints (A, 2)."""
         positions = np.asarray(positions, dtype=float).reshape(-1, 2)
@@ -332,8 +355,9 @@ class Navigator:
         self.node = np.full(a, -1, dtype=np.int64)
         self.waypoints = positions.copy()
         self.reachable = np.zeros(a, dtype=bool)
-        self._replan(snapshot)
+        self._replan(snapshot, t)
         self._assign(np.arange(a), positions)
+        self._advance(positions, snapshot.crates.inflated(self.world.agent_radius + MARGIN))
         return self.waypoints.copy()
 
     def update(self, t: float, positions: np.ndarray, snapshot=None) -> np.ndarray:
@@ -342,23 +366,13 @@ class Navigator:
         if self.plan is None or len(positions) != len(self.node):
             return self.reset(t, positions, snapshot)
         snapshot = self.world.at(t) if snapshot is None else snapshot
-        if t - self.plan.t >= self.replan_every - 1e-9:
-            self._replan(snapshot)
-            self._assign(np.arange(len(positions)), positions)
-            return self.waypoints.copy()
         grown = snapshot.crates.inflated(self.world.agent_radius + MARGIN)
-        # Reached a graph node: move on along the plan once the next node is in sight (not while
-        # still beside the crate whose corner it is: that line would cut the corner).
-        gap = np.hypot(*(self.waypoints - positions).T)
-        step = np.flatnonzero((gap < self.reach) & (self.node > 0))
-        if len(step):
-            nxt = self.plan.succ[self.node[step]]
-            ok = nxt >= 0
-            if grown.n:
-                ok &= ~segments_hit_boxes(positions[step], self.plan.nodes[nxt], grown).any(axis=1)
-            step, nxt = step[ok], nxt[ok]
-            self.node[step] = nxt
-            self.waypoints[step] = self.plan.nodes[nxt]
+        if t - self.plan.t >= self.replan_every - 1e-9:
+            self._replan(snapshot, t)
+            self._assign(np.arange(len(positions)), positions)
+            self._advance(positions, grown)
+            return self.waypoints.copy()
+        gap = self._advance(positions, grown)
         # A crate moved into the way, or the agent is stuck against one, or it has reached a point
         # that is not a node (a way out, a fallback): ask again, with a fresh plan if a crate moved.
         if grown.n:
@@ -369,6 +383,7 @@ class Navigator:
         redo = blocked | inside | ((self.node < 0) & (gap < self.reach))
         if redo.any():
             if blocked.any() and self.plan.t != t:
-                self._replan(snapshot)
+                self._replan(snapshot, t)
             self._assign(np.flatnonzero(redo), positions)
+            self._advance(positions, grown)
         return self.waypoints.copy()

@@ -259,3 +259,58 @@ def test_navigator_advances_to_the_next_waypoint_when_reached():
     np.testing.assert_allclose(y2[0], [side * c, c])
     y3 = nav.update(3 / 30, np.array([[side * (c - 0.05), c + 0.05]]))
     np.testing.assert_allclose(y3[0], [0.0, 6.0])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_many_agents_paths_stay_clear_and_match_exhaustive_search(seed):
+    rng = np.random.default_rng(200 + seed)
+    world = random_world(rng, 7)
+    snap = world.at(0.0)
+    grown = grown_union(snap, RADIUS)
+    target = free_point(rng, grown)
+    p = plan(snap, target)
+    starts = np.array([free_point(rng, grown) for _ in range(120)])
+    wp = p.query(starts)
+    # The candidate-order search equals the exhaustive one over every (agent, node) pair.
+    vis = p.visible(starts)
+    gap = np.hypot(*np.moveaxis(starts[:, None] - p.nodes[None], -1, 0))
+    total = np.where(vis, gap + p.dist, np.inf)
+    reach = np.isfinite(total.min(axis=1))
+    np.testing.assert_array_equal(wp.reachable, reach & p.target_free)
+    np.testing.assert_allclose(wp.cost[reach], total.min(axis=1)[reach])
+    # And every path keeps the agent's disc off every crate.
+    crates = [Polygon(c) for c in box_corners(snap.crates)]
+    for s in starts[reach][:60]:
+        line = LineString(p.path(s))
+        assert min(c.distance(line) for c in crates) >= RADIUS
+
+
+def test_walkers_following_the_navigator_arrive_without_touching_a_crate():
+    from control.reward import intersects
+
+    rng = np.random.default_rng(300)
+    world = random_world(rng, 7)
+    snap = world.at(0.0)
+    grown = grown_union(snap, RADIUS)
+    target = free_point(rng, grown)
+    pos = np.array([free_point(rng, grown) for _ in range(150)])
+    nav = Navigator(world, target, replan_every=0.5)
+    p0 = plan(snap, target)
+    length = p0.query(pos).cost
+    nav.reset(0.0, pos)
+    reachable = nav.reachable.copy()
+    speed, dt = 1.4, 1 / 30
+    arrived = np.full(len(pos), np.inf)
+    for f in range(1, 900):
+        y = nav.update(f * dt, pos, world.at(f * dt))
+        d = y - pos
+        dist = np.hypot(*d.T)
+        pos = pos + d / np.maximum(dist, 1e-12)[:, None] * np.minimum(dist, speed * dt)[:, None]
+        assert not intersects(snap, pos).any(), f
+        home = np.hypot(*(pos - target).T) < 1e-9
+        arrived = np.where(home & ~np.isfinite(arrived), f * dt, arrived)
+    assert reachable.mean() > 0.5
+    assert np.isfinite(arrived[reachable]).all()
+    # Walking the planned path at 1.4 m/s, give or take the corners cut within reach of a node.
+    np.testing.assert_allclose(arrived[reachable], length[reachable] / speed, atol=0.5, rtol=0.05)
+    assert (arrived[reachable] >= np.hypot(*(p0.query(pos).point - target).T)[reachable]).all()
