@@ -13,7 +13,7 @@ from .distance import Windows, column_features, fused_block, natural_distances, 
 # NATURAL_STEP frames later in the same clip (see default_threshold).
 NATURAL_STEP = 2
 THRESHOLD_FACTOR = 2.0
-PER_CELL = 6  # transitions kept per source cell (see select_transitions)
+PER_CELL = 4  # transitions kept per source cell (see select_transitions)
 CELL_SECONDS = 0.5
 
 
@@ -160,9 +160,9 @@ def select_transitions(
     A transition leaves its source clip at the frame before window a (every out-edge of a node
     starts with the node's frame), so a = 0 is dropped; it arrives at frame b + k of the target
     clip, which must exist. Thinning keeps the graph small without losing variety: per source
-    cell (`cell` frames of one clip) the best minimum into each target clip, of those the best
+    cell (`cell` frames of one clip) the best minimum into each target clip; of those the best
     into each target group (`clip_group` (C,) ints, e.g. motion kinds; default: each clip its
-    own), then the `per_cell` best.
+    own) come first, then the cheapest others, `per_cell` in all.
     """
     a, b, d = minima.src, minima.dst, minima.dist
     thr = np.asarray(threshold, dtype=float)
@@ -173,15 +173,17 @@ def select_transitions(
     n_clips = len(clip_frames)
     groups = np.arange(n_clips) if clip_group is None else np.asarray(clip_group)
     src_cell = win.clip[a] * (int(clip_frames.max()) // cell + 1) + win.start[a] // cell
-    # Best per (source cell, target clip), then per (source cell, target group).
-    idx = np.arange(len(d))
-    for key in (win.clip[b], groups[win.clip[b]]):
-        order = idx[np.lexsort((d[idx], key[idx], src_cell[idx]))]
-        pair = src_cell[order] * (int(key.max(initial=0)) + 1) + key[order]
-        first = np.concatenate([[True], pair[1:] != pair[:-1]]) if len(pair) else np.zeros(0, bool)
-        idx = order[first]
-    # Then the per_cell cheapest per source cell.
-    order = idx[np.lexsort((d[idx], src_cell[idx]))]
+    # Best per (source cell, target clip).
+    order = np.lexsort((d, win.clip[b], src_cell))
+    pair = src_cell[order] * n_clips + win.clip[b][order]
+    first = np.concatenate([[True], pair[1:] != pair[:-1]]) if len(pair) else np.zeros(0, bool)
+    idx = order[first]
+    # Of those, the best into each target group goes first, then the cheapest others.
+    g_key = src_cell[idx] * (int(groups.max(initial=0)) + 1) + groups[win.clip[b[idx]]]
+    o = np.lexsort((d[idx], g_key))
+    lead = np.zeros(len(idx), dtype=bool)
+    lead[o[np.concatenate([[True], g_key[o][1:] != g_key[o][:-1]])] if len(o) else o] = True
+    order = idx[np.lexsort((d[idx], ~lead, src_cell[idx]))]
     cells = src_cell[order]
     start = np.concatenate([[True], cells[1:] != cells[:-1]]) if len(cells) else np.zeros(0, bool)
     group_start = np.maximum.accumulate(np.where(start, np.arange(len(cells)), 0))
