@@ -300,3 +300,49 @@ def test_pipeline_scene_bad_file_exits_2_from_the_shell(tmp_path):
     assert r.stderr.strip() == (
         "pipeline scene: error: bad.toml: crates[0].size: expected [x, z] numbers, got 3"
     )
+
+
+def _walk(scene, n=8, seconds=30.0, speed=1.4):
+    """Walkers heading straight for their Navigator waypoints: (arrival s (n,), path m (n,),
+    frames in collision (n,), frames seen (n,))."""
+    from control.planner import Navigator
+
+    w = scene.world
+    rng = np.random.default_rng(0)
+    pos = scene.start + rng.uniform(-0.8, 0.8, (n, 2))
+    nav = Navigator(w, scene.target)
+    dt = 1.0 / scene.fps
+    arrived = np.full(n, np.inf)
+    walked = np.zeros(n)
+    hits = np.zeros(n, dtype=int)
+    spotted = np.zeros(n, dtype=int)
+    for f in range(int(seconds * scene.fps)):
+        snap = w.at(f * dt)
+        y = nav.update(f * dt, pos, snap)
+        d = y - pos
+        dist = np.hypot(*d.T)
+        move = d / np.maximum(dist, 1e-12)[:, None] * np.minimum(dist, speed * dt)[:, None]
+        pos = pos + move
+        walked += np.hypot(*move.T)
+        after = w.at((f + 1) * dt)
+        hits += intersects(after, pos)
+        spotted += seen(after, pos)
+        home = np.hypot(*(pos - scene.target).T) < 1e-6
+        arrived = np.where(home & ~np.isfinite(arrived), (f + 1) * dt, arrived)
+    return arrived, walked, hits, spotted
+
+
+def test_planner_followers_get_through_every_scene():
+    # Not a controller: walkers that only follow the replanning navigator. They must always find
+    # a way to the target in time; what they suffer on the way is what the controller must learn.
+    for name in list_scenes():
+        s = load_scene(name)
+        arrived, walked, hits, spotted = _walk(s)
+        straight_m = np.hypot(*(s.target - s.start))
+        assert np.isfinite(arrived).all(), name
+        assert (arrived < 25.0).all(), name
+        assert (walked >= straight_m - 1.7).all(), name
+        if name == "crate-push":  # detours around the pushed crate
+            assert (walked > straight_m + 0.5).all()
+        if name == "hide":  # the naive way is watched: hiding is the controller's job
+            assert (spotted > 30).all() and (hits == 0).all()
