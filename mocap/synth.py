@@ -41,7 +41,7 @@ from .errors import SkulkError
 from .skeleton import Clip, Skeleton
 from .writer import write_bvh
 
-GENERATOR_VERSION = 5  # bump when the clips change: the cache folder name carries it
+GENERATOR_VERSION = 6  # bump when the clips change: the cache folder name carries it
 SYNTH_UNIT = "m"  # synthetic BVH files are written in meters (Blender imports them as-is)
 
 _ROT = ("Zrotation", "Xrotation", "Yrotation")
@@ -293,7 +293,8 @@ def _foot_plan(steps: Footsteps, style: GaitStyle) -> FootPlan:
         toe_off=np.radians(35.0 + (30.0 - 35.0) * g_k) * amp_out,
         p1=0.15 + (0.08 - 0.15) * g_k,
         p2=0.55 + (0.45 - 0.55) * g_k,
-        lift=(0.05 + (0.2 - 0.05) * g_k) * amp_out,
+        # Any real step lifts the foot clear: full lift from a fifth of a stride on.
+        lift=(0.05 + (0.2 - 0.05) * g_k) * np.clip(next_len / (0.2 * nominal), 0, 1),
         push=amp_out,
     )
 
@@ -500,7 +501,7 @@ def _gait_clip(name: str, profiles: Profiles, style: GaitStyle, fps: float, pad:
     # Walking: highest as the pelvis passes over the stance foot (the legs' reach adds the dip
     # of double support). Running: lowest at mid-stance (phase beta/2 and 0.5 + beta/2).
     walk_bob = np.cos(4 * np.pi * (phi - _duty(g) * OVER_WALK))
-    nominal = stand_h - s * ((1 - g) * (0.03 - 0.015 * walk_bob) + g * (0.07 + 0.045 * run_bob))
+    nominal = stand_h - s * ((1 - g) * (0.02 - 0.015 * walk_bob) + g * (0.07 + 0.045 * run_bob))
     nominal -= (1 - s) * 0.001 * (1 + np.sin(2 * np.pi * 0.27 * t))
     limits = [nominal]
     for side in (0, 1):
@@ -618,7 +619,7 @@ def _profiles(kind: str, variant: int, rng: np.random.Generator, fps: float):
         acc = rng.uniform(1.0, 1.4)
         # variant 0: stand, walk, stand; 1: walking, then stop; 2: stand, then walk on.
         start = (0.5 if variant != 1 else -10.0)
-        stop = duration - 0.5 - acc if variant != 2 else duration + 10.0
+        stop = duration - 0.8 - acc if variant != 2 else duration + 10.0
         s = _ramp(t, start, acc) * (1 - _ramp(t, stop, acc))
         z = np.zeros_like(t)
         return Profiles(t, s, z, z + rng.uniform(-0.3, 0.3)), pad
@@ -636,7 +637,7 @@ def _profiles(kind: str, variant: int, rng: np.random.Generator, fps: float):
         # variant 0: walking in, turn, stop and stand; 1: stand, start, turn, walk on.
         if variant == 0:
             begin = 0.3 * (duration - length) + rng.uniform(0.0, 0.2)
-            start, stop = -10.0, duration - 0.4 - 1.1
+            start, stop = -10.0, duration - 0.8 - 1.1
         else:
             begin = 0.6 * (duration - length) + rng.uniform(-0.2, 0.0)
             start, stop = 0.4, duration + 10.0

@@ -131,7 +131,10 @@ def test_turns_change_heading_by_90_degrees(clips, kind, sign):
         # Independent of the rotations: the direction of travel turns the same way, and a left turn
         # heads toward the side of the left hip (+X for a character facing +Z).
         root = c.root_positions[:, [0, 2]]
-        v0, v1 = root[n] - root[0], root[-1] - root[-1 - n]
+        # Travel over the first and last second of walking (some turns start or stop standing).
+        moving = np.flatnonzero(np.linalg.norm(np.diff(root, axis=0), axis=1) * c.fps > 0.5)
+        first, last = moving[0], moving[-1]
+        v0, v1 = root[first + n] - root[first], root[last] - root[last - n]
         travel_change = np.degrees(np.arctan2(v1[0], v1[1]) - np.arctan2(v0[0], v0[1]))
         travel_change = (travel_change + 180) % 360 - 180
         assert abs(travel_change - change) < 15, (c.name, travel_change, change)
