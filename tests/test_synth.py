@@ -157,8 +157,9 @@ def test_heading_convention_on_straight_clips(clips):
 
 def test_feet_stay_planted(clips):
     # Ankles and balls of the feet (toe joints) while on the ground: horizontal speed is small
-    # compared with the body's (1.3-3.5 m/s). The real Bandai Namco walks score 0.07-0.17 m/s mean
-    # on the toe joints by this measure.
+    # compared with the body's (1.3-3.5 m/s). By this same measure the real Bandai Namco walks,
+    # turns and runs score 0.03-0.12 m/s mean (90th percentile 0.07-0.14) on their toe joints;
+    # these clips score under 0.01 (0.03).
     sk = humanoid()
     toes = [sk.index("LeftToe"), sk.index("RightToe")]
     ankles = [sk.index("LeftFoot"), sk.index("RightFoot")]
@@ -166,10 +167,12 @@ def test_feet_stay_planted(clips):
         for j in toes:
             v = planted_speeds(c, j)
             assert v.size > 0.25 * c.n_frames, c.name
-            assert v.mean() < 0.08 and np.percentile(v, 90) < 0.15, (c.name, v.mean())
+            assert v.mean() < 0.02 and np.percentile(v, 90) < 0.05, (c.name, v.mean())
         for j in ankles:
-            v = planted_speeds(c, j, band=0.002)  # foot flat: the ankle does not move
-            assert v.mean() < 0.03 and v.max() < 0.1, (c.name, v.mean(), v.max())
+            # Foot flat: the ankle stands still (the largest values come at the end of the heel
+            # roll, when the ankle still turns about the heel 2 mm above its flat height).
+            v = planted_speeds(c, j, band=0.002)
+            assert v.mean() < 0.015 and v.max() < 0.1, (c.name, v.mean(), v.max())
     for c in of_kind(clips, "stand"):
         for j in toes + ankles:
             assert planted_speeds(c, j).max() < 1e-6
