@@ -313,11 +313,14 @@ class Navigator:
         self.reachable = np.zeros(0, dtype=bool)
         self.replans = 0
 
-    def _replan(self, snapshot, t: float) -> Plan:
+    def _replan(self, snapshot) -> Plan:
         self.plan = plan(snapshot, self.target, self.world.agent_radius)
-        self.plan.t = float(t)  # the caller's clock, whatever snapshot it passed
         self.replans += 1
         return self.plan
+
+    def _replan_at(self, snapshot, t: float) -> None:
+        self._replan(snapshot)
+        self.plan.t = float(t)  # the caller's clock, whatever snapshot it passed
 
     def _assign(self, idx: np.ndarray, positions: np.ndarray) -> None:
         wp = self.plan.query(positions[idx])
@@ -355,7 +358,7 @@ class Navigator:
         self.node = np.full(a, -1, dtype=np.int64)
         self.waypoints = positions.copy()
         self.reachable = np.zeros(a, dtype=bool)
-        self._replan(snapshot, t)
+        self._replan_at(snapshot, t)
         self._assign(np.arange(a), positions)
         self._advance(positions, snapshot.crates.inflated(self.world.agent_radius + MARGIN))
         return self.waypoints.copy()
@@ -368,7 +371,7 @@ class Navigator:
         snapshot = self.world.at(t) if snapshot is None else snapshot
         grown = snapshot.crates.inflated(self.world.agent_radius + MARGIN)
         if t - self.plan.t >= self.replan_every - 1e-9:
-            self._replan(snapshot, t)
+            self._replan_at(snapshot, t)
             self._assign(np.arange(len(positions)), positions)
             self._advance(positions, grown)
             return self.waypoints.copy()
@@ -383,7 +386,10 @@ class Navigator:
         redo = blocked | inside | ((self.node < 0) & (gap < self.reach))
         if redo.any():
             if blocked.any() and self.plan.t != t:
-                self._replan(snapshot, t)
+                # A new plan renumbers its nodes: every agent is asked again, not only the
+                # blocked ones (their node indices would point into the old plan).
+                self._replan_at(snapshot, t)
+                redo[:] = True
             self._assign(np.flatnonzero(redo), positions)
             self._advance(positions, grown)
         return self.waypoints.copy()

@@ -314,3 +314,23 @@ def test_walkers_following_the_navigator_arrive_without_touching_a_crate():
     # Walking the planned path at 1.4 m/s, give or take the corners cut within reach of a node.
     np.testing.assert_allclose(arrived[reachable], length[reachable] / speed, atol=0.5, rtol=0.05)
     assert (arrived[reachable] >= np.hypot(*(p0.query(pos).point - target).T)[reachable]).all()
+
+
+def test_navigator_node_indices_always_point_into_the_current_plan():
+    # Moving crates force mid-update replans; every agent's node must then belong to the new plan.
+    from control.scenario import ScenarioSpec, random_scenario
+
+    for seed in range(3):
+        scene = random_scenario(seed, ScenarioSpec(crates=(6, 8), moving=0.8))
+        rng = np.random.default_rng(seed)
+        pos = scene.start + rng.uniform(-2, 2, (60, 2))
+        nav = Navigator(scene.world, scene.target, replan_every=0.5)
+        dt = 1 / 30
+        for f in range(120):
+            y = nav.update(f * dt, pos)
+            on_node = nav.node >= 0
+            np.testing.assert_allclose(nav.plan.nodes[nav.node[on_node]], y[on_node])
+            d = y - pos
+            dist = np.hypot(*d.T)
+            pos = pos + d / np.maximum(dist, 1e-12)[:, None] * np.minimum(dist, 1.4 * dt)[:, None]
+        assert nav.replans > 120 / 15
