@@ -194,6 +194,25 @@ class Chooser(Protocol):
         """(m,) index into each agent's alternatives."""
 
 
+class _Navigator(Navigator):
+    """control.planner.Navigator, made safe when an update replans for a moved crate: the
+    upstream update then re-queries only the blocked agents, leaving the others with node
+    indices into the old plan; here every agent is re-queried after any mid-update replan."""
+
+    def _replan(self, *args, **kwargs):
+        self._fresh = True
+        return super()._replan(*args, **kwargs)
+
+    def update(self, t: float, positions: np.ndarray, snapshot=None) -> np.ndarray:
+        self._fresh = False
+        wp = super().update(t, positions, snapshot)
+        if self._fresh:
+            positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+            self._assign(np.arange(len(positions)), positions)
+            wp = self.waypoints.copy()
+        return wp
+
+
 def _move(root: np.ndarray, delta: np.ndarray) -> np.ndarray:
     """graph.motion_graph.apply_delta for (..., 3) roots and deltas, inlined for the hot path."""
     h = root[..., 2]
@@ -243,7 +262,7 @@ class Simulation:
         self.memory = np.full(a, -1, dtype=np.int64)
         self.edge = np.full(a, -1, dtype=np.int64)  # edge being played (for recording decisions)
         self.j = 0
-        self.navigator = Navigator(world, self.target, replan_every=replan_every)
+        self.navigator = _Navigator(world, self.target, replan_every=replan_every)
         self.snapshot = None
         self.waypoints = np.zeros((a, 2))
         self._ahead = None
@@ -361,16 +380,38 @@ class AlphaChooser:
     """Eq. 2 with fixed control parameters alphas (A, P) per agent (or (P,) for all).
 
     temperature None: greedy (run time); else softmax(f / T) with uniforms from `rng` (training).
+    common=True draws common random numbers: the uniform of an agent's d-th decision is the same
+    for every agent of the batch (table `rng.random(max_decisions)`), so agents with equal alphas
+    in equal situations choose alike and score differences between alphas come from the alphas,
+    not from luck (variance reduction; each agent's choices are still random draws of softmax).
     """
 
     alphas: np.ndarray
     temperature: float | None = None
     rng: np.random.Generator | None = None
+    common: bool = False
+    max_decisions: int = 1024
+    _table: np.ndarray | None = field(default=None, repr=False)
+    _count: np.ndarray | None = field(default=None, repr=False)
+
+    def _uniforms(self, idx: np.ndarray, n_agents: int) -> np.ndarray:
+        if not self.common:
+            return self.rng.random(len(idx))
+        if self._table is None:
+            self._table = self.rng.random(self.max_decisions)
+            self._count = np.zeros(n_agents, dtype=np.int64)
+        u = self._table[self._count[idx] % self.max_decisions]
+        self._count[idx] += 1
+        return u
 
     def __call__(self, sim: Simulation, alts: Alternatives) -> np.ndarray:
         a = np.asarray(self.alphas, dtype=float)
         alpha = a if a.ndim == 1 else a[alts.idx]
-        return choose_by_goodness(alpha, alts, self.temperature, self.rng)
+        f = goodness(alpha, alts.s_next, alts.distance)
+        if self.temperature is None:
+            return greedy_choice(f, alts.valid)
+        u = self._uniforms(alts.idx, sim.n_agents)
+        return stochastic_choice(f, self.temperature, u, alts.valid)
 
 
 @dataclass

@@ -81,20 +81,20 @@ BUDGETS = {
 
 @dataclass(frozen=True)
 class AlphaPrior:
-    """Distribution of random control parameters (see module docstring): alpha_n ~ U(lo, hi),
-    bin weights ~ U(-bins, bins), enemy-bit weight ~ U(-enemy, enemy)."""
+    """Distribution of random control parameters (see module docstring), uniform in ranges:
+    alpha_n ~ U(distance), each bin weight ~ U(bins), the enemy-bit weight ~ U(enemy)."""
 
-    distance: tuple[float, float] = (-1.0, 0.0)
-    bins: float = 2.0
-    enemy: float = 6.0
+    distance: tuple[float, float] = (-1.0, -1.0)
+    bins: tuple[float, float] = (-3.0, 1.0)
+    enemy: tuple[float, float] = (-8.0, 2.0)
 
     def sample(self, rng: np.random.Generator, n: int, spec: StateSpec) -> np.ndarray:
         """(n, D + 1) alphas for states laid out by `spec`."""
         cols = []
         if spec.uses_bins:
-            cols.append(rng.uniform(-self.bins, self.bins, (n, spec.n_bins)))
+            cols.append(rng.uniform(self.bins[0], self.bins[1], (n, spec.n_bins)))
         if spec.uses_enemy:
-            cols.append(rng.uniform(-self.enemy, self.enemy, (n, 1)))
+            cols.append(rng.uniform(self.enemy[0], self.enemy[1], (n, 1)))
         cols.append(rng.uniform(self.distance[0], self.distance[1], (n, 1)))
         return np.concatenate(cols, axis=1)
 
@@ -109,6 +109,8 @@ class TrainSettings:
     sectors: int = StateSpec().sectors
     prior: AlphaPrior = AlphaPrior()
     temperature: float = 0.1
+    elite: int = 1
+    common_random: bool = True
     gamma: float = 0.98
     t0_max: float = 4.0
     replan_every: float = 0.5
@@ -223,7 +225,7 @@ def train_sample(sim: SimGraph, settings: TrainSettings, index: int) -> SampleRe
         sim,
         scene.world,
         spec,
-        AlphaChooser(alphas, settings.temperature, rng),
+        AlphaChooser(alphas, settings.temperature, rng, settings.common_random),
         target=scene.target,
         root=root,
         node=node,
@@ -234,9 +236,18 @@ def train_sample(sim: SimGraph, settings: TrainSettings, index: int) -> SampleRe
         weights=settings.weights,
         replan_every=settings.replan_every,
     )
-    best = int(np.argmax(out.score))
+    order = np.argsort(-out.score, kind="stable")
+    best = order[: max(1, min(settings.elite, len(order)))]
     return SampleResult(
-        index, s0, alphas[best], float(out.score[best]), float(out.score.mean()), s, node, root, t0
+        index,
+        s0,
+        alphas[best].mean(axis=0),
+        float(out.score[best[0]]),
+        float(out.score.mean()),
+        s,
+        node,
+        root,
+        t0,
     )
 
 

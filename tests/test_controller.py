@@ -1,0 +1,168 @@
+"""The controller artifact, run-time decisions, baselines and `pipeline train`."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from control.controller import Controller, greedy_path_following, random_walk
+from control.simulate import SimGraph, Simulation, toy_graph
+from control.state import StateSpec
+from control.training import Budget, TrainSettings, train
+from control.world import Crate, Track, World
+from graph.io import save_graph
+from mocap.errors import ArtifactError
+
+SETTINGS = TrainSettings(budget=Budget(4, 2, 32, horizon=2.0), seed=1)
+PIPELINE = [sys.executable, "-m", "pipeline"]
+
+
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    g = toy_graph()
+    path = tmp_path_factory.mktemp("graph") / "toy.npz"
+    save_graph(path, g)
+    return g, SimGraph.from_graph(g), path
+
+
+@pytest.fixture(scope="module")
+def trained(toy):
+    return Controller.from_training(train(toy[1], SETTINGS, workers=0))
+
+
+def test_save_load_round_trip(trained, toy, tmp_path):
+    path = trained.save(tmp_path / "c.npz")
+    back = Controller.load(path, graph=toy[1])
+    np.testing.assert_array_equal(back.states, trained.states)
+    np.testing.assert_array_equal(back.alphas, trained.alphas)
+    assert back.spec == trained.spec and back.graph_checksum == toy[1].checksum
+    q = (np.random.default_rng(0).random((10, 25)) < 0.3).astype(float)
+    np.testing.assert_array_equal(back.alpha(q), trained.alpha(q))
+    # The checksum of the MotionGraph itself is accepted too.
+    Controller.load(path, graph=toy[0])
+
+
+def test_mismatched_graph_and_corrupt_files_are_refused(trained, tmp_path):
+    path = trained.save(tmp_path / "c.npz")
+    other = SimGraph.from_graph(toy_graph(edge_frames=12))
+    with pytest.raises(ArtifactError, match="different motion graph"):
+        Controller.load(path, graph=other)
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"PK\x03\x04 broken")
+    with pytest.raises(ArtifactError):
+        Controller.load(bad)
+    with pytest.raises(ArtifactError, match="expected a controller"):
+        Controller.load(save_graph(tmp_path / "g.npz", toy_graph()))
+
+
+def test_learned_controller_returns_sample_alpha_at_sample_states(trained):
+    for i in range(len(trained.states)):
+        same = np.all(trained.states == trained.states[i], axis=1)
+        np.testing.assert_allclose(
+            trained.alpha(trained.states[i]), trained.alphas[same].mean(axis=0)
+        )
+
+
+def test_greedy_path_following_takes_the_alternative_closest_to_the_waypoint(toy):
+    _, sim, _ = toy
+    ctl = greedy_path_following()
+    world = World(crates=[Crate((1, 1), Track.static((3.0, 3.0)))])
+    s = Simulation(sim, world, ctl.spec, (0.0, 8.0), (0, 0, 0.4), 1, n_agents=1)
+    idx = s.observe()
+    alts = s.alternatives(idx)
+    edges = ctl.decide(s, idx)
+    k = int(np.argmin(np.where(alts.valid[0], alts.distance[0], np.inf)))
+    assert edges[0] == alts.edges[0, k]
+    assert s.frame[0] == sim.alt_start[1, k]
+
+
+def test_random_walk_uses_every_alternative(toy):
+    _, sim, _ = toy
+    ctl = random_walk(seed=3)
+    s = Simulation(sim, World(), ctl.spec, (0, 5), (0, 0, 0), 0, n_agents=400)
+    idx = s.observe()
+    edges = ctl.decide(s, idx)
+    counts = np.bincount(edges, minlength=8)[:8]
+    assert counts.min() > 25  # 8 alternatives, 400 agents: 50 each on average
+
+
+def test_reduced_state_controller_layout(toy):
+    r = train(toy[1], TrainSettings(budget=Budget(2, 2, 16, 1.0), state="no-obstacles"), workers=0)
+    ctl = Controller.from_training(r)
+    assert ctl.spec == StateSpec("no-obstacles") and ctl.alphas.shape == (2, 2)
+
+
+def _cli(*args, **kw):
+    return subprocess.run([*PIPELINE, *map(str, args)], capture_output=True, text=True, **kw)
+
+
+def test_pipeline_train_writes_a_loadable_controller(toy, tmp_path):
+    out = tmp_path / "c.npz"
+    p = _cli(
+        "train",
+        toy[2],
+        "-o",
+        out,
+        "--budget",
+        "small",
+        "--states",
+        3,
+        "--alphas",
+        16,
+        "--workers",
+        0,
+        "--seed",
+        4,
+    )
+    assert p.returncode == 0, p.stderr
+    ctl = Controller.load(out, graph=toy[1])
+    assert len(ctl.states) == 3 and ctl.alphas.shape == (3, 26)
+    assert "states" in p.stderr or "state/s" in p.stderr or "3/3" in p.stderr
+
+
+def test_pipeline_train_bad_inputs_exit_2_with_one_line(toy, tmp_path):
+    p = _cli("train", tmp_path / "missing.npz", "-o", tmp_path / "c.npz")
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "missing.npz" in p.stderr
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"garbage")
+    p = _cli("train", bad, "-o", tmp_path / "c.npz")
+    assert p.returncode == 2 and "bad.npz" in p.stderr and "Traceback" not in p.stderr
+    p = _cli("train", toy[2], "-o", tmp_path / "c.npz", "--states", "0")
+    assert p.returncode == 2
+    assert not (tmp_path / "c.npz").exists()
+
+
+def test_ctrl_c_leaves_a_checkpoint_that_resumes_to_the_same_controller(toy, tmp_path):
+    args = ["train", toy[2], "--budget", "small", "--states", 40, "--alphas", 48, "--workers", 0]
+    ck = tmp_path / "c.ckpt.npz"
+    proc = subprocess.Popen(
+        [*PIPELINE, *map(str, args), "-o", tmp_path / "c.npz"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 60
+    while not ck.exists() and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert not (tmp_path / "c.npz").exists()
+    settings = TrainSettings(budget=Budget(40, 2, 48))
+    from control.training import TrainResult
+
+    part = TrainResult.load_checkpoint(ck, settings, toy[1].checksum)
+    assert 0 < part.done.sum() < 40
+    p = _cli(*args, "-o", tmp_path / "c.npz", "--resume")
+    assert p.returncode == 0, p.stderr
+    p2 = _cli(*args, "-o", tmp_path / "d.npz")
+    assert p2.returncode == 0, p2.stderr
+    a, b = Controller.load(tmp_path / "c.npz"), Controller.load(tmp_path / "d.npz")
+    np.testing.assert_array_equal(a.alphas, b.alphas)
+    np.testing.assert_array_equal(a.states, b.states)

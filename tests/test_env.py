@@ -1,0 +1,71 @@
+"""The Gymnasium-style environments: reset/step signatures, rewards, lock-step vector form."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from control.env import HostileWorldEnv, VectorHostileWorldEnv
+from control.reward import reward
+from control.scenario import random_scenario
+from control.simulate import SimGraph, toy_graph
+from control.world import Crate, Enemy, Track, World
+from mocap.errors import ConfigError
+
+
+@pytest.fixture(scope="module")
+def sim():
+    return SimGraph.from_graph(toy_graph())
+
+
+def test_reset_and_step_follow_the_gymnasium_signatures(sim):
+    env = HostileWorldEnv(sim, random_scenario, max_frames=90)
+    obs, info = env.reset(seed=3)
+    assert set(obs) == {"state", "alternatives", "distance", "valid", "frame"}
+    assert obs["state"].shape == (25,) and obs["alternatives"].shape == (8, 25)
+    assert obs["valid"].all() and obs["frame"] == 0
+    total, steps, truncated = 0.0, 0, False
+    while not truncated:
+        action = int(np.argmin(np.where(obs["valid"], obs["distance"], np.inf)))
+        obs, r, terminated, truncated, info = env.step(action)
+        assert isinstance(r, float) and terminated is False
+        total += r
+        steps += 1
+    # Toy edges are 15 frames: one step per edge, 90 frames in 6 steps.
+    assert steps == 6 and env.simulation.j == 90
+    assert total < 0
+
+
+def test_step_reward_is_eq1_summed_over_the_frames_played(sim):
+    world = World(
+        crates=[Crate((1, 1), Track.static((0.0, 2.0)))], enemies=[Enemy(Track.static((4.0, 4.0)))]
+    )
+
+    class Scene:
+        start, start_heading, target, frames = np.zeros(2), 0.0, np.array([0.0, 6.0]), 60
+
+    Scene.world = world
+    env = HostileWorldEnv(sim, Scene(), max_frames=60)
+    env.reset(seed=0, options={"node": 1})
+    s = env.simulation
+    root0, wp0 = s.root.copy(), s.waypoints.copy()
+    _, r, _, _, _ = env.step(1)  # keep walking straight for one 15-frame edge
+    # Walking straight at 1.4 m/s from the origin, toward a waypoint that stays put within the
+    # first half second (no replan, no corner reached): recompute the 15 rewards.
+    want = sum(
+        reward(world.at(j / 30.0), root0[:, :2] + [0.0, 1.4 * j / 30.0], wp0)[0] for j in range(15)
+    )
+    assert r == pytest.approx(want, rel=1e-9)
+    assert r < -1000  # in the enemy's sight on every frame
+
+
+def test_vector_env_lock_step(sim):
+    env = VectorHostileWorldEnv(sim, random_scenario, n_envs=5, max_frames=45)
+    obs, info = env.reset(seed=1)
+    assert obs["state"].shape == (5, 25) and info["waiting"].all()
+    obs, r, term, trunc, info = env.step(np.array([0, 1, 2, 3, 4]))
+    assert r.shape == (5,) and not trunc.any() and info["waiting"].any()
+    # Different gaits, different places.
+    assert len({tuple(np.round(p, 6)) for p in env.simulation.root[:, :2]}) == 5
+    with pytest.raises(ConfigError):
+        VectorHostileWorldEnv(sim, random_scenario).step(0)
