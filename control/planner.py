@@ -94,7 +94,8 @@ def _exit_points(
 class Plan:
     """The visibility graph of one scenario at one time, solved from the goal.
 
-    nodes (N, 2) m (node 0 = goal), dist (N,) m along the graph to the goal (inf: disconnected),
+    nodes (N, 2) m (node 0 = goal, node 1 + 4c + k = corner k of crate c; valid (N,) False for a
+    corner inside another crate), dist (N,) m along the graph to the goal (inf: disconnected),
     succ (N,) next node toward the goal (-1: disconnected; succ[0] = 0), comp (N,) connected part,
     obstacles: crates grown by radius + MARGIN. target (2,), goal (2,) m;
     target_free: goal == target.
@@ -111,6 +112,7 @@ class Plan:
     comp: np.ndarray
     adjacency: csr_matrix
     obstacles: Boxes
+    valid: np.ndarray
 
     def __post_init__(self):
         # Node coordinates in every obstacle's frame, shared by all queries: (1, N, C) each.
@@ -125,10 +127,11 @@ class Plan:
         """(A, N) bool: a straight segment from each position (A, 2) to each node is free."""
         positions = np.asarray(positions, dtype=float).reshape(-1, 2)
         if self.obstacles.n == 0:
-            return np.ones((len(positions), self.n_nodes), dtype=bool)
+            return np.ones((len(positions), self.n_nodes), dtype=bool) & self.valid
         px, pz = _local_xz(positions[:, None], self.obstacles)  # (A, 1, C)
         nx, nz = self._node_local
-        return ~_slab_xz(px, pz, nx - px, nz - pz, self.obstacles.halves).any(axis=-1)
+        free = ~_slab_xz(px, pz, nx - px, nz - pz, self.obstacles.halves).any(axis=-1)
+        return free & self.valid
 
     def query(self, positions: np.ndarray) -> Waypoints:
         """Next waypoint of agents at positions (A, 2), from this one plan (no per-agent loop)."""
@@ -255,12 +258,15 @@ def plan(snapshot, target, radius: float | None = None) -> Plan:
     if obstacles.n and points_in_boxes(target, obstacles).any():
         exits, ok = _exit_points(target[None], obstacles, MARGIN)
         goal, target_free = exits[0], False
+    # Node 1 + 4c + k is always corner k of crate c, so indices keep their meaning from one plan
+    # to the next; a corner inside another crate stays in the list, unusable (no edges).
     if obstacles.n:
         corners = box_corners(snapshot.crates.inflated(r + 2 * MARGIN)).reshape(-1, 2)
-        corners = corners[~points_in_boxes(corners, obstacles).any(axis=1)]
+        usable = ~points_in_boxes(corners, obstacles).any(axis=1)
     else:
-        corners = np.zeros((0, 2))
+        corners, usable = np.zeros((0, 2)), np.zeros(0, dtype=bool)
     nodes = np.vstack([goal[None], corners])
+    valid = np.r_[True, usable]
     n = len(nodes)
     if obstacles.n:
         nx, nz = _local_xz(nodes, obstacles)  # (N, C)
@@ -269,7 +275,7 @@ def plan(snapshot, target, radius: float | None = None) -> Plan:
     else:
         hit = np.zeros((n, n), dtype=bool)
     length = np.hypot(*np.moveaxis(nodes[:, None] - nodes[None], -1, 0))
-    ok = ~hit & ~np.eye(n, dtype=bool)
+    ok = ~hit & ~np.eye(n, dtype=bool) & valid[:, None] & valid[None, :]
     ok = ok & ok.T
     # csgraph drops explicit zeros: a tiny floor keeps coincident corners connected.
     rows, cols = np.nonzero(ok)
@@ -290,6 +296,7 @@ def plan(snapshot, target, radius: float | None = None) -> Plan:
         comp.astype(np.int64),
         adjacency,
         obstacles,
+        valid,
     )
 
 
@@ -386,10 +393,14 @@ class Navigator:
         redo = blocked | inside | ((self.node < 0) & (gap < self.reach))
         if redo.any():
             if blocked.any() and self.plan.t != t:
-                # A new plan renumbers its nodes: every agent is asked again, not only the
-                # blocked ones (their node indices would point into the old plan).
                 self._replan_at(snapshot, t)
-                redo[:] = True
+                # Node indices mean the same corners in the new plan: the others keep their
+                # node, moved with its crate, unless the new plan cannot use it.
+                keep = ~redo & (self.node >= 0)
+                idx = np.flatnonzero(keep)
+                lost = ~np.isfinite(self.plan.dist[self.node[idx]])
+                self.waypoints[idx] = self.plan.nodes[self.node[idx]]
+                redo[idx[lost]] = True
             self._assign(np.flatnonzero(redo), positions)
             self._advance(positions, grown)
         return self.waypoints.copy()
