@@ -4,9 +4,11 @@ The agent is a disc of radius r, so the planner works with the crates grown by r
 rectangles, a slight over-approximation of the rounded Minkowski sum) and plans for a point. The
 shortest path among convex polygons runs through their corners, so the visibility graph over the
 grown corners plus the goal is exact for these obstacles. `plan(snapshot, target)` builds it once
-for a scenario at one time: nodes (node 0 is the goal), straight edges between mutually visible
-nodes, scipy.sparse.csgraph.dijkstra from the goal. Every agent's next waypoint is then one
-vectorised query: among the nodes it sees, the one minimising |p - node| + dist(node).
+for a scenario at one time: nodes (node 0 is the goal, node 1 + 4c + k corner k of crate c, the
+same numbering in every plan), straight edges between mutually visible nodes,
+scipy.sparse.csgraph.dijkstra from the goal. Every agent's next waypoint is then one vectorised
+query: among the nodes it sees, the one minimising |p - node| + dist(node) (candidates are tried in
+cost order, so an agent usually pays for one or two segment tests).
 
     p = plan(snapshot, target)                 # one per scenario and time (no future knowledge)
     wp = p.query(positions)                    # Waypoints: node (A,), point (A, 2), reachable (A,)
@@ -23,6 +25,10 @@ every crate. Special cases:
   (the way out), then the path resumes;
 - an agent that cannot reach the goal (walled in, or the goal walled in): `reachable` is False and
   its waypoint leads to the node of its own connected part closest to the target (or it stays).
+
+The Navigator (what a simulation calls every frame) replans every `replan_every` s and, at once,
+when a crate moves into an agent's straight way to its waypoint; between plans an agent within
+`reach` of its node moves on to the next node as soon as that one is in sight.
 """
 
 from __future__ import annotations
