@@ -90,6 +90,12 @@ def test_hide_the_straight_way_is_watched_until_the_enemy_leaves_and_hiding_work
     )
     in_sight = seen(before, pts)
     assert in_sight.any() and not in_sight[:20].any()
+    # Round the corner the agent can notice the enemy before the enemy (looking toward the
+    # target) can see it: on the straight way there are places that see it unseen.
+    from control.sight import agent_sees
+
+    notice = agent_sees(before, line)[:, 0] & ~watched
+    assert notice.any() and np.ptp(line[notice, 0]) > 0.5
     # The last unseen point along the planner's route is behind the crate group, close to it.
     last_hidden = pts[np.argmax(in_sight) - 1]
     gap = np.min(np.hypot(*(before.crates.centers[:3] - last_hidden).T))
