@@ -103,17 +103,17 @@ def write_plots(r, folder: Path, seed: int = 0) -> list[Path]:
 
     g = r.graph
     d = r.distances
-    # Mark the transitions that survived pruning, in window indices.
+    # Mark the transitions that survived pruning, in window indices: a transition leaving at
+    # clip frame f uses the source window starting at f + 1 and arrives after the target
+    # window ending at its arrival frame.
     win = d.win
+    first = np.full(len(g.clip_names), -1, dtype=np.int64)
+    starts = np.flatnonzero(win.start == 0)
+    first[win.clip[starts]] = starts
     tr = g.edge_kind == 1
-    key = win.clip * (int(g.clip_frames.max()) + 1) + win.start
-    span = int(g.clip_frames.max()) + 1
-    s_idx = np.searchsorted(
-        key, g.node_clip[g.edge_src[tr]] * span + g.node_frame[g.edge_src[tr]] + 1
-    )
-    d_idx = np.searchsorted(
-        key, g.node_clip[g.edge_dst[tr]] * span + g.node_frame[g.edge_dst[tr]] - g.window
-    )
+    src, dst = g.edge_src[tr], g.edge_dst[tr]
+    s_idx = first[g.node_clip[src]] + g.node_frame[src] + 1
+    d_idx = first[g.node_clip[dst]] + g.node_frame[dst] - g.window
     out = [
         plot_distances(
             d.minima.small,

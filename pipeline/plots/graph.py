@@ -68,9 +68,9 @@ def plot_distances(
             color="red",
             point_size=4,
             render_points_as_spheres=True,
-            label=f"chosen transitions ({len(marks[0])})",
+            label=f"transitions ({len(marks[0])})",
         )
-        p.add_legend(bcolor="white", size=(0.34, 0.05), loc="upper right")
+        p.add_legend(bcolor="white", size=(0.25, 0.05), loc="upper center")
     p.add_text(
         "Window distance matrix (source window: y, target window: x)", font_size=12, color="black"
     )
@@ -247,5 +247,59 @@ def plot_walk(g, edges: np.ndarray, path: str | os.PathLike, snapshots: int = 8)
         font_size=10,
     )
     p.view_vector((0.0, 1.0, -0.35), viewup=(0.0, 0.0, 1.0))
+    p.reset_camera()
+    return save_png(p, path)
+
+
+def plot_blend(g, edge: int, path: str | os.PathLike, spread: float = 0.35) -> Path:
+    """One transition up close: its frames' skeletons side by side (spread meters apart along
+    the character's left), colored from the source clip (blue) to the target (red)."""
+    import pyvista as pv
+
+    from graph.blend import ease
+    from graph.walk import play
+    from mocap.skeleton import forward_kinematics
+
+    frames, states, pos, rot = play(g, np.array([edge]), start=np.zeros(3))
+    _, world = forward_kinematics(g.skeleton, pos, rot)
+    parents = g.skeleton.parents
+    body = np.zeros(len(parents), dtype=bool)
+    body[g.skeleton.pelvis] = True
+    for j in range(len(parents)):
+        if parents[j] >= 0 and body[parents[j]]:
+            body[j] = True
+    weights = np.concatenate([[1.0], ease(len(frames) - 1)])  # source share per frame
+    p = new_plotter((1300, 800))
+    for t in range(len(frames)):
+        shift = np.array([spread * t, 0.0, -states[t, 1]])  # side by side, forward motion removed
+        pts = []
+        for j in np.flatnonzero(body):
+            if j != g.skeleton.pelvis:
+                pts += [world[t, parents[j]] + shift, world[t, j] + shift]
+        color = (1.0 - weights[t], 0.1, weights[t])
+        label = None
+        if t == 0:
+            label = "departure frame (source clip)"
+        elif t == len(frames) - 1:
+            label = "last blend frame (aligned target)"
+        p.add_mesh(
+            pv.line_segments_from_points(np.array(pts)), color=color, line_width=3, label=label
+        )
+    p.add_legend(bcolor="white", size=(0.42, 0.1), loc="lower right")
+    a, b = g.clip_names[g.node_clip[g.edge_src[edge]]], g.clip_names[g.node_clip[g.edge_dst[edge]]]
+    p.add_text(
+        f"Transition {edge}: {a} -> {b}, cost {g.edge_cost[edge]:.3f} m",
+        font_size=11,
+        color="black",
+    )
+    p.show_bounds(
+        xtitle="x (m)",
+        ytitle="y (m)",
+        ztitle="z (m)",
+        color="black",
+        location="outer",
+        font_size=10,
+    )
+    p.view_vector((0.0, 0.15, -1.0), viewup=(0.0, 1.0, 0.0))
     p.reset_camera()
     return save_png(p, path)

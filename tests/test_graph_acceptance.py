@@ -1,0 +1,74 @@
+"""Acceptance on the full shared data: one Bandai Namco graph and one CMU graph per module."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from graph.build import build_graph
+from graph.motion_graph import TRANSITION
+from graph.quality import transition_quality, walk_quality
+from graph.report import kind_table, summary_table
+from graph.sources import load_clips
+from graph.walk import random_walk
+
+
+@pytest.fixture(scope="module")
+def bandai(bandai_dir):
+    clips, skipped = load_clips(bandai_dir)
+    assert len(clips) == 154 and not skipped
+    return build_graph(clips).graph
+
+
+@pytest.fixture(scope="module")
+def cmu(cmu_dir):
+    clips, _ = load_clips(cmu_dir)
+    return build_graph(clips).graph
+
+
+def test_bandai_keeps_most_data_and_links_every_kind(bandai):
+    s = summary_table(bandai).iloc[0]
+    assert s.kept_fraction >= 0.65
+    assert s.cross_clip > 10 * s.self_clip
+    t = kind_table(bandai)
+    for a, b in [
+        ("standing", "walk"),
+        ("walk", "standing"),
+        ("walk", "run"),
+        ("run", "walk"),
+        ("walk", "turn"),
+        ("turn", "walk"),
+        ("turn", "run"),
+        ("run", "turn"),
+    ]:
+        assert t.loc[a, b] > 0, (a, b)
+    # Standing is reachable and leavable: some standing clip frames are in the graph.
+    kinds = bandai.clip_kinds[bandai.node_clip]
+    assert np.any(kinds == "standing")
+
+
+def test_bandai_ten_minute_walk_never_dead_ends_and_is_smooth(bandai):
+    edges = random_walk(bandai, 600.0, seed=7)
+    assert bandai.edge_len[edges].sum() >= 600 * bandai.fps
+    # Every step follows the graph.
+    np.testing.assert_array_equal(bandai.edge_src[edges[1:]], bandai.edge_dst[edges[:-1]])
+    q = walk_quality(bandai, edges)
+    assert q["walk_jump_max"] <= 2.0 * q["natural_jump_max"]
+    assert q["walk_slide_mean"] <= 2.0 * q["source_slide_mean"]
+    assert np.sum(bandai.edge_kind[edges] == TRANSITION) > 100
+
+
+def test_bandai_transition_quality(bandai):
+    q = transition_quality(bandai)
+    assert q["transition_jump_max"] <= 2.0 * q["natural_jump_max"]
+    assert q["blend_slide_mean"] <= 2.0 * q["source_slide_mean"]
+    assert np.percentile(q["jump_ratio"], 99) < 1.5
+
+
+def test_cmu_graph_is_connected_smooth_and_cross_clip(cmu):
+    s = summary_table(cmu).iloc[0]
+    assert s.cross_clip > 0 and s.clips_kept >= 3
+    q = transition_quality(cmu)
+    assert q["transition_jump_max"] <= 2.0 * q["natural_jump_max"]
+    assert q["blend_slide_mean"] <= 2.0 * q["source_slide_mean"]
+    random_walk(cmu, 600.0, seed=1)
