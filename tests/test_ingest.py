@@ -342,3 +342,21 @@ def test_cli_unwritable_output(tmp_path, capsys, bandai_dir):
     assert main(["ingest", str(bandai_dir / BANDAI_PICK[0]), "-o", str(out), "--no-plot"]) == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert err.startswith(f"pipeline ingest: error: -o {out}: cannot write")
+
+
+def test_repeated_file_stems_get_folder_names_and_progress_sees_every_file(tmp_path, bandai_dir):
+    src = bandai_dir / BANDAI_PICK[0]
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+        shutil.copy(src, tmp_path / sub / "take.bvh")
+    shutil.copy(src, tmp_path / "other.BVH")  # any letter case
+    seen = []
+
+    def progress(files):
+        for f in files:
+            seen.append(f.name)
+            yield f
+
+    clips, skipped = load_folder(tmp_path, progress=progress)
+    assert [c.name for c in clips] == ["a/take", "b/take", "other"]
+    assert skipped == [] and seen == ["take.bvh", "take.bvh", "other.BVH"]
