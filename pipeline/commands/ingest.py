@@ -106,8 +106,9 @@ def run(args: argparse.Namespace) -> int:
 
     # One file named on its own must be good: its problem is the run's error.
     strict = args.strict or folder.is_file()
-    clips, skipped = load_folder(folder, fps=args.fps, scale=scale, strict=strict,
-                                 progress=progress)
+    clips, skipped = load_folder(
+        folder, fps=args.fps, scale=scale, strict=strict, progress=progress
+    )
     for path, reason in skipped:
         print(f"pipeline ingest: skipped {path}: {reason}", file=sys.stderr)
     if not clips:
@@ -135,8 +136,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         plot_clips(clips, png)
     except Exception as exc:  # noqa: BLE001 (a failed picture must not hide a good artifact)
-        print(f"pipeline ingest: error: picture {png} failed ({exc}); {output} is complete",
-              file=sys.stderr)
+        print(
+            f"pipeline ingest: error: picture {png} failed ({exc}); {output} is complete",
+            file=sys.stderr,
+        )
         return 1
     print(f"pipeline ingest: picture -> {png}", file=sys.stderr)
     return 0
