@@ -1,0 +1,640 @@
+"""The live session (the paper's Figure 1 demo): the user moves crates while the agent runs.
+
+A `LiveSession` plays one agent through a scene frame by frame, exactly as an evaluation run does
+(control.evaluation): at every branch point of the motion graph the controller takes the
+alternative with the largest goodness (Eq. 2, alpha(s_t) by Eq. 3-4), and the shared planner
+replans every `replan_every` s. On top of that the user acts between frames:
+
+- `move_crate(i, (x, z), duration)`: crate i slides from where it is now to (x, z) in `duration` s
+  (0: it jumps). Its track is overridden from that moment on (`LiveWorld`): whatever the scene had
+  scripted for it is dropped, and it stays where the user left it.
+- `block(i, ahead)`: the adversarial user's move: crate i lands on the agent's current planned
+  path, `ahead` m along it from the agent.
+- `set_target((x, z))`, `pause()` / `resume()`, `restart()`, `load(scene)`.
+
+Every user change to the world or the target replans at once (the next frame's waypoints come from
+a fresh plan); the agent reacts from its next branch point. Nothing looks into the future: the
+planner and the prediction see the crates as they are (and move on at their current velocity).
+
+Two clocks: the session clock (`clock`, s) counts every frame stepped, paused or not, since the
+session was made; the world time (`t`, s) is the time of the scene run and stops while paused.
+Scripted input is a list of timed `Event`s on the session clock (`load_script` reads TOML or
+JSON), applied at the start of the first frame at or after their time:
+
+    session = LiveSession(controller, graph, "crate-push")
+    session.schedule(load_script("events.toml"))
+    for _ in range(600):
+        rec = session.step()          # FrameRecord: what was played, the path, the timings
+        joints = session.joints()     # (J, 3) m skeleton of the frame just played, in the world
+
+Script format (times in seconds, lengths in meters):
+
+    [[events]]
+    t = 1.0
+    action = "block"          # move | block | target | pause | resume | toggle-pause | restart
+    crate = 0                 #   | scene;  crate: index or name (move, block)
+    ahead = 3.0               # block: meters along the agent's current path
+    duration = 0.3            # move, block: seconds the crate slides (0 = jump)
+    # to = [x, z]             # move, target: where
+    # scene = "hide"          # scene: shipped name or TOML path
+
+A JSON script is the same list of tables: `[{"t": 1.0, "action": "block", "crate": 0}, ...]` or
+`{"events": [...]}`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from mocap.errors import ConfigError
+from mocap.skeleton import forward_kinematics
+
+from .evaluation import DEFAULT_ARRIVE_RADIUS, decide, start_node
+from .geometry import points_in_boxes
+from .planner import Plan
+from .reward import RewardWeights
+from .scenes import Scene, load_scene
+from .simulate import SimGraph, Simulation
+from .world import Track, World
+
+ACTIONS = ("move", "block", "target", "pause", "resume", "toggle-pause", "restart", "scene")
+DEFAULT_AHEAD = 3.0  # m along the path where a `block` lands a crate
+PATH_CHANGE = 0.25  # m: a plan whose polyline moves by more than this counts as a new path
+
+
+@dataclass(frozen=True)
+class Event:
+    """A timed user action on the session clock t (s); see the module docstring for the fields."""
+
+    t: float
+    action: str
+    crate: int | str | None = None
+    to: tuple[float, float] | None = None
+    duration: float = 0.0
+    ahead: float = DEFAULT_AHEAD
+    scene: str | None = None
+
+    def __post_init__(self):
+        if self.action not in ACTIONS:
+            raise ConfigError(
+                f"event action must be one of {', '.join(ACTIONS)}, got {self.action!r}"
+            )
+        if not (math.isfinite(self.t) and self.t >= 0):
+            raise ConfigError(f"event time must be a number of seconds >= 0, got {self.t}")
+        if self.action in ("move", "block") and self.crate is None:
+            raise ConfigError(f"a {self.action} event needs a crate (index or name)")
+        if self.action in ("move", "target") and self.to is None:
+            raise ConfigError(f"a {self.action} event needs to = [x, z]")
+        if self.action == "scene" and not self.scene:
+            raise ConfigError("a scene event needs scene = NAME")
+        if not (math.isfinite(self.duration) and self.duration >= 0):
+            raise ConfigError(f"event duration must be >= 0 s, got {self.duration}")
+        if not (math.isfinite(self.ahead) and self.ahead > 0):
+            raise ConfigError(f"event ahead must be > 0 m, got {self.ahead}")
+
+
+_EVENT_KEYS = {"t", "action", "crate", "to", "duration", "ahead", "scene"}
+
+
+def parse_events(items, source: str = "<script>") -> list[Event]:
+    """Events from a list of dicts (parsed TOML / JSON), sorted by time; ConfigError names the
+    source file, the entry and the problem."""
+    if isinstance(items, dict):
+        if set(items) != {"events"}:
+            extra = sorted(set(items) - {"events"}) or ["events"]
+            raise ConfigError(
+                f"{source}: expected a list of events under 'events', got {extra[0]!r}"
+            )
+        items = items["events"]
+    if not isinstance(items, list):
+        raise ConfigError(f"{source}: expected a list of events")
+    out = []
+    for i, item in enumerate(items):
+        where = f"{source}: events[{i}]"
+        if not isinstance(item, dict):
+            raise ConfigError(f"{where}: expected a table, got {item!r}")
+        extra = sorted(set(item) - _EVENT_KEYS)
+        if extra:
+            raise ConfigError(f"{where}: unknown key {extra[0]!r}")
+        kw = dict(item)
+        for key in ("t", "duration", "ahead"):
+            if key in kw and (isinstance(kw[key], bool) or not isinstance(kw[key], int | float)):
+                raise ConfigError(f"{where}.{key}: expected a number, got {kw[key]!r}")
+        if "t" not in kw:
+            raise ConfigError(f"{where}.t: missing")
+        if "action" not in kw or not isinstance(kw["action"], str):
+            raise ConfigError(f"{where}.action: expected one of {', '.join(ACTIONS)}")
+        if "to" in kw:
+            to = kw["to"]
+            ok = isinstance(to, list) and len(to) == 2
+            ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) for v in to)
+            if not ok or not all(math.isfinite(v) for v in to):
+                raise ConfigError(f"{where}.to: expected [x, z] numbers, got {to!r}")
+            kw["to"] = (float(to[0]), float(to[1]))
+        crate = kw.get("crate")
+        if crate is not None and (isinstance(crate, bool) or not isinstance(crate, int | str)):
+            raise ConfigError(f"{where}.crate: expected an index or a name, got {crate!r}")
+        try:
+            out.append(
+                Event(
+                    **{
+                        k: (float(v) if k in ("t", "duration", "ahead") else v)
+                        for k, v in kw.items()
+                    }
+                )
+            )
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+    return sorted(out, key=lambda e: e.t)
+
+
+def load_script(path: str | os.PathLike) -> list[Event]:
+    """Timed events from a .toml ([[events]] tables) or .json file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such script file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file") from None
+    if path.suffix.lower() == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"{path}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    elif path.suffix.lower() == ".toml":
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path}: not valid TOML ({str(exc).splitlines()[0]})") from None
+        data = {"events": data.get("events", [])} if set(data) <= {"events"} else data
+    else:
+        raise ConfigError(f"{path}: a script must be a .toml or .json file")
+    return parse_events(data, path.name)
+
+
+class LiveWorld:
+    """A scene's World whose crates the user can move; duck-types control.world.World.
+
+    hold=True keeps crates the scene moves on a "push" (clamped keyframe) track at their t = 0
+    pose: the user, not the script, pushes them. Sliding crates and enemies keep their motion.
+    """
+
+    def __init__(self, world: World, hold: bool = False):
+        self.base = world
+        self.tracks = [c.track for c in world.crates]
+        self.moved = np.zeros(len(self.tracks), dtype=bool)
+        self.settle = -np.inf  # s: world time the last user-moved crate comes to rest
+        if hold:
+            for i, tr in enumerate(self.tracks):
+                if tr.wrap == "clamp" and len(tr.times) > 1:
+                    v = tr.values[0]
+                    self.tracks[i] = Track.static(v[:2], v[2])
+        self._build()
+
+    def _build(self) -> None:
+        crates = [replace(c, track=tr) for c, tr in zip(self.base.crates, self.tracks, strict=True)]
+        self.world = World(crates, self.base.enemies, self.base.fps, self.base.agent_radius)
+
+    @property
+    def fps(self) -> float:
+        return self.world.fps
+
+    @property
+    def agent_radius(self) -> float:
+        return self.world.agent_radius
+
+    @property
+    def crates(self):
+        return self.world.crates
+
+    @property
+    def enemies(self):
+        return self.world.enemies
+
+    def present(self, t: float) -> np.ndarray:
+        return self.world.present(t)
+
+    def at(self, t: float):
+        """The world's Snapshot at time t s (control.world.World.at)."""
+        return self.world.at(t)
+
+    def at_frame(self, frame: int):
+        return self.world.at(frame / self.world.fps)
+
+    def move_crate(self, i: int, to, t: float, duration: float = 0.0) -> None:
+        """From time t s on, crate i slides in a straight line to `to` (x, z) m over `duration`
+        s (0: jumps there at t) and then stays; its heading is kept."""
+        snap = self.world.at(t)
+        h = float(snap.crates.headings[i])
+        to = np.asarray(to, dtype=float).reshape(2)
+        if duration > 0:
+            here = snap.crates.centers[i]
+            self.tracks[i] = Track.keyframes([t, t + duration], [here, to], [h, h], "clamp")
+        else:
+            self.tracks[i] = Track.static(to, h)
+        self.moved[i] = True
+        self.settle = max(self.settle, t + duration)
+        self._build()
+
+    def crate_at(self, point, t: float) -> int:
+        """Index of the crate covering ground point (x, z) at time t s, -1 if none."""
+        snap = self.world.at(t)
+        if snap.n_crates == 0:
+            return -1
+        hit = np.flatnonzero(
+            points_in_boxes(np.asarray(point, dtype=float).reshape(1, 2), snap.crates)[0]
+        )
+        return int(hit[0]) if len(hit) else -1
+
+
+@dataclass
+class FrameRecord:
+    """One stepped frame. clock / t s; root (3,) (x, z, heading) the frame was played from;
+    frame: store frame played (-1 when paused); waypoint (2,), path (K, 2) m planned from the
+    root; collide / seen: Eq. 1's I and F; decided: a branch point was decided this frame;
+    decide_ms: its cost (state, prediction, alpha, goodness, choice); sim_ms: the whole frame's
+    simulation including the decision; replanned: the plan is new this frame; events: the user
+    actions applied at the start of this frame."""
+
+    clock: float
+    t: float
+    root: np.ndarray
+    frame: int
+    waypoint: np.ndarray
+    path: np.ndarray
+    target: np.ndarray
+    collide: bool = False
+    seen: bool = False
+    reward: float = 0.0
+    decided: bool = False
+    n_alternatives: int = 0
+    decide_ms: float = 0.0
+    sim_ms: float = 0.0
+    replanned: bool = False
+    paused: bool = False
+    events: list = field(default_factory=list)
+
+
+def path_distance(a: np.ndarray, b: np.ndarray, step: float = 0.1) -> float:
+    """Symmetric Hausdorff distance (m) between two polylines (K, 2), sampled every `step` m."""
+
+    def dense(p):
+        p = np.asarray(p, dtype=float).reshape(-1, 2)
+        if len(p) < 2:
+            return p
+        pts = [p[:1]]
+        for a0, a1 in zip(p[:-1], p[1:], strict=True):
+            n = max(1, int(np.ceil(np.hypot(*(a1 - a0)) / step)))
+            u = np.arange(1, n + 1)[:, None] / n
+            pts.append(a0 + u * (a1 - a0))
+        return np.vstack(pts)
+
+    pa, pb = dense(a), dense(b)
+    d = np.hypot(*np.moveaxis(pa[:, None] - pb[None], -1, 0))
+    return float(max(d.min(axis=1).max(), d.min(axis=0).max()))
+
+
+def point_along(path: np.ndarray, distance: float) -> np.ndarray:
+    """The point (2,) `distance` m along polyline (K, 2) from its start (its end if shorter)."""
+    path = np.asarray(path, dtype=float).reshape(-1, 2)
+    seg = np.diff(path, axis=0)
+    lengths = np.hypot(seg[:, 0], seg[:, 1])
+    cum = np.concatenate([[0.0], np.cumsum(lengths)])
+    if len(path) < 2 or distance >= cum[-1]:
+        return path[-1].copy()
+    k = int(np.searchsorted(cum, distance, side="right") - 1)
+    u = (distance - cum[k]) / max(lengths[k], 1e-12)
+    return path[k] + u * seg[k]
+
+
+class LiveSession:
+    """One agent, one controller, one scene at a time, stepped frame by frame with user input.
+
+    controller: control.controller.Controller (trained on `graph`); graph: MotionGraph (poses
+    come from its frame store); scene: Scene or a scene name / path; sim: its SimGraph if at hand.
+    hold_crates: pushed crates wait for the user (see LiveWorld). node: start node (default
+    control.evaluation.start_node). Every frame's record is kept in `records` (cleared on
+    restart / scene switch unless keep_records).
+    """
+
+    def __init__(
+        self,
+        controller,
+        graph,
+        scene: Scene | str | os.PathLike,
+        *,
+        sim: SimGraph | None = None,
+        replan_every: float = 0.5,
+        arrive_radius: float = DEFAULT_ARRIVE_RADIUS,
+        hold_crates: bool = False,
+        node: int | None = None,
+        weights: RewardWeights = RewardWeights(),  # noqa: B008 (frozen dataclass)
+        keep_records: bool = True,
+    ):
+        self.controller = controller
+        self.graph = graph
+        self.sim = SimGraph.from_graph(graph) if sim is None else sim
+        controller.check_graph(self.sim)
+        self.replan_every = float(replan_every)
+        self.arrive_radius = float(arrive_radius)
+        self.hold_crates = bool(hold_crates)
+        self.weights = weights
+        self.keep_records = keep_records
+        self.node0 = start_node(graph) if node is None else int(node)
+        self._own = graph.root_states()  # (N, 3) each stored frame's root in its own coordinates
+        self._pelvis = graph.skeleton.pelvis
+        self.clock_frames = 0
+        self.paused = False
+        self.queue: list[Event] = []
+        self.records: list[FrameRecord] = []
+        self.fired: list[tuple[float, float, Event]] = []  # (clock, world t, event) applied
+        self.restarts = -1
+        self.load(scene)
+
+    # --- the scene and the agent -------------------------------------------------------------
+    def load(self, scene: Scene | str | os.PathLike) -> None:
+        """Switch to another scene (by Scene, shipped name or path) and restart in it."""
+        self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
+        self.restart()
+
+    def restart(self) -> None:
+        """Back to the scene's start: the scene's own crates and target, the agent at its start."""
+        self.world = LiveWorld(self.scene.world, self.hold_crates)
+        self.target = np.asarray(self.scene.target, dtype=float).copy()
+        root = np.array([*self.scene.start, self.scene.start_heading], dtype=float)
+        self.simulation = Simulation(
+            self.sim,
+            self.world,
+            self.controller.spec,
+            self.target,
+            root,
+            self.node0,
+            1,
+            0.0,
+            self.weights,
+            self.replan_every,
+        )
+        self.reached_at: float | None = None
+        self._replan_now = False
+        self._plan_seen: Plan | None = None
+        self.last: FrameRecord | None = None
+        if not self.keep_records:
+            self.records = []
+        self.restarts += 1
+
+    @property
+    def fps(self) -> float:
+        return self.sim.fps
+
+    @property
+    def clock(self) -> float:
+        """Session clock, seconds (every frame stepped, paused or not)."""
+        return self.clock_frames / self.sim.fps
+
+    @property
+    def t(self) -> float:
+        """World time of the scene run, seconds."""
+        return self.simulation.t
+
+    @property
+    def root(self) -> np.ndarray:
+        """(3,) the agent's root (x, z, heading) now (before the next frame is played)."""
+        return self.simulation.root[0].copy()
+
+    @property
+    def plan(self) -> Plan | None:
+        return self.simulation.navigator.plan
+
+    def current_path(self) -> np.ndarray:
+        """(K, 2) the planned path from the agent now: its waypoint, then the plan to the goal."""
+        nav = self.simulation.navigator
+        pos = self.simulation.root[0, :2]
+        if nav.plan is None:
+            return np.array([pos, self.target])
+        if len(nav.node) == 0 or nav.node[0] < 0:
+            return nav.plan.path(pos)
+        pts = [pos, nav.waypoints[0]]
+        n = int(nav.node[0])
+        for _ in range(nav.plan.n_nodes):  # succ is a shortest-path tree: at most N steps
+            if n <= 0:
+                break
+            n = int(nav.plan.succ[n])
+            pts.append(nav.plan.nodes[n])
+        line = np.array(pts)
+        keep = np.r_[True, np.any(np.diff(line, axis=0) != 0, axis=1)]
+        return line[keep]
+
+    # --- user actions ------------------------------------------------------------------------
+    def crate_index(self, crate: int | str) -> int:
+        """Index of a crate given by index or name (ConfigError if there is none)."""
+        crates = self.world.crates
+        if isinstance(crate, str):
+            names = [c.name for c in crates]
+            if crate in names:
+                return names.index(crate)
+            raise ConfigError(f"scene {self.scene.name}: no crate named {crate!r}")
+        if not 0 <= int(crate) < len(crates):
+            raise ConfigError(
+                f"scene {self.scene.name}: no crate {crate} (it has {len(crates)} crates)"
+            )
+        return int(crate)
+
+    def move_crate(self, crate: int | str, to, duration: float = 0.0) -> None:
+        """Crate (index or name) slides to (x, z) m in `duration` s from now; replans at once."""
+        i = self.crate_index(crate)
+        self.world.move_crate(i, to, self.t, duration)
+        self._replan_now = True
+
+    def block(self, crate: int | str, ahead: float = DEFAULT_AHEAD, duration: float = 0.0):
+        """Move the crate onto the agent's current path, `ahead` m along it; returns (x, z)."""
+        to = point_along(self.current_path(), ahead)
+        self.move_crate(crate, to, duration)
+        return to
+
+    def set_target(self, to) -> None:
+        """A new target (x, z) m; replans at once."""
+        self.target = np.asarray(to, dtype=float).reshape(2).copy()
+        self.simulation.target = self.target
+        self.simulation.navigator.target = self.target
+        self.reached_at = None
+        self._replan_now = True
+
+    def pause(self) -> None:
+        self.paused = True
+
+    def resume(self) -> None:
+        self.paused = False
+
+    def toggle_pause(self) -> None:
+        self.paused = not self.paused
+
+    def schedule(self, events) -> None:
+        """Queue timed events (session clock) to be applied as the clock reaches them."""
+        self.queue = sorted([*self.queue, *events], key=lambda e: e.t)
+
+    def apply(self, event: Event) -> None:
+        """Apply one user action now."""
+        a = event.action
+        if a == "move":
+            self.move_crate(event.crate, event.to, event.duration)
+        elif a == "block":
+            self.block(event.crate, event.ahead, event.duration)
+        elif a == "target":
+            self.set_target(event.to)
+        elif a == "pause":
+            self.pause()
+        elif a == "resume":
+            self.resume()
+        elif a == "toggle-pause":
+            self.toggle_pause()
+        elif a == "restart":
+            self.restart()
+        elif a == "scene":
+            self.load(event.scene)
+        self.fired.append((self.clock, self.t, event))
+
+    # --- the loop ----------------------------------------------------------------------------
+    def step(self) -> FrameRecord:
+        """Apply due events, then play one frame (unless paused); returns its record."""
+        due = []
+        while self.queue and self.queue[0].t <= self.clock + 1e-9:
+            ev = self.queue.pop(0)
+            self.apply(ev)
+            due.append(ev)
+        self.clock_frames += 1
+        if self.paused:
+            rec = self._paused_record(due)
+        else:
+            rec = self._play(due)
+        self.last = rec
+        self.records.append(rec)
+        return rec
+
+    def _paused_record(self, due) -> FrameRecord:
+        s = self.simulation
+        last = self.last
+        return FrameRecord(
+            clock=self.clock,
+            t=s.t,
+            root=s.root[0].copy() if last is None else last.root,
+            frame=-1 if last is None else last.frame,
+            waypoint=s.waypoints[0].copy() if len(s.waypoints) else self.target.copy(),
+            path=self.current_path() if last is None else last.path,
+            target=self.target.copy(),
+            paused=True,
+            events=due,
+        )
+
+    def _play(self, due) -> FrameRecord:
+        s = self.simulation
+        t0 = time.perf_counter()
+        # The user changed the world (or a crate the user shoved is still sliding): plan from the
+        # crates as they are now, before observing, so this frame's waypoints already see them.
+        sliding = s.t <= self.world.settle + 0.5 / self.sim.fps
+        if (self._replan_now or sliding) and s.j > 0:
+            s.navigator.reset(s.t, s.root[:, :2], self.world.at(s.t))
+        self._replan_now = False
+        idx = s.observe()
+        decided, n_alts, decide_ms = False, 0, 0.0
+        if len(idx):
+            t1 = time.perf_counter()
+            alts, _, k = decide(self.controller, s, idx)
+            s.choose(idx, k)
+            decide_ms = 1e3 * (time.perf_counter() - t1)
+            decided, n_alts = True, int(alts.valid[0].sum())
+        plan = s.navigator.plan
+        replanned = plan is not self._plan_seen
+        self._plan_seen = plan
+        root = s.root[0].copy()
+        frame = int(s.frame[0])
+        waypoint = s.waypoints[0].copy()
+        path = self.current_path()
+        t = s.t
+        r, terms = s.advance()
+        sim_ms = 1e3 * (time.perf_counter() - t0)
+        if self.reached_at is None and np.hypot(*(root[:2] - self.target)) <= self.arrive_radius:
+            self.reached_at = t
+        return FrameRecord(
+            clock=self.clock,
+            t=t,
+            root=root,
+            frame=frame,
+            waypoint=waypoint,
+            path=path,
+            target=self.target.copy(),
+            collide=bool(terms.intersect[0]),
+            seen=bool(terms.seen[0]),
+            reward=float(r[0]),
+            decided=decided,
+            n_alternatives=n_alts,
+            decide_ms=decide_ms,
+            sim_ms=sim_ms,
+            replanned=replanned,
+            events=due,
+        )
+
+    def joints(self, record: FrameRecord | None = None) -> np.ndarray:
+        """(J, 3) world joint positions (m) of a record's frame (default: the last one played)."""
+        rec = self.last if record is None else record
+        if rec is None or rec.frame < 0:
+            f, root = int(self.sim.alt_start[self.node0, 0]), self.root
+        else:
+            f, root = rec.frame, rec.root
+        return pose_at(self.graph, self._own, f, root)
+
+    def run(self, n_frames: int, on_frame=None) -> list[FrameRecord]:
+        """Step n_frames frames; on_frame(session, record) after each. Returns their records."""
+        out = []
+        for _ in range(int(n_frames)):
+            rec = self.step()
+            out.append(rec)
+            if on_frame is not None:
+                on_frame(self, rec)
+        return out
+
+    # --- summaries ---------------------------------------------------------------------------
+    def summary(self, records: list[FrameRecord] | None = None) -> dict:
+        """Collisions, sightings, arrival and timing figures over records (default: all)."""
+        recs = [r for r in (self.records if records is None else records) if not r.paused]
+        sim_ms = np.array([r.sim_ms for r in recs]) if recs else np.zeros(1)
+        dec = np.array([r.decide_ms for r in recs if r.decided])
+        return {
+            "frames": len(recs),
+            "collision_frames": int(sum(r.collide for r in recs)),
+            "seen_frames": int(sum(r.seen for r in recs)),
+            "mean_reward": float(np.mean([r.reward for r in recs])) if recs else 0.0,
+            "reached_at": self.reached_at,
+            "decisions": int(len(dec)),
+            "sim_ms_median": float(np.median(sim_ms)),
+            "decide_ms_median": float(np.median(dec)) if len(dec) else 0.0,
+            "replans": int(self.simulation.navigator.replans),
+        }
+
+
+def pose_at(graph, own_roots: np.ndarray, frame: int, root) -> np.ndarray:
+    """(J, 3) world joint positions of store frame `frame` moved rigidly so its root (x, z,
+    heading) is `root`; own_roots (N, 3) = graph.root_states() (computed once by the caller)."""
+    from graph.blend import move_frames
+
+    own = own_roots[frame]
+    theta = float(root[2] - own[2])
+    c, s = math.cos(theta), math.sin(theta)
+    x0 = root[0] - (c * own[0] + s * own[1])
+    z0 = root[1] - (-s * own[0] + c * own[1])
+    pos, rot = move_frames(
+        graph.positions[frame],
+        graph.rotations[frame],
+        graph.skeleton.pelvis,
+        np.array([theta, x0, z0]),
+    )
+    _, world = forward_kinematics(graph.skeleton, pos, rot)
+    return world

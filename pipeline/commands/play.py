@@ -1,0 +1,237 @@
+"""`pipeline play controller.npz --scene crate-push`: the live demo (the paper's Figure 1).
+
+A window shows the scene from above at an angle; the agent runs on the trained controller while
+you drag crates into its way, set targets, pause, restart and switch scenes (see
+pipeline/plots/live.py for the controls). `--offscreen` runs the same loop without a window,
+driven by a `--script` of timed events (control/live.py documents the format), and writes PNG
+frames (`--frames-dir`) and / or a movie (`--record out.mp4`, or .gif). The result table (frames,
+collisions, arrival, frame and decision times) goes to stdout.
+
+On a desktop: `pipeline play controller.npz --scene crate-push --graph graph.npz`. On a server
+without a display: `xvfb-run -s "-screen 0 1280x800x24" pipeline play ...`, or `--offscreen`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from mocap.errors import ConfigError
+
+HELP = "live demo: drag crates into the agent's way while the controller replans in real time"
+EXAMPLE = (
+    "pipeline play controller.npz --scene crate-push --graph graph.npz\n"
+    "  pipeline play controller.npz --scene crate-push --offscreen --script events.toml "
+    "--frames-dir frames/ --record play.mp4"
+)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {v}")
+    return v
+
+
+def _window(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT pixels, got {text!r}") from None
+    if w < 200 or h < 150:
+        raise argparse.ArgumentTypeError(f"window too small: {w}x{h} (at least 200x150)")
+    return w, h
+
+
+def _seconds(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {v}")
+    return v
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("controller", type=Path, help="controller artifact from `pipeline train`")
+    parser.add_argument(
+        "--scene",
+        default="crate-push",
+        help="shipped scene name (crate-push, hide, patrol) or a scene .toml (default crate-push)",
+    )
+    parser.add_argument(
+        "--graph",
+        type=Path,
+        default=Path("graph.npz"),
+        help="the motion graph the controller was trained on (default graph.npz)",
+    )
+    parser.add_argument(
+        "--offscreen", action="store_true", help="no window: run the loop off-screen (EGL)"
+    )
+    parser.add_argument(
+        "--script", type=Path, default=None, help="timed user events, .toml or .json"
+    )
+    parser.add_argument(
+        "--frames",
+        type=_positive_int,
+        default=None,
+        help="frames to play off-screen (default: the scene's length); in the window: quit after",
+    )
+    parser.add_argument(
+        "--frames-dir", type=Path, default=None, help="write every frame as a PNG here"
+    )
+    parser.add_argument(
+        "--every", type=_positive_int, default=1, help="with --frames-dir: every N-th frame only"
+    )
+    parser.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        help="save the session as a movie: .mp4 (needs imageio-ffmpeg, else a .gif is written "
+        "beside it) or .gif",
+    )
+    parser.add_argument(
+        "--window", type=_window, default=(1280, 800), help="WIDTHxHEIGHT (default 1280x800)"
+    )
+    parser.add_argument(
+        "--hold-crates",
+        action="store_true",
+        help="crates the scene pushes on a script wait for you instead",
+    )
+    parser.add_argument(
+        "--start",
+        choices=("walk", "standing"),
+        default="walk",
+        help="start the agent in a walking (default) or standing clip of the graph",
+    )
+    parser.add_argument(
+        "--replan-every",
+        type=_seconds,
+        default=0.5,
+        help="planner period in seconds (default 0.5; user moves replan at once)",
+    )
+
+
+def _use_x_window() -> None:
+    """VTK's X window instead of the EGL one pipeline.plots selects for off-screen pictures."""
+    if sys.platform.startswith("linux"):
+        if not os.environ.get("DISPLAY"):
+            raise ConfigError(
+                "no display for the window (DISPLAY is not set): run with --offscreen, or "
+                'under a virtual display: xvfb-run -s "-screen 0 1280x800x24" pipeline play ...'
+            )
+        os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = "vtkXOpenGLRenderWindow"
+    elif os.environ.get("VTK_DEFAULT_OPENGL_WINDOW") == "vtkEGLRenderWindow":
+        del os.environ["VTK_DEFAULT_OPENGL_WINDOW"]
+
+
+def _check_outputs(args) -> tuple[Path | None, str]:
+    from pipeline.plots.live import movie_format
+
+    movie, note = None, ""
+    if args.record is not None:
+        try:
+            movie, note = movie_format(args.record)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        if not movie.parent.is_dir():
+            raise ConfigError(f"{movie}: folder {movie.parent} does not exist")
+    if args.frames_dir is not None and args.frames_dir.exists() and not args.frames_dir.is_dir():
+        raise ConfigError(f"{args.frames_dir}: exists and is not a folder")
+    return movie, note
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from control.controller import Controller
+    from control.evaluation import start_node
+    from control.live import LiveSession, load_script
+    from control.scenes import load_scene
+    from control.simulate import SimGraph
+    from graph.io import load_graph
+
+    if not args.controller.is_file():
+        raise ConfigError(f"{args.controller}: no such controller file")
+    if not args.graph.is_file():
+        raise ConfigError(
+            f"{args.graph}: no such motion graph (pass the one the controller was trained on "
+            "with --graph)"
+        )
+    scene = load_scene(args.scene)
+    events = load_script(args.script) if args.script is not None else []
+    movie, note = _check_outputs(args)
+    graph = load_graph(args.graph)
+    sim = SimGraph.from_graph(graph)
+    controller = Controller.load(args.controller, graph=sim)
+    kinds = ("walk", "standing") if args.start == "walk" else ("standing", "walk")
+    session = LiveSession(
+        controller,
+        graph,
+        scene,
+        sim=sim,
+        replan_every=args.replan_every,
+        hold_crates=args.hold_crates,
+        node=start_node(graph, kinds),
+    )
+    session.schedule(events)
+    if note:
+        print(f"pipeline play: {note}", file=sys.stderr)
+    if args.offscreen:
+        from tqdm import tqdm
+
+        from pipeline.plots.live import run_offscreen
+
+        n = args.frames or scene.frames
+        with tqdm(total=n, desc="play", unit="frame", file=sys.stderr, leave=False) as bar:
+            out = run_offscreen(
+                session,
+                n,
+                frames_dir=args.frames_dir,
+                record=movie,
+                every=args.every,
+                window=args.window,
+                progress=lambda _k: bar.update(1),
+            )
+        frame_ms = out["frame_ms"]
+    else:
+        _use_x_window()
+        from pipeline.plots.live import run_window
+
+        view = run_window(session, window=args.window, record=movie, max_frames=args.frames)
+        frame_ms = np.array(view.frame_ms)
+        out = {"frames": [], "movie": movie if movie is not None and movie.exists() else None}
+    _report(session, frame_ms, out)
+    return 0
+
+
+def _report(session, frame_ms, out) -> None:
+    import numpy as np
+    import pandas as pd
+
+    s = session.summary()
+    ft = frame_ms if len(frame_ms) else np.zeros(1)
+    row = {
+        "scene": session.scene.name,
+        "frames": s["frames"],
+        "collision_frames": s["collision_frames"],
+        "seen_frames": s["seen_frames"],
+        "reached_at_s": np.nan if s["reached_at"] is None else round(s["reached_at"], 2),
+        "decisions": s["decisions"],
+        "replans": s["replans"],
+        "frame_ms_median": round(float(np.median(ft)), 2),
+        "frame_ms_p95": round(float(np.percentile(ft, 95)), 2),
+        "decision_ms_median": round(s["decide_ms_median"], 3),
+        "events": len(session.fired),
+    }
+    print(pd.DataFrame([row]).to_string(index=False))
+    if out.get("frames"):
+        print(f"wrote {len(out['frames'])} frames to {Path(out['frames'][0]).parent}")
+    if out.get("movie"):
+        print(f"wrote {out['movie']}")
