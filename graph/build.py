@@ -18,7 +18,9 @@ from .prune import largest_scc
 from .root import bake_root, forward_axis, motion_group, motion_kind
 from .transitions import (
     CELL_SECONDS,
+    THRESHOLD_FACTOR,
     Minima,
+    clip_scales,
     default_threshold,
     find_minima,
     select_transitions,
@@ -33,14 +35,14 @@ class Distances:
     """What the distance stage found: windows, candidate minima, the default threshold.
 
     win: Windows (feature arrays dropped after the scan, index arrays kept); minima: candidate
-    local minima up to `ceiling` (RMS m); threshold: (C, C) default transition thresholds per
-    source and target clip (RMS m).
+    local minima up to `ceiling` (C, C) (RMS m, per source and target clip); threshold: (C, C)
+    default transition thresholds per source and target clip (RMS m).
     """
 
     win: Windows
     minima: Minima
     threshold: np.ndarray
-    ceiling: float
+    ceiling: np.ndarray
     weights: np.ndarray
 
 
@@ -102,8 +104,14 @@ def compute_distances(
     world = [c.world()[1] for c in clips]
     win = make_windows(world, k, weights, pad=2)
     default = default_threshold(win, len(clips))
-    ceiling = CEILING_FACTOR * max(float(default.max(initial=0.0)), threshold or 0.0)
-    minima = find_minima(win, ceiling, progress=progress)
+    scale = clip_scales(win, len(clips))
+    # Per clip pair: CEILING_FACTOR x the larger of the default and the requested threshold.
+    ceiling = CEILING_FACTOR * np.maximum(default, threshold or 0.0)
+    per_clip = CEILING_FACTOR * np.maximum(THRESHOLD_FACTOR * scale, threshold or 0.0)
+    per_window = np.where(win.clip >= 0, per_clip[np.maximum(win.clip, 0)], 0.0)
+    minima = find_minima(
+        win, float(ceiling.max(initial=0.0)), progress=progress, window_ceiling=per_window
+    )
     # The feature arrays are only needed for the scan; keep the index arrays.
     win.xz = win.xz[:0]
     win.y = win.y[:0]
@@ -118,10 +126,8 @@ def choose_transitions(
     clip_group: np.ndarray | None = None,
 ) -> Transitions:
     """The candidate minima at or under `threshold` (m, or (C, C) per clip pair) as Transitions."""
-    if np.max(threshold) > d.ceiling * (1 + 1e-9):
-        raise ConfigError(
-            f"threshold {np.max(threshold):g} m is above the scanned ceiling {d.ceiling:g} m"
-        )
+    if np.any(np.asarray(threshold) > d.ceiling * (1 + 1e-9)):
+        raise ConfigError(f"threshold {np.max(threshold):g} m is above the distances' ceiling")
     cell = max(1, int(round(CELL_SECONDS * fps)))
     a, b, cost = select_transitions(d.win, d.minima, threshold, clip_frames, cell, clip_group)
     k = d.win.k

@@ -194,7 +194,7 @@ def save_distances(path: str | os.PathLike, d, clip_names, clip_frames, fps: flo
         {
             "fps": np.float64(fps),
             "window": np.int64(d.win.k),
-            "ceiling": np.float64(d.ceiling),
+            "ceiling": np.asarray(d.ceiling, dtype=float),
             "threshold": np.asarray(d.threshold, dtype=float),
             "clip_names": np.array(clip_names, dtype=str),
             "clip_frames": np.asarray(clip_frames, dtype=np.int64),
@@ -217,6 +217,7 @@ def load_distances(path: str | os.PathLike) -> dict[str, np.ndarray]:
     ok = (
         d["window_start"].shape == (n,)
         and d["threshold"].shape == (c, c)
+        and d["ceiling"].shape == (c, c)
         and d["minima_src"].shape == d["minima_dst"].shape == d["minima_dist"].shape
         and np.all((d["minima_src"] >= 0) & (d["minima_src"] < n))
         and np.all((d["minima_dst"] >= 0) & (d["minima_dst"] < n))

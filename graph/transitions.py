@@ -87,14 +87,17 @@ def find_minima(
     chunk: int = 2044,
     small_size: int = 800,
     progress: Callable[[Iterable[int]], Iterable[int]] | None = None,
+    window_ceiling: np.ndarray | None = None,
 ) -> Minima:
     """5x5 local minima of D (window a in the source vs window b in the target) below `ceiling`.
 
-    ceiling: RMS meters. `win` must have been made with pad >= 2, so a neighbourhood never mixes
-    clips. Pairs within one clip less than `gap` windows apart (default k) are the trivial
-    continuation and are dropped. D is symmetric, so only b >= a is scanned and the minima are
-    mirrored. Work goes in (block + 4) x (chunk + 4) tiles that stay in cache: two GEMMs, the
-    fused distance, the separable 5x5 minimum; memory O(W x block).
+    ceiling: RMS meters; with `window_ceiling` (W,) RMS m per window, a pair (a, b) is kept only
+    under min(ceiling, max(window_ceiling[a], window_ceiling[b])), so what is stored stays
+    proportional to what the thresholds can use. `win` must have been made with pad >= 2, so a
+    neighbourhood never mixes clips. Pairs within one clip less than `gap` windows apart
+    (default k) are the trivial continuation and are dropped. D is symmetric, so only b >= a is
+    scanned and the minima are mirrored. Work goes in (block + 4) x (chunk + 4) tiles that stay
+    in cache: two GEMMs, the fused distance, the separable 5x5 minimum; memory O(W x block).
     """
     n = win.n
     if n and (win.clip[:2] >= 0).any():
@@ -105,6 +108,9 @@ def find_minima(
     n_small = (n + step - 1) // step if n else 0
     small = np.full((n_small, n_small), np.nan, dtype=np.float32)
     ceil2 = np.float32(ceiling**2 * win.total_weight)
+    wc2 = None
+    if window_ceiling is not None:
+        wc2 = (np.asarray(window_ceiling, dtype=float) ** 2 * win.total_weight).astype(np.float32)
     col_xz, col_y = column_features(win)
     src_parts, dst_parts, val_parts = [], [], []
     starts = range(2, max(2, n - 2), block)
@@ -122,6 +128,9 @@ def find_minima(
             hit = core < ceil2
             hit &= core <= _min5(d)
             rr, cc = np.nonzero(hit)
+            if rr.size and wc2 is not None:
+                ok = core[rr, cc] < np.maximum(wc2[rr + r0], wc2[cc + c0])
+                rr, cc = rr[ok], cc[ok]
             if rr.size:
                 src_parts.append(rr + r0)
                 dst_parts.append(cc + c0)

@@ -52,7 +52,7 @@ def test_build_annotate_walk_and_distances(clips_dir, tmp_path, capsys):
     d_path = tmp_path / "distances.npz"
     assert main(["distances", str(clips_dir), "-o", str(d_path), "--threshold", "0.1"]) == 0
     d = load_distances(d_path)
-    assert d["ceiling"] >= 0.1 and len(d["minima_src"]) > 0
+    assert np.all(d["ceiling"] >= 0.1) and len(d["minima_src"]) > 0
     assert d["small"].shape[0] <= 800 and d["threshold"].shape == (len(SUBSET),) * 2
 
 

@@ -82,7 +82,7 @@ def run(args) -> int:
                     "window_frames": k,
                     "windows": windows,
                     "minima": len(d.minima.src),
-                    "ceiling_m": round(d.ceiling, 4),
+                    "ceiling_max_m": round(float(d.ceiling.max()), 4),
                     "threshold_min_m": round(float(d.threshold.min()), 4),
                     "threshold_max_m": round(float(d.threshold.max()), 4),
                     "seconds": round(dt, 2),
