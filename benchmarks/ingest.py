@@ -66,14 +66,26 @@ def repeated_file(src: Path, times: int, folder: Path) -> Path:
     assert n == len(rows)
     out = folder / f"{src.stem}_x{times}.bvh"
     out.write_text(
-        head + "MOTION\n" + f"Frames: {n * times}\n" + time_line + "\n" + "\n".join(rows * times)
+        head
+        + "MOTION\n"
+        + f"Frames: {n * times}\n"
+        + time_line
+        + "\n"
+        + "\n".join(rows * times)
         + "\n"
     )
     return out
 
 
-def best_time(path: Path, repeat: int) -> float:
-    return min(ours([path])[1] for _ in range(repeat))
+def best_pair(small: Path, big: Path) -> tuple[float, float]:
+    """Best-of-many times of the two files, runs interleaved so both see the same machine load;
+    small files get more runs (a noisy machine shows in short timings most)."""
+    t_small, t_big = ours([small])[1], ours([big])[1]
+    runs = int(min(40, max(5, 1.0 / max(t_big, 1e-3))))
+    for _ in range(runs):
+        t_small = min(t_small, ours([small])[1])
+        t_big = min(t_big, ours([big])[1])
+    return t_small, t_big
 
 
 def report(label: str, frames: int, t_ours: float, t_ref: float) -> None:
@@ -109,16 +121,19 @@ def main() -> None:
         report(f"{group.name} ({len(files)} files)", frames, t_ours, t_ref)
     report("all", totals["ours"][0], totals["ours"][1], totals["bvhio"][1])
 
-    print("linearity (10x the motion rows; best of 5):")
+    print("linearity (10x the motion rows; best of 5-40 interleaved runs):")
     with tempfile.TemporaryDirectory() as tmp:
-        for name in ("cmu/07_03.bvh", "bandai-namco/dataset-2_walk_normal_001.bvh",
-                     "cmu/01_01.bvh"):
+        for name in (
+            "cmu/07_03.bvh",
+            "bandai-namco/dataset-2_walk_normal_001.bvh",
+            "cmu/01_01.bvh",
+        ):
             src = SHARED / name
             if not src.exists():
                 continue
             big = repeated_file(src, 10, Path(tmp))
             n1 = read_bvh(src).n_frames
-            t1, t10 = best_time(src, 5), best_time(big, 5)
+            t1, t10 = best_pair(src, big)
             print(
                 f"  {name}: {n1} frames {t1 * 1e3:7.1f} ms, {10 * n1} frames {t10 * 1e3:7.1f} ms,"
                 f" ratio {t10 / t1:.2f} (goal <= 12)"
