@@ -149,11 +149,12 @@ class Plan:
         cost = np.full(a, np.inf)
         if a == 0:
             return Waypoints(node, point, reachable, cost)
-        inside = (
-            points_in_boxes(positions, self.obstacles).any(axis=1)
-            if self.obstacles.n
-            else np.zeros(a, dtype=bool)
-        )
+        local = self._local(positions)
+        if self.obstacles.n:
+            h = self.obstacles.halves
+            inside = ((np.abs(local[0]) <= h[:, 0]) & (np.abs(local[1]) <= h[:, 1])).any(axis=1)
+        else:
+            inside = np.zeros(a, dtype=bool)
         # Agents touching a crate first step out by the shortest way.
         if inside.any():
             idx = np.flatnonzero(inside)
@@ -164,25 +165,30 @@ class Plan:
             cost[idx] = np.hypot(*(exits - positions[idx]).T) + sub.cost
         out = np.flatnonzero(~inside)
         if len(out):
-            sub = self._query_free(positions[out])
+            sub = self._query_free(positions[out], (local[0][out], local[1][out]))
             node[out], point[out], reachable[out], cost[out] = sub
         return Waypoints(node, point, reachable, cost)
 
-    def _sees(self, positions: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-        """(P,) bool: the segment from positions (P, 2) to node indices (P,) is free."""
+    def _local(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (A, 2) in every obstacle's frame: lx, lz (A, C)."""
+        return _local_xz(positions, self.obstacles)
+
+    def _sees(self, px: np.ndarray, pz: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+        """(P,) bool: the segment from positions (given in obstacle frames, (P, C) each) to node
+        indices (P,) is free."""
         if self.obstacles.n == 0:
-            return np.ones(len(positions), dtype=bool)
-        px, pz = _local_xz(positions, self.obstacles)  # (P, C)
+            return np.ones(len(nodes), dtype=bool)
         nx, nz = self._node_local[0][0, nodes], self._node_local[1][0, nodes]
         return ~_slab_xz(px, pz, nx - px, nz - pz, self.obstacles.halves).any(axis=-1)
 
-    def _query_free(self, positions: np.ndarray) -> Waypoints:
+    def _query_free(self, positions: np.ndarray, local=None) -> Waypoints:
         """Best visible node by |p - node| + dist(node) for agents outside every obstacle.
 
         Candidates are tried in order of that cost, so the first visible one is the answer and
         most agents need one or two segment tests instead of one per node.
         """
         a = len(positions)
+        px, pz = self._local(positions) if local is None else local
         gap = np.hypot(*np.moveaxis(positions[:, None, :] - self.nodes[None], -1, 0))  # (A, N)
         total = gap + self.dist
         order = np.argsort(total, axis=1)
@@ -193,7 +199,8 @@ class Plan:
             finite = np.isfinite(total[pending, cand])
             hit = finite.copy()
             if finite.any():
-                hit[finite] = self._sees(positions[pending[finite]], cand[finite])
+                who = pending[finite]
+                hit[finite] = self._sees(px[who], pz[who], cand[finite])
             best[pending[hit]] = cand[hit]
             pending = pending[~hit & finite]
             if len(pending) == 0:
@@ -392,8 +399,11 @@ class Navigator:
         # A crate moved into the way, or the agent is stuck against one, or it has reached a point
         # that is not a node (a way out, a fallback): ask again, with a fresh plan if a crate moved.
         if grown.n:
-            inside = points_in_boxes(positions, grown).any(axis=1)
-            blocked = segments_hit_boxes(positions, self.waypoints, grown).any(axis=1) & ~inside
+            px, pz = _local_xz(positions, grown)
+            h = grown.halves
+            inside = ((np.abs(px) <= h[:, 0]) & (np.abs(pz) <= h[:, 1])).any(axis=1)
+            wx, wz = _local_xz(self.waypoints, grown)
+            blocked = _slab_xz(px, pz, wx - px, wz - pz, h).any(axis=1) & ~inside
         else:
             inside = blocked = np.zeros(len(positions), dtype=bool)
         redo = blocked | inside | ((self.node < 0) & (gap < self.reach))
