@@ -231,6 +231,9 @@ def test_a_user_scene_file_and_defaults(tmp_path):
     assert s.start_heading == pytest.approx(np.pi / 2)  # facing the target along +X
     assert s.world.enemies[0].fov == pytest.approx(2 * np.pi)
     assert s.world.at(0).enemy_present.all()
+    # No `view`: the picture extent holds start, target, crates and enemies with a margin.
+    x0, x1, z0, z1 = s.extent()
+    assert x0 < -1.0 and x1 > 6.0 and z0 < -1.0 and z1 > 5.0
     with pytest.raises(ConfigError, match="no scene named 'nowhere'"):
         load_scene("nowhere")
     with pytest.raises(ConfigError, match="no such scene file"):
