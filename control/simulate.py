@@ -203,6 +203,12 @@ class _Navigator(Navigator):
         self._fresh = True
         return super()._replan(*args, **kwargs)
 
+    def extend(self, parents: np.ndarray) -> None:
+        """Append agents that copy the per-agent state of agents `parents` (k,)."""
+        self.node = np.concatenate([self.node, self.node[parents]])
+        self.waypoints = np.concatenate([self.waypoints, self.waypoints[parents]])
+        self.reachable = np.concatenate([self.reachable, self.reachable[parents]])
+
     def update(self, t: float, positions: np.ndarray, snapshot=None) -> np.ndarray:
         self._fresh = False
         wp = super().update(t, positions, snapshot)
@@ -345,6 +351,16 @@ class Simulation:
         if np.any(nodes < 0) or np.any((k < 0) | (k >= self.sim.n_alts[np.maximum(nodes, 0)])):
             raise ConfigError("choose: an agent is not at a node or the alternative does not exist")
         self._take(idx, np.asarray(k, dtype=np.int64))
+
+    def _split(self, parents: np.ndarray) -> np.ndarray:
+        """Append agents copying agents `parents` (k,) (same place, memory, waypoint);
+        returns their indices. Used by grouped rollouts, where an "agent" is a group."""
+        n = self.n_agents
+        for name in ("root", "node", "frame", "memory", "edge", "waypoints"):
+            a = getattr(self, name)
+            setattr(self, name, np.concatenate([a, a[parents]]))
+        self.navigator.extend(parents)
+        return np.arange(n, n + len(parents))
 
     def advance(self) -> tuple[np.ndarray, RewardTerms]:
         """Finish frame j: reward (A,) of Eq. 1 at the current roots and its terms; then move."""
@@ -508,6 +524,99 @@ def run(sim: Simulation, chooser: Chooser, n_frames: int, gamma: float = 1.0, re
     return RolloutResult(score, total, hit, seen, dist, decisions, n_frames, **rec)
 
 
+class _Count:
+    """What an AlphaChooser needs to know of the simulation in a grouped rollout."""
+
+    def __init__(self, n_agents: int):
+        self.n_agents = n_agents
+
+
+def grouped_run(
+    sim: Simulation,
+    chooser: AlphaChooser,
+    n_agents: int,
+    n_frames: int,
+    gamma: float = 1.0,
+    record: bool = False,
+) -> RolloutResult:
+    """`run` for n_agents agents that all start as the single agent of `sim` (one place, one
+    node), each with its own alphas in `chooser`: the simulation holds one entry per *group* of
+    agents that have made the same choices so far (same place, memory, waypoint), so world
+    queries (sight, reward, planner, prediction) are done once per group; only the choice
+    (Eq. 2 with each agent's alpha) is per agent. A group splits when its agents choose
+    differently. Results equal `run` over the n_agents agents exactly (same random draws)."""
+    if sim.n_agents != 1:
+        raise ConfigError("grouped_run starts from one simulated agent (one start for all)")
+    a = int(n_agents)
+    group = np.zeros(a, dtype=np.int64)
+    proxy = _Count(a)
+    k_max = sim.sim.max_alternatives
+    score = np.zeros(a)
+    total = np.zeros(a)
+    hit = np.zeros(a, dtype=np.int64)
+    seen = np.zeros(a, dtype=np.int64)
+    dist = np.zeros(a)
+    decisions = np.zeros(a, dtype=np.int64)
+    rec = (
+        dict(
+            roots=np.empty((n_frames + 1, a, 3)),
+            frames=np.empty((n_frames, a), dtype=np.int64),
+            rewards=np.empty((n_frames, a)),
+            waypoints=np.empty((n_frames, a, 2)),
+        )
+        if record
+        else {}
+    )
+    disc = 1.0
+    for j in range(n_frames):
+        widx = sim.observe()
+        if len(widx):
+            alts = sim.alternatives(widx)
+            row_of = np.full(sim.n_agents, -1, dtype=np.int64)
+            row_of[widx] = np.arange(len(widx))
+            rows_all = row_of[group]
+            agents = np.flatnonzero(rows_all >= 0)
+            rows = rows_all[agents]
+            sub = Alternatives(
+                agents,
+                alts.edges[rows],
+                alts.valid[rows],
+                alts.predicted[rows],
+                alts.s_next[rows],
+                alts.distance[rows],
+            )
+            k = np.asarray(chooser(proxy, sub), dtype=np.int64)
+            decisions[agents] += 1
+            # Split: one group per distinct (group, choice); the first keeps the group's id.
+            key = group[agents] * k_max + k
+            uk, inv = np.unique(key, return_inverse=True)
+            pg, pk = uk // k_max, uk % k_max
+            first = np.r_[True, pg[1:] != pg[:-1]]
+            ids = pg.copy()
+            if not first.all():
+                ids[~first] = sim._split(pg[~first])
+            group[agents] = ids[inv.reshape(-1)]
+            sim._take(ids, pk)
+        if record:
+            rec["roots"][j] = sim.root[group]
+            rec["frames"][j] = sim.frame[group]
+            rec["waypoints"][j] = sim.waypoints[group]
+        r, terms = sim.advance()
+        score += disc * r[group]
+        disc *= gamma
+        total += r[group]
+        hit += terms.intersect[group]
+        seen += terms.seen[group]
+        dist += terms.distance[group]
+        if record:
+            rec["rewards"][j] = r[group]
+    if record:
+        rec["roots"][n_frames] = sim.root[group]
+    out = RolloutResult(score, total, hit, seen, dist, decisions, n_frames, **rec)
+    out.extra["groups"] = sim.n_agents
+    return out
+
+
 def rollout(
     sim: SimGraph,
     world,
@@ -524,8 +633,23 @@ def rollout(
     weights: RewardWeights = RewardWeights(),  # noqa: B008 (frozen, immutable)
     replan_every: float = 0.5,
     record: bool = False,
+    grouped: bool | None = None,
 ) -> RolloutResult:
-    """A batch of agents from one start, n_frames in lock step: see Simulation and run."""
+    """A batch of agents from one start, n_frames in lock step: see Simulation and run.
+
+    grouped (default: when every agent starts at one root and node and the chooser is an
+    AlphaChooser): simulate groups of agents that chose alike once (`grouped_run`), same result.
+    """
+    root = np.asarray(root, dtype=float)
+    node = np.asarray(node, dtype=np.int64)
+    one_start = root.ndim == 1 and node.ndim == 0
+    if grouped is None:
+        grouped = one_start and isinstance(chooser, AlphaChooser) and n_agents is not None
+    if grouped:
+        if not one_start:
+            raise ConfigError("a grouped rollout needs one start root and node for every agent")
+        s = Simulation(sim, world, spec, target, root, node, 1, t0, weights, replan_every)
+        return grouped_run(s, chooser, int(n_agents), n_frames, gamma, record)
     s = Simulation(sim, world, spec, target, root, node, n_agents, t0, weights, replan_every)
     return run(s, chooser, n_frames, gamma, record)
 

@@ -74,7 +74,7 @@ class Budget:
 
 BUDGETS = {
     "paper": Budget(25 * 30, 30, 3000),
-    "default": Budget(200, 5, 400),
+    "default": Budget(150, 5, 600),
     "small": Budget(12, 2, 64),
 }
 
@@ -108,7 +108,7 @@ class TrainSettings:
     ring_edges: tuple[float, ...] = StateSpec().ring_edges
     sectors: int = StateSpec().sectors
     prior: AlphaPrior = AlphaPrior()
-    temperature: float = 0.1
+    temperature: float = 0.05
     elite: int = 1
     common_random: bool = True
     gamma: float = 0.98

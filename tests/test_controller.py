@@ -166,3 +166,47 @@ def test_ctrl_c_leaves_a_checkpoint_that_resumes_to_the_same_controller(toy, tmp
     a, b = Controller.load(tmp_path / "c.npz"), Controller.load(tmp_path / "d.npz")
     np.testing.assert_array_equal(a.alphas, b.alphas)
     np.testing.assert_array_equal(a.states, b.states)
+
+
+# -- Acceptance: a default-budget controller on the Bandai Namco graph beats greedy path following.
+
+
+def _evaluate(ctl, sim, n_scenes=24, frames=300, agents=8):
+    """Mean reward per frame (and collision, seen fractions) over held-out random scenarios."""
+    from control.scenario import random_scenario
+    from control.simulate import run
+
+    rewards, hit, seen = [], [], []
+    for i in range(n_scenes):
+        scene = random_scenario(50_000 + i)  # training draws scenarios from SeedSequence(seed, ..)
+        nodes = sim.branch_nodes[
+            np.random.default_rng(i).integers(len(sim.branch_nodes), size=agents)
+        ]
+        root = np.array([scene.start[0], scene.start[1], scene.start_heading])
+        s = Simulation(sim, scene.world, ctl.spec, scene.target, root, nodes, agents)
+        out = run(s, ctl.chooser(np.random.default_rng(i)), frames)
+        rewards.append(out.mean_reward.mean())
+        hit.append(out.intersect_frames.mean() / frames)
+        seen.append(out.seen_frames.mean() / frames)
+    return float(np.mean(rewards)), float(np.mean(hit)), float(np.mean(seen))
+
+
+@pytest.fixture(scope="module")
+def bandai_sim(bandai_dir):
+    from graph.build import build_graph
+    from mocap.motions import load_folder
+
+    clips, _ = load_folder(bandai_dir)
+    return SimGraph.from_graph(build_graph(clips).graph)
+
+
+def test_default_budget_controller_beats_greedy_path_following(bandai_sim):
+    from control.training import BUDGETS
+
+    result = train(bandai_sim, TrainSettings(budget=BUDGETS["default"], seed=0), workers=2)
+    learned = Controller.from_training(result)
+    mine = _evaluate(learned, bandai_sim)
+    greedy = _evaluate(greedy_path_following(), bandai_sim)
+    print(f"learned {mine}, greedy path following {greedy}")
+    assert mine[0] > greedy[0]  # average reward per frame
+    assert mine[1] < greedy[1]  # fewer frames in collision: it learned to use its bins

@@ -172,3 +172,35 @@ def test_bad_start_and_choice(toy):
     with pytest.raises(ConfigError):
         s.choose(np.array([0]), np.array([8]))
     run(s, AlphaChooser(np.zeros(P)), 3)
+
+
+@pytest.mark.parametrize("common", [False, True])
+def test_grouped_rollout_equals_the_agent_by_agent_batch(toy, common):
+    _, sim = toy
+    world = _world()
+    alphas = _alphas(60, 4)
+    alphas[30:] = alphas[:30]  # equal alphas: with common random numbers they share a group
+    kw = dict(
+        target=(1, 9),
+        root=(0.5, 0, 0.2),
+        node=1,
+        n_agents=60,
+        n_frames=100,
+        gamma=0.98,
+        t0=0.7,
+        record=True,
+    )
+
+    def chooser():
+        return AlphaChooser(alphas, 0.3, np.random.default_rng(11), common)
+
+    flat = rollout(sim, world, SPEC, chooser(), grouped=False, **kw)
+    grouped = rollout(sim, world, SPEC, chooser(), grouped=True, **kw)
+    np.testing.assert_array_equal(grouped.frames, flat.frames)
+    np.testing.assert_allclose(grouped.roots, flat.roots, atol=1e-12)
+    np.testing.assert_allclose(grouped.score, flat.score, rtol=1e-12)
+    np.testing.assert_array_equal(grouped.seen_frames, flat.seen_frames)
+    np.testing.assert_array_equal(grouped.decisions, flat.decisions)
+    assert 1 < grouped.extra["groups"] < 60
+    if common:
+        np.testing.assert_array_equal(grouped.score[:30], grouped.score[30:])
