@@ -41,14 +41,14 @@ ELEVATION = 55.0  # degrees above the ground of the camera's line of sight
 NUDGE = 0.25  # m per arrow key press
 TRAIL = 240  # frames of the agent's trail kept on screen
 HELP = (
-    "drag a crate: move it | click the ground: new target | Tab + arrows: move selected crate | "
-    "space: pause | r: restart | 1-3: scene | q: quit"
+    "mouse: drag a crate to move it, click the ground to set the target;  Tab / arrows: select /"
+    " move a crate\nspace: pause   r: restart   1-3: scene   q: quit"
 )
 _GROUND_RGB = (244, 244, 240)
 _SIGHT_RGB = (246, 190, 188)  # COLORS["sight"] at 28% over the ground, as plot_scene shades it
 EXTRA_COLORS = {
     "trail": "#4c8fe0",
-    "skeleton": "#1b2a49",
+    "skeleton": "#123a8c",
     "selected": "#ffd43b",
     "hit": "#e03131",
     "disc": "#8fb3ec",
@@ -227,7 +227,7 @@ class LiveView:
         lines = np.column_stack([np.full(len(self._bones), 2), self._bones]).ravel()
         self.skeleton = pv.PolyData(np.zeros((skel.n_joints, 3)), lines=lines)
         p.add_mesh(
-            self.skeleton, color=EXTRA_COLORS["skeleton"], line_width=6, render_lines_as_tubes=True
+            self.skeleton, color=EXTRA_COLORS["skeleton"], line_width=8, render_lines_as_tubes=True
         )
         legend.append(("skeleton", EXTRA_COLORS["skeleton"]))
         # Texts: title, counter, help.
@@ -243,7 +243,7 @@ class LiveView:
         self.counter = p.add_text(
             "", position=(12, self.window[1] - 96), font_size=10, color="black", name="counter"
         )
-        p.add_text(HELP, position="lower_edge", font_size=8, color="#444444", name="help")
+        p.add_text(HELP, position=(12, 8), font_size=8, color="#444444", name="help")
         leg = p.add_legend(
             labels=[list(item) for item in legend],
             bcolor="white",
@@ -653,14 +653,20 @@ def run_window(session, *, window=(1280, 800), record=None, max_frames: int | No
     iren.AddObserver("KeyPressEvent", on_key)
     limit = 10**9 if max_frames is None else int(max_frames)
 
-    def on_timer(step):
-        view.tick(render=False)  # the timer renders after the callback
+    steps = [0]
+
+    def on_timer(_obj, _event):
+        # Our own repeating timer (not pyvista's, which renders once more after the callback),
+        # so the frame time counted covers step, update and render.
+        view.tick(render=True)
         if rec is not None:
             rec.add(view.image())
-        if step + 1 >= limit:
+        steps[0] += 1
+        if steps[0] >= limit:
             plotter.close()
 
-    plotter.add_timer_event(max_steps=limit, duration=int(1000 / session.fps), callback=on_timer)
+    iren.AddObserver("TimerEvent", on_timer)
+    plotter.iren.create_timer(int(1000 / session.fps), repeating=True)
     try:
         plotter.show(auto_close=False)
     finally:
