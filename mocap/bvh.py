@@ -210,12 +210,17 @@ def _motion_header(path: str, lines: list[bytes], first_line: int) -> tuple[int,
     return n_frames, frame_time, used
 
 
-def _motion_values(path: str, data: bytes, first_line: int, n_frames: int, n_channels: int):
-    """The motion rows in `data` as (n_frames, n_channels) floats; `first_line` is data's line."""
+def _motion_values(
+    path: str, raw: bytes, start: int, first_line: int, n_frames: int, n_channels: int
+) -> np.ndarray:
+    """The motion rows of raw[start:] as (n_frames, n_channels) floats; `first_line` is the file
+    line at `start`. The fast pass reads in place (BytesIO shares the bytes, no copy)."""
+    stream = io.BytesIO(raw)
+    stream.seek(start)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "empty input": the shape check below reports it
-            values = np.loadtxt(io.BytesIO(data), dtype=np.float64, ndmin=2, comments=None)
+            values = np.loadtxt(stream, dtype=np.float64, ndmin=2, comments=None)
     except (ValueError, UnicodeError):
         values = None
     if (
@@ -224,7 +229,7 @@ def _motion_values(path: str, data: bytes, first_line: int, n_frames: int, n_cha
         and np.isfinite(values).all()
     ):
         return values
-    return _diagnose_motion(path, data, first_line, n_frames, n_channels)
+    return _diagnose_motion(path, raw[start:], first_line, n_frames, n_channels)
 
 
 def _diagnose_motion(path: str, data: bytes, first_line: int, n_frames: int, n_channels: int):
@@ -373,7 +378,7 @@ def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
         raise BVHError(path, f"cannot read file ({exc.strerror or exc})") from None
     if raw.startswith(b"\xef\xbb\xbf"):
         raw = raw[3:]
-    if not raw.strip():
+    if not raw or raw.isspace():  # (not raw.strip(): that copies the whole file)
         raise BVHError(path, "empty file")
     if raw.startswith(b"version https://git-lfs"):
         raise BVHError(path, "a Git LFS pointer, not BVH data (fetch it with git lfs pull)", 1)
@@ -391,12 +396,19 @@ def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
     skeleton = layout.skeleton
 
     # Header lines are few; split only the start of the MOTION part, not the whole data.
-    rest = raw[motion_at:]
-    first = rest.split(b"\n", 12)
-    n_frames, frame_time, used = _motion_header(path, first[1:12], motion_line + 1)
-    data_start = sum(len(x) + 1 for x in first[: used + 1])
+    # The header is a few lines: find them without copying the (possibly huge) motion data.
+    lines, ends = [], []
+    pos = raw.find(b"\n", motion_at)
+    while pos >= 0 and len(lines) < 11:
+        nxt = raw.find(b"\n", pos + 1)
+        end = len(raw) if nxt < 0 else nxt
+        lines.append(raw[pos + 1 : end])
+        ends.append(min(end + 1, len(raw)))
+        pos = nxt
+    n_frames, frame_time, used = _motion_header(path, lines, motion_line + 1)
+    data_start = ends[used - 1]
     values = _motion_values(
-        path, rest[data_start:], motion_line + used + 1, n_frames, layout.plan.n_channels
+        path, raw, data_start, motion_line + used + 1, n_frames, layout.plan.n_channels
     )
     positions, rotations = channels_to_local(skeleton, values, layout.plan)
     if scale is None:
