@@ -6,8 +6,7 @@
     table = compare([full, reduced], sim, scene)   # pandas DataFrame, one row per controller
 
 A run starts the agent at the scene's start (position, heading) waiting at a start node of the
-motion graph (`start_node`: a branch node of a standing clip when the graph has one, so the agent
-starts still) and plays `n_frames` frames in lock step with the world (control.simulate): every
+motion graph (`start_node`: the first branch node of a walking clip) and plays `n_frames` frames in lock step with the world (control.simulate): every
 frame the shared Navigator replans every `replan_every` s and at once when a crate blocks the way,
 and at every branch point the controller takes the alternative with the largest goodness f
 (Eq. 2) with alpha(s_t) from its interpolator (Eq. 3-4). Nothing here looks into the future.
@@ -40,9 +39,11 @@ from .value import goodness, greedy_choice
 DEFAULT_ARRIVE_RADIUS = 0.5  # m: the target counts as reached within this distance of the root
 
 
-def start_node(graph, kinds: tuple[str, ...] = ("standing", "walk")) -> int:
+def start_node(graph, kinds: tuple[str, ...] = ("walk", "standing")) -> int:
     """A deterministic start node: the first branch node of a clip of the first kind in `kinds`
-    the graph has (standing, then walking), else the first branch node, else node 0.
+    the graph has (walking, then standing), else the first branch node, else node 0. Walking
+    first: standing stretches of a motion graph are often loops a one-second look-ahead cannot
+    leave (every alternative predicts the root staying put).
 
     graph: a MotionGraph (clip kinds known) or a SimGraph (first branch node)."""
     branch = np.asarray(graph.branch_nodes, dtype=np.int64)
@@ -491,3 +492,17 @@ def table1_markdown(summary, note: str = "") -> str:
             f"| {r.waypoint_m:.2f} | {r.arrived} | {num(r.arrival_frame, '.0f')} |"
         )
     return "\n".join(lines) + ("\n\n" + note if note else "") + "\n"
+
+
+def markdown_table(df, digits: int = 2) -> str:
+    """A pandas DataFrame as a GitHub markdown table (floats to `digits` places, NaN as "-")."""
+
+    def cell(v) -> str:
+        if isinstance(v, float | np.floating):
+            return "-" if v != v else f"{v:.{digits}f}"
+        return str(v)
+
+    head = "| " + " | ".join(str(c) for c in df.columns) + " |"
+    rule = "|" + "|".join("---" for _ in df.columns) + "|"
+    body = ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.itertuples(index=False)]
+    return "\n".join([head, rule, *body])

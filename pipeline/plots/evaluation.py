@@ -103,14 +103,17 @@ def sight_fan(snapshot, e: int, extent, n_rays: int = 360, step: float = 0.05) -
     return np.vstack([eye, eye + far[:, None] * dirs])
 
 
-def view_extent(scene, paths: Sequence[np.ndarray] = (), pad: float = 1.0):
-    """(xmin, xmax, zmin, zmax) m: the scene's picture extent grown to hold every path (P_i, 2)."""
+def view_extent(scene, paths: Sequence[np.ndarray] = (), pad: float = 1.0, grow: float = 0.35):
+    """(xmin, xmax, zmin, zmax) m: the scene's picture extent grown to hold the paths (P_i, 2),
+    by at most `grow` times the scene's size on each side (a path wandering far off is cut)."""
     x0, x1, z0, z1 = scene.extent()
+    gx, gz = grow * (x1 - x0), grow * (z1 - z0)
+    lim = (x0 - gx, x1 + gx, z0 - gz, z1 + gz)
     for p in paths:
         if len(p):
             lo, hi = np.min(p, axis=0) - pad, np.max(p, axis=0) + pad
-            x0, x1 = min(x0, lo[0]), max(x1, hi[0])
-            z0, z1 = min(z0, lo[1]), max(z1, hi[1])
+            x0, x1 = max(min(x0, lo[0]), lim[0]), min(max(x1, hi[0]), lim[1])
+            z0, z1 = max(min(z0, lo[1]), lim[2]), min(max(z1, hi[1]), lim[3])
     return (float(x0), float(x1), float(z0), float(z1))
 
 
@@ -274,9 +277,9 @@ def plot_trajectories(
     for k, (name, run) in enumerate(runs.items()):
         col = RUN_COLORS[k % len(RUN_COLORS)]
         xy = run.positions
-        plotter.add_mesh(
-            _polyline(xy, 0.07 + 0.002 * k), color=col, line_width=5, render_lines_as_tubes=True
-        )
+        line = _polyline(xy, 0.07 + 0.002 * k).clip_box((x0, x1, -1.0, 1.0, z0, z1), invert=False)
+        if line.n_points:
+            plotter.add_mesh(line, color=col, line_width=5, render_lines_as_tubes=True)
         if run.seen.any():
             pts = pv.PolyData(_xyz(xy[run.seen][::3], 0.08))
             plotter.add_mesh(pts, color=col, point_size=9, render_points_as_spheres=True)
@@ -519,7 +522,13 @@ def plot_reward_over_time(
         # The penalties dwarf the distance term: a 1-s running mean keeps both readable.
         w = max(int(run.fps), 1)
         r = np.convolve(run.reward, np.ones(w) / w, mode="same")
-        chart.line(run.times, r, color=RUN_COLORS[k % len(RUN_COLORS)], width=2.0, label=name)
-    chart.title = title or "reward per frame (1 s running mean)"
+        col = RUN_COLORS[k % len(RUN_COLORS)]
+        chart.line(run.times, r, color=col, width=2.0, label=f"{name} (1 s mean)")
+        # The average so far ends at the run's Table-1 figure.
+        avg = np.cumsum(run.reward) / np.arange(1, run.n_frames + 1)
+        chart.line(
+            run.times, avg, color=col, width=2.0, style="--", label=f"{name} (average so far)"
+        )
+    chart.title = title or "reward per frame"
     plotter.add_chart(chart)
     return save_png(plotter, path)

@@ -1,0 +1,224 @@
+"""`pipeline demo [CLIPS_DIR] -o OUT_DIR`: the whole chain in one command, with an index.md.
+
+Ingest the clips (default: the built-in synthetic ones), build the motion graph, train the full
+controller (default budget; --quick: a small one), run it and the two baselines (greedy path
+following, random walk) on the three shipped scenes, and write every table, picture, animation
+and BVH into OUT_DIR with an index.md that shows them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import sys
+import time
+from pathlib import Path
+
+from control.controller import Controller, greedy_path_following, random_walk
+from control.evaluation import compare, markdown_table, start_node
+from control.scenes import list_scenes, load_scene
+from control.simulate import SimGraph
+from control.training import BUDGETS, TrainSettings, train
+from mocap.errors import ConfigError
+
+HELP = "ingest, build the graph, train, evaluate on every scene; pictures and tables + index.md"
+EXAMPLE = (
+    "pipeline demo -o demo/                      (built-in synthetic clips)\n"
+    "  pipeline demo ../shared/mocap/bandai-namco -o demo-bandai/ --workers 2\n"
+    "  pipeline demo -o /tmp/demo --quick          (a minute: small training, short runs)"
+)
+DEFAULT_EXCLUDE = ("*wave*",)
+COLUMNS = [
+    "controller",
+    "mean_reward",
+    "reward_collision",
+    "reward_seen",
+    "reward_distance",
+    "collision_frames",
+    "seen_frames",
+    "mean_waypoint_distance",
+    "arrival_frame",
+]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "clips_dir",
+        nargs="?",
+        metavar="CLIPS_DIR",
+        help="folder of BVH clips (default: the built-in synthetic clips, written on first use)",
+    )
+    parser.add_argument("-o", "--out-dir", type=Path, default=Path("demo"), help="output folder")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="small training budget, 300-frame runs, short animations (for tests and a first look)",
+    )
+    parser.add_argument(
+        "--budget", choices=sorted(BUDGETS), default=None, help="training budget (default: default)"
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=0,
+        help="Dask workers for training (default 0: in this process; -1: one per core)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    parser.add_argument(
+        "--exclude",
+        action="append",
+        metavar="GLOB",
+        default=None,
+        help="leave out clips whose name matches (repeatable; default: '*wave*': gestures are not "
+        "locomotion and a greedy one-second look-ahead cannot leave a loop of them); "
+        "--exclude '' keeps every clip",
+    )
+    parser.add_argument("--no-animation", action="store_true", help="skip the GIFs (faster)")
+
+
+def _log(t0: float, msg: str) -> None:
+    print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
+
+
+def _clips(args, t0):
+    from mocap.motions import load_folder
+    from mocap.synth import default_clips_dir
+
+    folder = Path(args.clips_dir) if args.clips_dir else default_clips_dir()
+    if not folder.exists():
+        raise ConfigError(f"{folder}: no such clips folder")
+    clips, skipped = load_folder(folder)
+    patterns = [p for p in (args.exclude if args.exclude is not None else DEFAULT_EXCLUDE) if p]
+    kept = [c for c in clips if not any(fnmatch.fnmatch(c.name, p) for p in patterns)]
+    if not kept:
+        raise ConfigError(f"{folder}: no usable clips (read {len(clips)}, all excluded or bad)")
+    _log(
+        t0,
+        f"ingested {len(kept)} clips from {folder} ({len(clips) - len(kept)} excluded, "
+        f"{len(skipped)} unreadable)",
+    )
+    return folder, kept, skipped, len(clips) - len(kept)
+
+
+def run(args: argparse.Namespace) -> int:
+    from graph.build import build_graph
+    from graph.io import save_graph
+    from mocap.motions import save_motions
+
+    t0 = time.perf_counter()
+    out = args.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    art = out / "artifacts"
+    art.mkdir(exist_ok=True)
+    folder, clips, skipped, excluded = _clips(args, t0)
+    save_motions(art / "motions.npz", clips)
+    g = build_graph(clips).graph
+    if g.n_edges == 0 or len(g.branch_nodes) == 0:
+        print("the clips give no motion graph with branch points", file=sys.stderr)
+        return 1
+    save_graph(art / "graph.npz", g)
+    _log(
+        t0,
+        f"motion graph: {g.n_nodes} nodes, {g.n_edges} edges, {len(g.branch_nodes)} branch "
+        f"points, {g.n_frames / g.fps:.0f} s of motion",
+    )
+    sim = SimGraph.from_graph(g)
+    budget = BUDGETS[args.budget or ("small" if args.quick else "default")]
+    settings = TrainSettings(budget=budget, seed=args.seed)
+    workers = None if args.workers < 0 else args.workers
+    _log(t0, f"training the full controller ({budget.states} states x {budget.alphas} alphas)")
+    ctl = Controller.from_training(train(sim, settings, workers=workers))
+    ctl.save(art / "controller.npz")
+    _log(t0, "trained")
+    ctls = [ctl, greedy_path_following(), random_walk(seed=args.seed)]
+    node = start_node(g)
+    sections, all_rows = [], []
+    for name in list_scenes():
+        scene = load_scene(name)
+        frames = min(scene.frames, 300) if args.quick else scene.frames
+        table, runs = compare(ctls, sim, scene, frames, node=node, seed=args.seed)
+        all_rows.append(table)
+        table.to_csv(out / f"{name}.csv", index=False)
+        files = _pictures(g, scene, runs, out, args)
+        sections.append((scene, frames, table, files))
+        _log(t0, f"{name}: evaluated and drawn")
+    import pandas as pd
+
+    pd.concat(all_rows).to_csv(out / "evaluation.csv", index=False)
+    _write_index(
+        out, folder, clips, skipped, excluded, g, ctl, settings, sections, time.perf_counter() - t0
+    )
+    _log(t0, f"done: open {out / 'index.md'}")
+    print(out / "index.md")
+    return 0
+
+
+def _pictures(g, scene, runs, out: Path, args) -> dict[str, str]:
+    """Every picture and motion file of one scene; name -> file name inside `out`."""
+    from control.export import write_run_bvh
+    from pipeline.plots.evaluation import (
+        animate_run,
+        plot_pose_strip,
+        plot_reward_over_time,
+        plot_trajectories,
+    )
+
+    by_name = {r.controller: r for r in runs}
+    full = runs[0]
+    files = {}
+    n = scene.name
+    plot_trajectories(scene, by_name, out / f"{n}-trajectories.png")
+    files["trajectories"] = f"{n}-trajectories.png"
+    plot_pose_strip(g, full, scene, out / f"{n}-poses.png")
+    files["poses"] = f"{n}-poses.png"
+    plot_reward_over_time(by_name, out / f"{n}-reward.png", title=f"{n}: reward per frame")
+    files["reward"] = f"{n}-reward.png"
+    write_run_bvh(g, full, out / f"{n}-full.bvh")
+    files["bvh"] = f"{n}-full.bvh"
+    if not args.no_animation:
+        cap = 150 if args.quick else 900
+        animate_run(g, full, scene, out / f"{n}-full.gif", stride=6, max_frames=cap)
+        files["gif"] = f"{n}-full.gif"
+    return files
+
+
+def _write_index(out, folder, clips, skipped, excluded, g, ctl, settings, sections, seconds):
+    b = settings.budget
+    lines = [
+        "# skulk demo",
+        "",
+        f"Clips: {len(clips)} from `{folder}` ({excluded} excluded by name, {len(skipped)} "
+        f"unreadable). Motion graph: {g.n_nodes} nodes, {g.n_edges} edges, "
+        f"{len(g.branch_nodes)} branch points, {g.n_frames / g.fps:.0f} s of motion. "
+        f"Full controller: {b.states} sample states x {b.alphas} alphas x {b.horizon:g} s rollouts "
+        f"(seed {settings.seed}). Made in {seconds:.0f} s.",
+        "",
+        "Each scene: the three controllers run greedily from the scene's start (the full "
+        "controller, greedy path following with the distance term only, a random walk); "
+        "reward per frame is Eq. 1 with w_I = w_F = 1000, w_Y = 1 / m. arrival_frame: first frame "
+        "within 0.5 m of the target (- = never).",
+        "",
+        "Artifacts: `artifacts/motions.npz`, `artifacts/graph.npz`, `artifacts/controller.npz` "
+        "(rerun any stage with `pipeline evaluate artifacts/controller.npz --graph "
+        "artifacts/graph.npz --scene hide`). All numbers: `evaluation.csv`.",
+        "",
+    ]
+    for scene, frames, table, files in sections:
+        lines += [
+            f"## {scene.name} ({frames} frames, {frames / scene.fps:.0f} s)",
+            "",
+            scene.description,
+            "",
+            markdown_table(table[COLUMNS]),
+            "",
+            f"![{scene.name} trajectories]({files['trajectories']})",
+            "",
+            f"Full controller, poses along the path: ![poses]({files['poses']})",
+            "",
+            f"![reward over time]({files['reward']})",
+            "",
+        ]
+        if "gif" in files:
+            lines += [f"Animation: ![animation]({files['gif']})", ""]
+        lines += [f"Motion (BVH, opens in Blender): [{files['bvh']}]({files['bvh']})", ""]
+    (out / "index.md").write_text("\n".join(lines))

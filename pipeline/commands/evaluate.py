@@ -1,0 +1,142 @@
+"""`pipeline evaluate controller.npz [more ...] --scene hide --frames 2000`: greedy runs."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from control.controller import Controller, greedy_path_following, random_walk
+from control.evaluation import compare, markdown_table, start_node
+from control.scenes import list_scenes, load_scene
+from control.simulate import SimGraph
+from graph.io import load_graph
+from mocap.errors import ConfigError
+
+HELP = "run controllers greedily in a scene; table of average reward per frame and its parts"
+EXAMPLE = (
+    "pipeline evaluate full.npz no-enemies.npz greedy-path --graph graph.npz --scene hide "
+    "--frames 2000 --out-dir eval/ --bvh --plot --animate"
+)
+BASELINES = ("greedy-path", "random")
+TABLE_COLUMNS = [
+    "controller",
+    "mean_reward",
+    "reward_collision",
+    "reward_seen",
+    "reward_distance",
+    "collision_frames",
+    "seen_frames",
+    "mean_waypoint_distance",
+    "arrival_frame",
+    "decisions",
+]
+
+
+def _frames(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a whole number of frames, got {text!r}"
+        ) from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected at least 1 frame, got {v}")
+    return v
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "controllers",
+        nargs="+",
+        help="controller.npz artifacts from `pipeline train`, or the baselines "
+        "greedy-path (distance term only) and random (a random walk)",
+    )
+    parser.add_argument(
+        "--graph", type=Path, default=Path("graph.npz"), help="the motion graph (default graph.npz)"
+    )
+    parser.add_argument(
+        "--scene",
+        default="hide",
+        help=f"a shipped scene ({', '.join(list_scenes())}) or a scene .toml file (default hide)",
+    )
+    parser.add_argument(
+        "--frames", type=_frames, default=None, help="frames to run (default: the scene's own)"
+    )
+    parser.add_argument(
+        "--out-dir", type=Path, default=None, help="write evaluation.csv / .md (and pictures) here"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random walk (default 0)")
+    parser.add_argument("--bvh", action="store_true", help="write each run's motion as BVH")
+    parser.add_argument("--plot", action="store_true", help="Figure-4 picture and pose strips")
+    parser.add_argument("--animate", action="store_true", help="a GIF of each run")
+
+
+def load_controllers(names: list[str], graph) -> list[Controller]:
+    """Controller artifacts (checked against the graph) and baselines by name."""
+    out = []
+    for name in names:
+        if name == "greedy-path":
+            out.append(greedy_path_following())
+        elif name == "random":
+            out.append(random_walk())
+        else:
+            p = Path(name)
+            if not p.is_file():
+                raise ConfigError(
+                    f"{p}: no such controller file (or baseline: {', '.join(BASELINES)})"
+                )
+            out.append(Controller.load(p, graph=graph))
+    return out
+
+
+def unique_names(names: list[str], controllers: list[Controller]) -> list[str]:
+    """Row names: the controller's own name, with the file stem when two would clash."""
+    own = [c.name for c in controllers]
+    return [
+        own[i] if own.count(own[i]) == 1 else f"{own[i]} ({Path(n).stem})"
+        for i, n in enumerate(names)
+    ]
+
+
+def run(args: argparse.Namespace) -> int:
+    scene = load_scene(args.scene)
+    if not args.graph.is_file():
+        raise ConfigError(f"{args.graph}: no such motion graph (give --graph graph.npz)")
+    graph = load_graph(args.graph)
+    sim = SimGraph.from_graph(graph)
+    ctls = load_controllers(args.controllers, sim)
+    names = unique_names(args.controllers, ctls)
+    print(f"evaluating {len(ctls)} controller(s) on {scene.name}", file=sys.stderr)
+    table, runs = compare(
+        ctls, sim, scene, args.frames, names=names, node=start_node(graph), seed=args.seed
+    )
+    shown = table[TABLE_COLUMNS]
+    print(f"scene {scene.name}, {runs[0].n_frames} frames\n")
+    print(markdown_table(shown))
+    if args.out_dir is not None:
+        out = args.out_dir
+        out.mkdir(parents=True, exist_ok=True)
+        table.to_csv(out / "evaluation.csv", index=False)
+        (out / "evaluation.md").write_text(
+            f"# {scene.name}: {runs[0].n_frames} frames\n\n" + markdown_table(shown) + "\n"
+        )
+        stems = [n.replace(" ", "-").replace("(", "").replace(")", "") for n in names]
+        if args.bvh:
+            from control.export import write_run_bvh
+
+            for stem, r in zip(stems, runs, strict=True):
+                write_run_bvh(graph, r, out / f"{scene.name}-{stem}.bvh")
+        if args.plot:
+            from pipeline.plots.evaluation import plot_pose_strip, plot_trajectories
+
+            plot_trajectories(scene, dict(zip(names, runs, strict=True)), out / "trajectories.png")
+            for stem, r in zip(stems, runs, strict=True):
+                plot_pose_strip(graph, r, scene, out / f"{scene.name}-{stem}-strip.png")
+        if args.animate:
+            from pipeline.plots.evaluation import animate_run
+
+            for stem, r in zip(stems, runs, strict=True):
+                animate_run(graph, r, scene, out / f"{scene.name}-{stem}.gif")
+        print(f"\nwrote {out}/evaluation.csv and evaluation.md", file=sys.stderr)
+    return 0

@@ -1,0 +1,169 @@
+"""`pipeline table1 graph.npz -o docs/results`: the paper's Table 1 and Figure 4, over seeds."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from control.evaluation import (
+    TABLE1_MODES,
+    TABLE1_SCENES,
+    markdown_table,
+    start_node,
+    table1,
+    table1_markdown,
+)
+from control.scenes import load_scene
+from control.simulate import SimGraph
+from control.training import BUDGETS, TrainSettings
+from graph.io import load_graph
+from mocap.errors import ConfigError
+
+HELP = "train full / no-obstacles / no-enemies controllers over seeds; Table 1 and Figure 4"
+EXAMPLE = (
+    "pipeline table1 graph.npz -o docs/results --seeds 5 --budget default\n"
+    "  pipeline table1 graph.npz -o /tmp/t1 --seeds 1 --budget small --frames-scale 0.1  (quick)"
+)
+
+
+def _positive(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a positive whole number, got {text!r}"
+        ) from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {v}")
+    return v
+
+
+def _scale(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0 < v <= 1:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {v}")
+    return v
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("graph", type=Path, help="motion graph artifact (graph.npz)")
+    parser.add_argument(
+        "-o",
+        "--out-dir",
+        type=Path,
+        default=Path("docs/results"),
+        help="where table1.md, table1.csv, table1-runs.csv and figure4*.png go "
+        "(default docs/results)",
+    )
+    parser.add_argument(
+        "--seeds", type=_positive, default=5, help="training seeds per controller (default 5)"
+    )
+    parser.add_argument(
+        "--budget",
+        choices=sorted(BUDGETS),
+        default="default",
+        help="training budget of every controller (default: default)",
+    )
+    parser.add_argument("--states", type=_positive, default=None, help="override: sample states")
+    parser.add_argument("--alphas", type=_positive, default=None, help="override: alphas per state")
+    parser.add_argument(
+        "--cache-dir",
+        type=Path,
+        default=None,
+        help="controllers are kept here as MODE-seedS.npz and reused when their settings and "
+        "graph match (default: table1-controllers/ next to the graph)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="Dask workers for training (default: one per core; 0 = in this process)",
+    )
+    parser.add_argument(
+        "--frames-scale",
+        type=_scale,
+        default=1.0,
+        help="run this fraction of the paper's 2000 / 5000 frames (for quick checks; default 1)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.graph.is_file():
+        raise ConfigError(f"{args.graph}: no such motion graph")
+    graph = load_graph(args.graph)
+    sim = SimGraph.from_graph(graph)
+    budget = BUDGETS[args.budget]
+    if args.states is not None:
+        budget = replace(budget, states=args.states)
+    if args.alphas is not None:
+        budget = replace(budget, alphas=args.alphas)
+    settings = TrainSettings(budget=budget)
+    cache = args.cache_dir or args.graph.resolve().parent / "table1-controllers"
+    scenes = tuple((s, max(1, int(round(f * args.frames_scale)))) for s, f in TABLE1_SCENES)
+    t0 = time.perf_counter()
+
+    def progress(msg: str) -> None:
+        print(f"[{time.perf_counter() - t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    table, summary, runs = table1(
+        sim,
+        seeds=args.seeds,
+        settings=settings,
+        cache_dir=cache,
+        scenes=scenes,
+        workers=args.workers,
+        progress=progress,
+        node=start_node(graph),
+    )
+    out = args.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    table.to_csv(out / "table1-runs.csv", index=False)
+    summary.to_csv(out / "table1.csv", index=False)
+    note = _note(summary, args, budget, scenes)
+    (out / "table1.md").write_text(
+        "# Table 1: average reward per frame\n\n" + table1_markdown(summary, note)
+    )
+    from pipeline.plots.evaluation import plot_trajectories
+
+    for name, _ in scenes:
+        scene = load_scene(name)
+        shown = {m: runs[(name, m, 0)] for m in TABLE1_MODES}
+        suffix = "" if name == "hide" else f"-{name}"
+        plot_trajectories(
+            scene,
+            shown,
+            out / f"figure4{suffix}.png",
+            title=f"Figure 4 ({name}): full and reduced-state controllers, seed 0",
+        )
+    print(markdown_table(summary))
+    print(f"\nwrote {out}/table1.md, table1.csv, table1-runs.csv, figure4*.png", file=sys.stderr)
+    return 0
+
+
+def _note(summary, args, budget, scenes) -> str:
+    frames = ", ".join(f"{s} {f} frames" for s, f in scenes)
+    lines = [
+        f"Ours: mean +- standard deviation over {args.seeds} training seeds (greedy path "
+        f"following is deterministic: 1 run; the random walk: one run per seed), {frames}, "
+        f"training budget `{args.budget}` ({budget.states} sample states x {budget.alphas} "
+        f"alphas x {budget.horizon:g} s). Reward weights w_I = w_F = 1000 per frame, w_Y = 1 per "
+        "meter (control/reward.py); the paper's figures use its own (unpublished) weights and "
+        "units, so compare ratios, not values. 'x worse than full' = controller's mean reward "
+        "/ full controller's mean reward (the bar: >= 5 for both reduced controllers).",
+    ]
+    for scene in summary.scene.unique():
+        s = summary[summary.scene == scene].set_index("controller")
+        ratios = [s.loc[m, "x_worse_than_full"] for m in TABLE1_MODES[1:] if m in s.index]
+        ok = all(r >= 5 for r in ratios)
+        lines.append(
+            f"- {scene}: reduced / full = "
+            + ", ".join(f"{r:.1f}x" for r in ratios)
+            + (" (meets the 5x bar)" if ok else " (below the 5x bar)")
+        )
+    return "\n".join(lines)
