@@ -3,13 +3,15 @@
     g = load_graph("graph.npz"); sim = SimGraph.from_graph(g)
     run = evaluate(controller, sim, load_scene("hide"), n_frames=2000)  # a Run (per-frame log)
     run.metrics()                                  # dict: average reward per frame and its parts
-    table = compare([full, reduced], sim, scene)   # pandas DataFrame, one row per controller
+    table, runs = compare([full, reduced], sim, scene)  # pandas DataFrame, one row each
 
 A run starts the agent at the scene's start (position, heading) waiting at a start node of the
-motion graph (`start_node`: the first branch node of a walking clip) and plays `n_frames` frames in lock step with the world (control.simulate): every
-frame the shared Navigator replans every `replan_every` s and at once when a crate blocks the way,
-and at every branch point the controller takes the alternative with the largest goodness f
-(Eq. 2) with alpha(s_t) from its interpolator (Eq. 3-4). Nothing here looks into the future.
+motion graph (`start_node`: the first branch node of a walking clip) and plays `n_frames` frames
+in lock step with the world (control.simulate): every frame the shared Navigator replans every
+`replan_every` s and at once when a crate blocks the way, and at every branch point the
+controller takes the alternative with the largest goodness f (Eq. 2) with alpha(s_t) from its
+interpolator (Eq. 3-4). Nothing here looks into the future.
+`compare(..., names=...)` returns (table, runs); `table1` trains and evaluates the paper's Table 1.
 
 Per-frame log (T frames; frame j is played from `roots[j]`, which `roots[j + 1]` follows):
 roots (T + 1, 3) (x, z, heading) m / rad, frames (T,) motion-graph store frames played,
