@@ -3,4 +3,12 @@
 from .errors import ArtifactError, BVHError, ConfigError, SkulkError
 from .skeleton import Clip, Skeleton, forward_kinematics
 
-__all__ = ["ArtifactError", "BVHError", "Clip", "ConfigError", "Skeleton", "SkulkError", "forward_kinematics"]
+__all__ = [
+    "ArtifactError",
+    "BVHError",
+    "Clip",
+    "ConfigError",
+    "Skeleton",
+    "SkulkError",
+    "forward_kinematics",
+]

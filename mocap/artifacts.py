@@ -13,7 +13,9 @@ import numpy as np
 from .errors import ArtifactError
 
 
-def save_npz(path: str | os.PathLike, kind: str, version: int, arrays: Mapping[str, np.ndarray]) -> Path:
+def save_npz(
+    path: str | os.PathLike, kind: str, version: int, arrays: Mapping[str, np.ndarray]
+) -> Path:
     """Write arrays to `path` atomically (temporary file in the same folder, then rename).
 
     `kind` and `version` are stored as `__kind__` and `__format_version__`; nothing is pickled.
@@ -30,6 +32,10 @@ def save_npz(path: str | os.PathLike, kind: str, version: int, arrays: Mapping[s
     try:
         with os.fdopen(fd, "wb") as fh:
             np.savez_compressed(fh, **payload)
+        # mkstemp makes the file private; an artifact is an ordinary file (umask applies).
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -49,13 +55,17 @@ def load_npz(
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
     except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
-        raise ArtifactError(str(path), f"not a readable .npz artifact ({exc.__class__.__name__})") from None
+        raise ArtifactError(
+            str(path), f"not a readable .npz artifact ({exc.__class__.__name__})"
+        ) from None
     found = str(data.pop("__kind__", "")) or None
     if found != kind:
         raise ArtifactError(str(path), f"expected a {kind} artifact, found {found or 'no kind'}")
     got = int(data.pop("__format_version__", -1))
     if got != version:
-        raise ArtifactError(str(path), f"{kind} format version {got}, this skulk reads version {version}")
+        raise ArtifactError(
+            str(path), f"{kind} format version {got}, this skulk reads version {version}"
+        )
     missing = [k for k in required if k not in data]
     if missing:
         raise ArtifactError(str(path), f"{kind} artifact is missing {', '.join(missing)}")
