@@ -31,12 +31,12 @@ from mocap.errors import ConfigError
 from mocap.motions import load_folder
 from pipeline.cli import main
 
-# Walking, both kinds of turn and running: enough variety for real choices at branch points.
+# Walking and both kinds of turn (runs left out: a graph with a few runs lets the agent run off
+# in a straight line it has no transition out of).
 CLIPS = (
     [f"dataset-2_walk_normal_{i:03d}.bvh" for i in range(1, 7)]
     + [f"dataset-2_walk-turn-left_normal_{i:03d}.bvh" for i in range(1, 7)]
     + [f"dataset-2_walk-turn-right_normal_{i:03d}.bvh" for i in range(1, 7)]
-    + [f"dataset-2_run_normal_{i:03d}.bvh" for i in range(1, 5)]
 )
 PUSH_TIMES = (2.0, 7.0, 12.0)
 AHEAD = 4.5  # m along the agent's path where each push lands the crate
@@ -45,7 +45,7 @@ FRAMES = 1200  # 40 s
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory, bandai_dir):
-    """(graph, SimGraph, controller, graph path, controller path): a graph of 22 real clips and
+    """(graph, SimGraph, controller, graph path, controller path): a graph of 18 real clips and
     a controller trained on it by `pipeline train` (60 states x 200 alphas, no Dask)."""
     root = tmp_path_factory.mktemp("live")
     clips_dir = root / "clips"

@@ -500,11 +500,13 @@ class Recorder:
         self._thread = threading.Thread(target=self._work, daemon=True)
         self._thread.start()
 
-    def add(self, image: np.ndarray) -> None:
-        """Queue one (H, W, 3) uint8 frame."""
+    def add(self, image: np.ndarray, frame: int | None = None, png: bool = True) -> None:
+        """Queue one (H, W, 3) uint8 frame: for the movie, and as PNG `frame_NNNNN.png` (the
+        session frame number, default: a running count) unless png=False."""
         if self._error is not None:
             raise self._error
-        self._q.put((self.count, np.ascontiguousarray(image)))
+        n = self.count if frame is None else int(frame)
+        self._q.put((self.count, n, png, np.ascontiguousarray(image)))
         self.count += 1
 
     def _open_movie(self):
@@ -529,10 +531,10 @@ class Recorder:
             item = self._q.get()
             if item is None:
                 break
-            k, img = item
+            k, n, png, img = item
             try:
-                if self.frames_dir is not None:
-                    path = self.frames_dir / f"frame_{k:05d}.png"
+                if self.frames_dir is not None and png:
+                    path = self.frames_dir / f"frame_{n:05d}.png"
                     iio.imwrite(path, img)
                     self.written.append(path)
                 if self.record is not None:
@@ -598,9 +600,10 @@ def run_offscreen(
     try:
         for k in range(int(n_frames)):
             view.tick()
-            if rec is not None and k % every == 0:
+            png = frames_dir is not None and k % every == 0
+            if png or record is not None:
                 t0 = time.perf_counter()
-                rec.add(view.image())
+                rec.add(view.image(), frame=k, png=png)
                 capture.append(1e3 * (time.perf_counter() - t0))
             if progress is not None:
                 progress(k)
