@@ -1,0 +1,152 @@
+"""Run-time speed of the greedy controller: one decision, and agents kept at 30 fps real time.
+
+    /work/venv/bin/python benchmarks/runtime.py [--graph graph.npz] [--controller controller.npz]
+                                                [--agents 100,300,1000,2000] [--frames 60]
+
+1. Decision: the median cost for ONE agent at a branch point of everything the run-time rule does
+   (control.evaluation.decide): the current state s_t (shape-context bins + enemy bit), the
+   prediction of every alternative one second ahead (root from the branch annotation, crates and
+   the last seen enemy extrapolated, the predicted state), alpha(s_t) from the Eq. 3-4
+   interpolator, Eq. 2 for every alternative and the argmax. Reference: the goal of 200 us.
+2. Crowd: the median wall time of one frame of a batched evaluation (control.evaluation.batch:
+   A agents of one controller in the scene "patrol", with world sampling, the shared planner,
+   decisions and Eq. 1 reward) for several A; an A keeps real time at 30 fps when a frame takes
+   under 1/30 s. Reference: the goal of 1000 agents.
+
+Data: the Bandai Namco locomotion clips in ../shared/mocap/ (walk, run and turns, 20 of them when
+no --graph is given: decision cost depends on the alternatives per branch point, not the graph's
+size). The controller: --controller, else one with 200 random sample states (the default training
+budget's count; interpolation cost depends on the number of samples and state size only).
+Times are wall-clock medians on this (shared) machine: the load of other jobs slows them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+# Run as a script, this folder comes first on sys.path and benchmarks/graph.py would shadow the
+# `graph` package.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+REPO = Path(__file__).resolve().parents[1]
+BANDAI = REPO.parent / "shared" / "mocap" / "bandai-namco"
+DECISION_GOAL_US = 200.0
+AGENTS_GOAL = 1000
+
+
+def _graph(path: str | None):
+    from graph.build import build_graph
+    from graph.io import load_graph
+    from mocap.bvh import read_bvh
+    from mocap.resample import resample
+
+    if path:
+        return load_graph(path)
+    files = sorted(p for p in BANDAI.glob("*.bvh") if "wave" not in p.name)[::7][:20]
+    return build_graph([resample(read_bvh(p), 30.0) for p in files]).graph
+
+
+def _controller(path: str | None, sim):
+    from control.controller import Controller
+    from control.state import StateSpec
+
+    if path:
+        return Controller.load(path, graph=sim)
+    spec = StateSpec()
+    rng = np.random.default_rng(0)
+    m = 200
+    states = (rng.random((m, spec.dim)) < 0.1).astype(float)
+    alphas = rng.uniform(-2, 2, (m, spec.dim + 1))
+    alphas[:, -1] = -rng.uniform(0, 1, m)
+    return Controller(spec, states, alphas, np.zeros(m), graph_checksum=sim.checksum)
+
+
+def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float, int]:
+    """Median and 90th percentile (us) of one decision for one agent, over branch points met on
+    a greedy run in `scene` (each decision timed `repeats` / points times); decisions timed."""
+    from control.evaluation import decide, evaluate, start_node
+    from control.simulate import Simulation
+
+    run = evaluate(ctl, sim, scene, 600, node=start_node(g))
+    times = []
+    per = max(1, repeats // max(len(run.decision_frame), 1))
+    for j, node in zip(run.decision_frame, run.decision_node, strict=True):
+        root = run.roots[j]
+        s = Simulation(sim, scene.world, ctl.spec, scene.target, root, int(node), 1, j / sim.fps)
+        idx = s.observe()
+        if len(idx) == 0:
+            continue
+        for _ in range(per):
+            t = time.perf_counter()
+            decide(ctl, s, idx)
+            times.append(time.perf_counter() - t)
+    us = np.array(times) * 1e6
+    return float(np.median(us)), float(np.percentile(us, 90)), len(us)
+
+
+def crowd_frame_time(ctl, sim, scene, agents: int, frames: int) -> float:
+    """Median wall seconds of one frame for `agents` agents in lock step (after 5 warm-up)."""
+    from control.evaluation import batch
+
+    b = batch(ctl, sim, scene, agents, spread=2.0, seed=0)
+    for _ in range(5):
+        b.step()
+    times = []
+    for _ in range(frames):
+        t = time.perf_counter()
+        b.step()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--graph", help="graph.npz (default: built from 20 Bandai locomotion clips)")
+    ap.add_argument("--controller", help="controller.npz (default: 200 random sample states)")
+    ap.add_argument("--agents", default="100,300,1000,2000", help="crowd sizes to time")
+    ap.add_argument("--frames", type=int, default=60, help="frames timed per crowd size")
+    ap.add_argument("--scene", default="patrol", help="scene of the crowd (default patrol)")
+    args = ap.parse_args()
+
+    from control.scenes import load_scene
+    from control.simulate import SimGraph
+
+    g = _graph(args.graph)
+    sim = SimGraph.from_graph(g)
+    ctl = _controller(args.controller, sim)
+    print(
+        f"graph: {g.n_nodes} nodes, {len(g.branch_nodes)} branch points, up to "
+        f"{sim.max_alternatives} alternatives; controller: {len(ctl.states)} samples, "
+        f"state size {ctl.spec.dim}"
+    )
+    med, p90, n = decision_cost(ctl, sim, load_scene("hide"), g)
+    print(
+        f"one decision, one agent (state + prediction + interpolation + choice): median "
+        f"{med:.0f} us, p90 {p90:.0f} us over {n} timings; goal {DECISION_GOAL_US:.0f} us -> "
+        f"{DECISION_GOAL_US / med:.2f}x the goal's budget "
+        f"({'meets' if med < DECISION_GOAL_US else 'misses'} it)"
+    )
+    scene = load_scene(args.scene)
+    budget = 1.0 / scene.fps
+    best = 0
+    for a in (int(x) for x in args.agents.split(",")):
+        ft = crowd_frame_time(ctl, sim, scene, a, args.frames)
+        ok = ft < budget
+        best = max(best, a) if ok else best
+        print(
+            f"crowd of {a:5d} agents in {args.scene}: {ft * 1e3:7.2f} ms per frame, "
+            f"{ft * 1e6 / a:6.1f} us per agent-frame, {budget / ft:5.2f}x real time at "
+            f"{scene.fps:.0f} fps"
+        )
+    print(
+        f"largest crowd timed that keeps real time: {best} agents; goal {AGENTS_GOAL} -> "
+        f"{best / AGENTS_GOAL:.2f}x the goal"
+    )
+
+
+if __name__ == "__main__":
+    main()
