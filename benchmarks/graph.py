@@ -19,6 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+# This file is named graph.py: keep its folder off the path so `import graph` finds the package.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
 REPO = Path(__file__).resolve().parents[1]
 BANDAI = REPO.parent / "shared" / "mocap" / "bandai-namco"
 
@@ -110,6 +113,7 @@ def memory_child(frames: int, quick: bool) -> None:
                 "inputs_mb": inputs / 1e6,
                 "minima": int(len(m.src)),
                 "nxn_float32_mb": 4.0 * win.n**2 / 1e6,
+                "minima_mb": 24.0 * len(m.src) / 1e6,
             }
         )
     )
@@ -138,19 +142,18 @@ def main() -> None:
         memory_child(args.child, args.quick)
         return
 
-    from graph.transitions import default_threshold, find_minima
+    from graph.build import scan
 
     print("motion graph benchmark (Bandai Namco, 154 clips)\n")
     win, world, w, k = load_windows()
     n = win.n
     kk = win.y.shape[1]
     # GEMM reference in the shapes the scan uses (row block x features x column chunk), and big.
-    peak_tile = gemm_rate(2 * 256, 2 * kk, 2048)
+    peak_tile = gemm_rate(2 * 1024, 2 * kk, 4096)
     peak_big = gemm_rate(2048, 2 * kk, n)
     peak = max(peak_tile, peak_big)
-    thr = default_threshold(win, len(world))
     t = time.perf_counter()
-    m = find_minima(win, 1.25 * float(thr.max()))
+    m, _, _ = scan(win, len(world))
     dt = time.perf_counter() - t
     flops = stage_flops(win)
     rate = flops / dt
@@ -215,10 +218,12 @@ def main() -> None:
         )
     if len(rows) == 2:
         a, b = rows
+        wa = a["traced_peak_mb"] - a["minima_mb"]
+        wb = b["traced_peak_mb"] - b["minima_mb"]
         print(
-            f"  4x the frames -> scan working memory "
-            f"x{b['traced_peak_mb'] / a['traced_peak_mb']:.2f}"
-            f" (an N x N array would grow x16)"
+            f"  4x the frames -> scan memory besides its output x{wb / wa:.2f} ({wa:.0f} -> "
+            f"{wb:.0f} MB; an N x N array would grow x16). Repeated clips match themselves, so "
+            f"the minima (the output) grow ~x16."
         )
 
 

@@ -103,19 +103,30 @@ def compute_distances(
         )
     world = [c.world()[1] for c in clips]
     win = make_windows(world, k, weights, pad=2)
-    default = default_threshold(win, len(clips))
-    scale = clip_scales(win, len(clips))
-    # Per clip pair: CEILING_FACTOR x the larger of the default and the requested threshold.
+    minima, default, ceiling = scan(win, len(clips), threshold, progress)
+    # The feature arrays are only needed for the scan; keep the index arrays.
+    win.xz = win.xz[:0]
+    win.y = win.y[:0]
+    return Distances(win, minima, default, ceiling, weights)
+
+
+def scan(
+    win: Windows,
+    n_clips: int,
+    threshold: float | None = None,
+    progress: Callable[[Iterable[int]], Iterable[int]] | None = None,
+) -> tuple[Minima, np.ndarray, np.ndarray]:
+    """Minima of padded windows under per clip pair ceilings: (minima, default thresholds (C, C),
+    ceilings (C, C)); a ceiling is CEILING_FACTOR x the larger of the default and `threshold`."""
+    default = default_threshold(win, n_clips)
+    scale = clip_scales(win, n_clips)
     ceiling = CEILING_FACTOR * np.maximum(default, threshold or 0.0)
     per_clip = CEILING_FACTOR * np.maximum(THRESHOLD_FACTOR * scale, threshold or 0.0)
     per_window = np.where(win.clip >= 0, per_clip[np.maximum(win.clip, 0)], 0.0)
     minima = find_minima(
         win, float(ceiling.max(initial=0.0)), progress=progress, window_ceiling=per_window
     )
-    # The feature arrays are only needed for the scan; keep the index arrays.
-    win.xz = win.xz[:0]
-    win.y = win.y[:0]
-    return Distances(win, minima, default, ceiling, weights)
+    return minima, default, ceiling
 
 
 def choose_transitions(

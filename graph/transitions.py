@@ -62,8 +62,9 @@ def default_threshold(win: Windows, n_clips: int) -> np.ndarray:
 
 
 def block_rows(n: int) -> int:
-    """Rows per block: enough for an efficient GEMM, small enough for the cache-sized chunks."""
-    return 252 if n > 4096 else 124
+    """Rows per block: big enough for an efficient two-core GEMM (measured: 1020 x 4092 tiles
+    ran ~2x faster than 252 x 2044 ones), a working set of ~100 MB whatever N is."""
+    return 1020 if n > 4096 else 252
 
 
 def _min5(d: np.ndarray) -> np.ndarray:
@@ -84,7 +85,7 @@ def find_minima(
     ceiling: float,
     gap: int | None = None,
     block: int | None = None,
-    chunk: int = 2044,
+    chunk: int = 4092,
     small_size: int = 800,
     progress: Callable[[Iterable[int]], Iterable[int]] | None = None,
     window_ceiling: np.ndarray | None = None,
@@ -97,7 +98,7 @@ def find_minima(
     neighbourhood never mixes clips. Pairs within one clip less than `gap` windows apart
     (default k) are the trivial continuation and are dropped. D is symmetric, so only b >= a is
     scanned and the minima are mirrored. Work goes in (block + 4) x (chunk + 4) tiles that stay
-    in cache: two GEMMs, the fused distance, the separable 5x5 minimum; memory O(W x block).
+    in memory: two GEMMs, the fused distance, the separable 5x5 minimum; memory O(W x block).
     """
     n = win.n
     if n and (win.clip[:2] >= 0).any():
