@@ -76,26 +76,17 @@ def memory_child(frames: int, quick: bool) -> None:
     import resource
     import tracemalloc
 
-    from graph.transitions import default_threshold, find_minima
+    from graph.build import scan
 
     win, world, _, _ = load_windows(frames)
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    thr = default_threshold(win, len(world))
     tracemalloc.start()
     t = time.perf_counter()
     if quick:
-        from graph.distance import Windows
-
-        rows = win.n // 10
-        sub = Windows(win.xz, win.y, win.norm, win.clip, win.start, win.k, win.total_weight)
-        m = find_minima(
-            sub,
-            1.25 * float(thr.max()),
-            block=None,
-            progress=lambda s: list(s)[: max(1, rows // 252)],
-        )
+        # Only the first tenth of the row blocks: the working set is the same for every block.
+        m, _, _ = scan(win, len(world), progress=lambda s: list(s)[: max(1, len(s) // 10)])
     else:
-        m = find_minima(win, 1.25 * float(thr.max()))
+        m, _, _ = scan(win, len(world))
     dt = time.perf_counter() - t
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
