@@ -532,3 +532,85 @@ def plot_reward_over_time(
     chart.title = title or "reward per frame"
     plotter.add_chart(chart)
     return save_png(plotter, path)
+
+
+def plot_decisions(
+    graph,
+    run,
+    scene,
+    path: str | os.PathLike,
+    *,
+    first: int = 0,
+    last: int | None = None,
+    window: tuple[int, int] = (1600, 1000),
+) -> Path:
+    """The decisions at branch points between run frames `first` and `last`, seen from above:
+    the root path, and at every decision a line from the root to where each alternative would
+    take it in one second (the branch annotation), the chosen one bold, colored by goodness
+    rank (best: green, worst: red); crates and sight at the time of the first decision."""
+    import pyvista as pv
+
+    from graph.motion_graph import apply_delta
+
+    last = run.n_frames if last is None else last
+    sel = np.flatnonzero((run.decision_frame >= first) & (run.decision_frame < last))
+    t = first / run.fps
+    snap = scene.world.at(t)
+    xy = run.positions[first:last]
+    pts = [xy]
+    ends = []
+    for q in sel:
+        j = run.decision_frame[q]
+        edges = run.decision_edges[q]
+        valid = edges >= 0
+        pred = apply_delta(run.roots[j], graph.edge_offset_1s[edges[valid]])
+        ends.append((j, pred[:, :2], run.decision_f[q][valid], run.decision_choice[q]))
+        pts.append(pred[:, :2])
+    lo, hi = np.vstack(pts).min(axis=0) - 1.5, np.vstack(pts).max(axis=0) + 1.5
+    mid, half = (lo + hi) / 2, np.maximum((hi - lo) / 2, [6.0, 4.0])  # room for nearby crates
+    ext = (
+        float(mid[0] - half[0]),
+        float(mid[0] + half[0]),
+        float(mid[1] - half[1]),
+        float(mid[1] + half[1]),
+    )
+    plotter = new_plotter(window)
+    plotter.enable_lightkit()
+    plotter.remove_all_lights()
+    x0, x1, z0, z1 = ext
+    plotter.add_mesh(
+        _flat([np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])], 0.0), color=C_GROUND
+    )
+    _grid(plotter, ext)
+    items = []
+    for e in np.flatnonzero(snap.enemy_present):
+        fan = sight_fan(snap, int(e), ext)
+        mesh = pv.PolyData(_xyz(fan, 0.01), faces=_fan_faces(len(fan) - 1).ravel())
+        plotter.add_mesh(mesh, color=C_SIGHT, opacity=0.22)
+    if snap.enemy_present.any():
+        items.append((f"enemy sight (t = {t:.1f} s)", C_SIGHT))
+    if snap.n_crates:
+        plotter.add_mesh(_flat(list(box_corners(snap.crates)), 0.02), color=C_CRATE)
+        items.append((f"crates (t = {t:.1f} s)", C_CRATE))
+    if len(xy) > 1:
+        plotter.add_mesh(_polyline(xy, 0.05), color="#1f5fbf", line_width=4)
+        items.append(("root path", "#1f5fbf"))
+    for j, pred, f, k in ends:
+        order = np.argsort(np.argsort(-f))  # 0 = best
+        n = len(f)
+        for i in range(n):
+            u = order[i] / max(n - 1, 1)
+            col = (u, 0.65 * (1 - u) + 0.1, 0.1)
+            seg = np.array([[_xyz(run.roots[j, :2], 0.06), _xyz(pred[i], 0.06)]])
+            plotter.add_mesh(_segments(seg), color=col, line_width=5 if i == k else 1.5)
+    items += [("alternative, best f", (0.0, 0.75, 0.1)), ("alternative, worst f", (1.0, 0.1, 0.1))]
+    items.append(("bold: chosen", "black"))
+    _legend(plotter, items, width=0.2)
+    plotter.add_title(
+        f"{scene.name} - {run.controller}: {len(sel)} decisions, frames {first}-{last} "
+        "(lines: where each alternative leads in 1 s)",
+        font_size=11,
+        color="black",
+    )
+    _top_camera(plotter, ext, window, share=0.72)
+    return save_png(plotter, path)
