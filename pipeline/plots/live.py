@@ -133,6 +133,7 @@ class LiveView:
         self.draw_ms = 0.0
         self._scene = None
         self._restarts = -1
+        self._grab = None
         self.build()
 
     # --- building ----------------------------------------------------------------------------
@@ -148,20 +149,28 @@ class LiveView:
         self._restarts = s.restarts
         x0, x1, z0, z1 = self.extent = s.scene.extent()
         snap = s.world.at(s.t)
-        # The ground: an opaque image whose cells some present enemy sees are tinted (opaque,
-        # since translucent geometry costs extra render passes).
+        # The ground: one quad textured by an image whose pixels are the sight cells, tinted
+        # where some present enemy sees (opaque: translucent geometry costs extra passes; a
+        # texture: per-cell colours on a mesh cost a lookup per fragment in a software renderer).
         st = self.sight_step
         xs = np.arange(x0 + st / 2, x1, st)
         zs = np.arange(z0 + st / 2, z1, st)
-        gz, gx = np.meshgrid(zs, xs, indexing="ij")  # the image's cell order: x fastest
+        gz, gx = np.meshgrid(zs, xs, indexing="ij")  # the image's pixel order: x fastest
         self._cells = np.stack([gx, gz], axis=-1).reshape(-1, 2)
-        self.ground = pv.ImageData(
-            dimensions=(len(xs) + 1, 1, len(zs) + 1), spacing=(st, 1.0, st), origin=(x0, 0.0, z0)
-        )
-        self.ground.cell_data["rgb"] = np.tile(
+        self.ground = pv.ImageData(dimensions=(len(xs), len(zs), 1))
+        self.ground.point_data["rgb"] = np.tile(
             np.array(_GROUND_RGB, np.uint8), (len(self._cells), 1)
         )
-        p.add_mesh(self.ground, scalars="rgb", rgb=True, lighting=False, show_scalar_bar=False)
+        tex = pv.Texture(self.ground)
+        tex.interpolate = False
+        gx1, gz1 = x0 + st * len(xs), z0 + st * len(zs)
+        quad = pv.PolyData(
+            np.array([[x0, 0.0, z0], [gx1, 0.0, z0], [gx1, 0.0, gz1], [x0, 0.0, gz1]]),
+            faces=np.array([4, 0, 1, 2, 3]),
+        )
+        quad.active_texture_coordinates = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+        p.add_mesh(quad, texture=tex, lighting=False)
+        self._texture = tex
         _grid_lines(p, self.extent)
         legend = []
         self.has_sight = snap.n_enemies > 0
@@ -294,7 +303,7 @@ class LiveView:
             self.selected_mesh.points = np.vstack([ring, ring[:1]])
         if self.has_sight:
             seen = enemy_sees(snap, self._cells).any(axis=-1)
-            self.ground.cell_data["rgb"][:] = np.where(seen[:, None], _SIGHT_RGB, _GROUND_RGB)
+            self.ground.point_data["rgb"][:] = np.where(seen[:, None], _SIGHT_RGB, _GROUND_RGB)
             self.ground.Modified()
         for e, (disc, tick, a1, a2) in enumerate(self.enemy_actors):
             pos, h = snap.enemy_position[e], snap.enemy_heading[e]
@@ -342,7 +351,8 @@ class LiveView:
         self.counter.SetInput("\n".join(lines))
 
     def render(self) -> None:
-        self.plotter.render()
+        """Render now (pyvista's Plotter.render skips off-screen plotters never shown)."""
+        self.plotter.render_window.Render()
 
     def tick(self, render: bool = True) -> float:
         """One session step, update, and (off-screen) render; returns the frame's ms."""
@@ -356,9 +366,22 @@ class LiveView:
         return ms
 
     def image(self) -> np.ndarray:
-        """(H, W, 3) uint8 of the last render."""
-        img = self.plotter.screenshot(None, return_img=True)
-        return np.asarray(img)[..., :3]
+        """(H, W, 3) uint8 of the last render (read back without rendering again)."""
+        from vtkmodules.util.numpy_support import vtk_to_numpy
+        from vtkmodules.vtkRenderingCore import vtkWindowToImageFilter
+
+        if self._grab is None:
+            self._grab = vtkWindowToImageFilter()
+            self._grab.SetInput(self.plotter.render_window)
+            self._grab.SetInputBufferTypeToRGB()
+            self._grab.ReadFrontBufferOff()
+            self._grab.ShouldRerenderOff()
+        self._grab.Modified()
+        self._grab.Update()
+        out = self._grab.GetOutput()
+        w, h, _ = out.GetDimensions()
+        img = vtk_to_numpy(out.GetPointData().GetScalars()).reshape(h, w, -1)
+        return np.ascontiguousarray(img[::-1, :, :3])
 
     def close(self) -> None:
         self.plotter.close()
