@@ -114,7 +114,8 @@ def scaling(sim: SimGraph, settings: TrainSettings, states: int) -> None:
         with Client(cluster) as client:
             client.wait_for_workers(n)
             addr = cluster.scheduler_address
-            train(sim, replace(st, budget=replace(st.budget, states=n)), scheduler=addr)  # warm
+            # Warm up: every worker imports the code and receives the graph once.
+            train(sim, replace(st, budget=replace(st.budget, states=2 * n)), scheduler=addr)
             t = time.perf_counter()
             r = train(sim, st, scheduler=addr)
             times[n] = time.perf_counter() - t
@@ -154,7 +155,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("graph", nargs="?", help="graph.npz (default: build the Bandai Namco graph)")
     ap.add_argument("--loop-agents", type=int, default=40)
-    ap.add_argument("--scaling-states", type=int, default=12)
+    ap.add_argument("--scaling-states", type=int, default=30)
     ap.add_argument("--paper-states", type=int, default=60)
     ap.add_argument("--full", action="store_true", help="measure the whole paper budget")
     args = ap.parse_args()

@@ -19,6 +19,14 @@ so choosing edge e sets frame = edge_start[e] without moving. Per frame j (time 
 3. `advance()`: the reward of Eq. 1 at the current roots, then every root moves by its frame's
    delta and agents that finished an edge wait at its end node.
 
+Grouped rollouts (`grouped_run`, the default of `rollout` for one start and an AlphaChooser):
+agents that have made the same choices so far are at the same place with the same memory and
+waypoint, so the simulation holds one entry per group and does every world query (planner,
+sight, reward, prediction) once per group; only Eq. 2 and the choice are per agent, and a group
+splits when its agents choose differently. With common random numbers most of a sample state's
+3000 rollouts share a few hundred groups, which is where the training speed comes from. The
+result equals the agent-by-agent batch exactly (tested).
+
     sim = SimGraph.from_graph(load_graph("graph.npz"))
     out = rollout(sim, world, spec, AlphaChooser(alphas, temperature=0.05, rng=rng),
                   target=(10, 0), root=(0, 0, 0), node=start_node, n_agents=3000, n_frames=120)

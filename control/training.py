@@ -9,26 +9,42 @@ All rollouts of one sample state run in lock step as one batch (control.simulate
 
 Choices (why):
 - Alpha distribution (`AlphaPrior`). Eq. 2's argmax is invariant to a positive scale of alpha, so
-  we fix the units: alpha_n ~ U(-1, 0) per meter of waypoint distance (heading for the waypoint at
-  some strength, never away from it: moving away is expressed by the other terms), each bin weight
-  ~ U(-bins, bins) and the enemy-bit weight ~ U(-enemy, enemy), i.e. in "meters of detour" a bin or
-  being seen is worth. Defaults bins = 2, enemy = 6: the predicted positions of a branch point's
-  alternatives differ by 0.5-4 m, so these ranges let either term overrule the other. Alphas in
-  these units average meaningfully in the interpolator (Eq. 3).
-- Temperature T = 0.1 (units of f, i.e. about 0.1 m of predicted distance for alpha_n = -1): the
-  training policy is near-greedy but smooth, as the paper asks of the stochastic choice.
+  we fix the units: alpha_n = -1 per meter of waypoint distance, and every other weight is in
+  "meters of detour" that a predicted occupied bin or being seen is worth: bin weights
+  ~ U(-3, 1), enemy-bit weight ~ U(-8, 2). The predicted positions of a branch point's
+  alternatives differ by 0.1-3 m, so these ranges let either term overrule the distance. The
+  ranges are centred on penalising crates and sight (means -1 and -3) but allow the opposite
+  sign (hiding close to a crate can pay): in the interpolator (Eq. 3) a component that did not
+  matter for a sample state averages back to the prior mean instead of to zero, which matters
+  because most components are irrelevant in most sample states. Measured on held-out random
+  scenarios (Bandai graph, 100 x 600): symmetric U(-1, 1)-style priors learned alphas no better
+  than greedy path following (-392 vs -400 reward/frame); this prior -361.
+- Temperature T = 0.05 (units of f, i.e. 5 cm of predicted distance): near-greedy but smooth, as
+  the paper asks of the stochastic choice (control.value: softmax(f / T), as f / sum f is not a
+  distribution for negative f).
+- Common random numbers (`common_random`): the uniform deciding an agent's d-th stochastic
+  choice is shared by all rollouts of a sample state, so score differences between alphas are
+  caused by the alphas, not by luck; with independent draws the best of N rollouts is mostly the
+  luckiest one. Each rollout's choices are still softmax draws.
+- The best alpha is kept (the paper); `elite` > 1 keeps the mean of the best `elite` instead
+  (measured: no clear gain, so 1).
 - gamma = 0.98 per frame (half-life 1.1 s): the score is about what happens soon after s_0,
   which is what alpha(s_0) controls, while the 4-s horizon still shows the cost of a dead end.
 - Sample states: scenarios of control.scenario (crates near the way, enemies aimed at it, moving
-  things); the start is, in equal parts, the scenario's own start, a point 0.4-2.5 m from a crate
-  (bins occupied) or a point an enemy sees (enemy bit 1), so both kinds of state are covered; the
-  heading is uniform, the scenario time uniform in [0, t0_max] s so moving things are caught at
-  every phase; the start node is a uniform branch node (the paper's "skeletal configuration").
+  things); the start is, in equal parts, the scenario's own start, a point 0.35-2.5 m from a
+  crate (bins occupied) or a point an enemy sees (enemy bit 1), so both kinds of state are
+  covered; the heading is uniform, the scenario time uniform in [0, t0_max = 4] s so moving
+  things are caught at every phase; the start node is a uniform branch node (the paper's
+  "skeletal configuration").
 - Budgets (`BUDGETS`): paper = 25 scenarios x 30 configurations x 3000 alphas x 4 s; default =
-  40 x 5 x 400 (a controller in about a minute on two cores); small = 6 x 2 x 64 (tests).
-  `states` need not be a multiple of `configurations` (the last scenario gets fewer).
+  150 states (30 scenarios x 5) x 600 alphas (about 40 s on two cores); small = 12 x 64 (smoke
+  tests). `states` need not be a multiple of `configurations` (the last scenario gets fewer).
 - Determinism: sample state i of scenario s uses SeedSequence(seed, spawn_key=(s, ...)) only, so
   results do not depend on the number of workers or the order tasks finish in.
+- Dask: one task per sample state; the compact SimGraph is scattered to every worker once;
+  LocalCluster with one single-threaded worker process per core and BLAS pinned to one thread
+  (`BLAS_ENV`), or any scheduler by address. The checkpoint (atomic .npz) is rewritten after
+  every finished state, so Ctrl-C (or a kill) loses at most the states in flight.
 """
 
 from __future__ import annotations
