@@ -1,0 +1,68 @@
+"""`pipeline demo --quick`: the whole chain on the built-in synthetic clips into one folder whose
+index.md shows every table, picture, animation and BVH it links."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from control.scenes import list_scenes
+from mocap.bvh import read_bvh
+from pipeline.cli import main
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    assert main(["demo", "-o", str(out), "--quick"]) == 0
+    return out
+
+
+def test_index_links_every_file_and_every_link_resolves(demo):
+    text = (demo / "index.md").read_text()
+    links = re.findall(r"\]\(([^)]+)\)", text)
+    assert links, "index.md links nothing"
+    for link in links:
+        assert (demo / link).is_file(), link
+    for scene in list_scenes():
+        assert f"## {scene} (300 frames" in text
+        for suffix in ("-trajectories.png", "-poses.png", "-reward.png", "-full.gif", "-full.bvh"):
+            assert f"{scene}{suffix}" in links
+    for art in ("motions.npz", "graph.npz", "controller.npz"):
+        assert (demo / "artifacts" / art).is_file()
+
+
+def test_tables_hold_three_controllers_per_scene(demo):
+    table = pd.read_csv(demo / "evaluation.csv")
+    assert len(table) == 3 * len(list_scenes())
+    assert sorted(set(table.controller)) == ["full", "greedy path", "random walk"]
+    # Reward parts add up to the average reward per frame.
+    parts = table.reward_collision + table.reward_seen + table.reward_distance
+    np.testing.assert_allclose(parts, table.mean_reward, rtol=1e-9, atol=1e-9)
+    text = (demo / "index.md").read_text()
+    assert text.count("| controller | mean_reward |") == len(list_scenes())
+
+
+def test_pictures_animation_and_motion_are_real(demo):
+    import imageio.v3 as iio
+
+    for png in demo.glob("*.png"):
+        img = iio.imread(png)
+        assert img.shape[0] >= 400 and img.shape[1] >= 800, png.name
+        assert np.unique(img.reshape(-1, img.shape[-1])[::101], axis=0).shape[0] > 20, png.name
+    frames = iio.imread(demo / "hide-full.gif", index=None)
+    assert frames.shape[0] == 25  # 150 frames shown, every 6th
+    assert not np.array_equal(frames[0], frames[-1])  # the skeleton moves
+    clip = read_bvh(demo / "crate-push-full.bvh")
+    assert clip.n_frames == 300 and clip.fps == pytest.approx(30.0)
+    run = pd.read_csv(demo / "crate-push.csv")
+    assert run.frames.iloc[0] == 300
+
+
+def test_demo_bad_folder(tmp_path, capsys):
+    assert main(["demo", str(tmp_path / "nothing-here"), "-o", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nothing-here" in err[0]
