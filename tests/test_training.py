@@ -35,14 +35,17 @@ def _same(a: TrainResult, b: TrainResult) -> None:
 
 def test_alpha_prior_ranges_and_layout():
     rng = np.random.default_rng(0)
-    prior = AlphaPrior(distance=(-1.0, -0.5), bins=2.0, enemy=6.0)
+    prior = AlphaPrior(distance=(-1.0, -0.5), bins=(-3.0, 1.0), enemy=(-8.0, 2.0))
     full = prior.sample(rng, 5000, StateSpec())
     assert full.shape == (5000, 26)
-    assert np.abs(full[:, :24]).max() <= 2.0 and np.abs(full[:, :24]).max() > 1.9
-    assert np.abs(full[:, 24]).max() <= 6.0 and np.abs(full[:, 24]).max() > 5.5
-    assert full[:, 25].min() >= -1.0 and full[:, 25].max() <= -0.5
+    bins, enemy, dist = full[:, :24], full[:, 24], full[:, 25]
+    assert bins.min() >= -3.0 and bins.max() <= 1.0 and abs(bins.mean() + 1.0) < 0.02
+    assert enemy.min() >= -8.0 and enemy.max() <= 2.0 and abs(enemy.mean() + 3.0) < 0.15
+    assert dist.min() >= -1.0 and dist.max() <= -0.5
     assert prior.sample(rng, 3, StateSpec("no-obstacles")).shape == (3, 2)
     assert prior.sample(rng, 3, StateSpec("no-enemies")).shape == (3, 25)
+    # The default holds alpha_n at -1: goodness is in meters of waypoint distance.
+    np.testing.assert_array_equal(AlphaPrior().sample(rng, 10, StateSpec())[:, -1], -1.0)
 
 
 def test_sample_state_keeps_the_best_alpha(sim):
