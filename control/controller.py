@@ -130,8 +130,9 @@ class Controller:
 
     def check_graph(self, graph, where: str = "controller") -> None:
         """Raise ArtifactError unless `graph` (SimGraph, MotionGraph or checksum) is the one
-        this controller was trained on (baselines fit any graph)."""
-        if self.kind != "learned" or graph is None:
+        this controller was trained on (baselines, and controllers made by hand without a
+        checksum, fit any graph)."""
+        if self.kind != "learned" or graph is None or not self.graph_checksum:
             return
         if isinstance(graph, str):
             checksum = graph
