@@ -279,16 +279,18 @@ def test_each_push_changes_the_planned_path_within_one_second(trained):
         assert all(recs[k].replanned for k in range(j, j + 9))  # every frame of the slide
 
 
-@pytest.mark.xfail(
-    reason="controller behaviour: on this graph most branch points offer alternatives whose "
-    "1-s positions differ by centimetres, so the greedy Eq. 2 choice cannot steer off a pushed "
-    "crate in time, and the agent circles the target without coming within 0.5 m (see the "
-    "play report)",
-    strict=False,
-)
 def test_acceptance_three_pushes_no_collision_and_arrival(trained):
+    """Issue 7: the crate pushed onto the agent's current path three times (4.5 m ahead, a 0.3 s
+    shove each): the planned path changes within one second of each push, the agent never
+    touches a crate, and it reaches the target (within 0.5 m) in 40 s. This depends on the
+    controller: with these 18 clips and 60 x 200 samples it holds for training seed 0 (the
+    fixture's); seeds 1-4 gave 1 run that never arrived and 3 with collisions."""
     s = _session(trained, _pushes())
     recs = s.run(FRAMES)
+    for t in PUSH_TIMES:
+        j = int(round(t * s.fps))
+        change = max(path_distance(recs[j - 1].path, recs[k].path) for k in range(j, j + 31))
+        assert change > 0.5, f"push at {t} s: the plan moved only {change:.2f} m"
     hits = [r.t for r in recs if r.collide]
     assert not hits, f"{len(hits)} frames in collision, first at {hits[0]:.2f} s"
     assert s.reached_at is not None, (

@@ -41,8 +41,9 @@ ELEVATION = 55.0  # degrees above the ground of the camera's line of sight
 NUDGE = 0.25  # m per arrow key press
 TRAIL = 240  # frames of the agent's trail kept on screen
 HELP = (
-    "mouse: drag a crate to move it, click the ground to set the target;  Tab / arrows: select /"
-    " move a crate\nspace: pause   r: restart   1-3: scene   q: quit"
+    "mouse: drag a crate; click the ground: new target\n"
+    "Tab / arrows: select / move a crate (0.25 m)\n"
+    "space: pause   r: restart   1-3: scene   q: quit"
 )
 _GROUND_RGB = (244, 244, 240)
 _SIGHT_RGB = (246, 190, 188)  # COLORS["sight"] at 28% over the ground, as plot_scene shades it
@@ -120,7 +121,15 @@ def display_point(renderer, point) -> tuple[float, float]:
 class LiveView:
     """A LiveSession drawn in a pyvista Plotter (off-screen unless one is given)."""
 
-    def __init__(self, session, plotter=None, *, window=(1280, 800), sight_step: float = 0.25):
+    def __init__(
+        self,
+        session,
+        plotter=None,
+        *,
+        window=(1280, 800),
+        sight_step: float = 0.25,
+        show_help: bool = False,
+    ):
         self.session = session
         self.window = tuple(window)
         self.plotter = new_plotter(self.window) if plotter is None else plotter
@@ -128,6 +137,7 @@ class LiveView:
         # (llvmpipe) renderer: off, with cheap FXAA instead when asked for.
         self.plotter.render_window.SetMultiSamples(0)
         self.sight_step = float(sight_step)
+        self.show_help = bool(show_help)
         self.selected = 0
         self.frame_ms: list[float] = []
         self.draw_ms = 0.0
@@ -252,7 +262,10 @@ class LiveView:
         self.counter = p.add_text(
             "", position=(12, self.window[1] - 96), font_size=10, color="black", name="counter"
         )
-        p.add_text(HELP, position=(12, 8), font_size=8, color="#444444", name="help")
+        if self.show_help:  # the window's controls (not in recorded frames)
+            p.add_text(
+                HELP, position=(self.window[0] - 430, 6), font_size=8, color="#555555", name="help"
+            )
         leg = p.add_legend(
             labels=[list(item) for item in legend],
             bcolor="white",
@@ -651,7 +664,7 @@ def run_window(session, *, window=(1280, 800), record=None, max_frames: int | No
 
     plotter = pv.Plotter(window_size=list(window), off_screen=False, title="skulk play")
     plotter.set_background("white")
-    view = LiveView(session, plotter, window=window)
+    view = LiveView(session, plotter, window=window, show_help=True)
     inter = Interaction(view)
     rec = Recorder(None, record, session.fps) if record else None
     iren = plotter.iren.interactor
