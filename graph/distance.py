@@ -230,13 +230,18 @@ def fused_block(
     """Squared distances (b, c) from row and column operands: two GEMMs and two passes.
 
     [2x 2z] . [x' z'] = 2A and [-2z 2x] . [x' z'] = 2B; [-2y, n, 1] . [y', 1, n'] = n + n' - 2C;
-    D = n + n' - 2C - hypot(2A, 2B). Tiny negative values from rounding are left in (minima and
-    thresholds do not care; `rms` clips them).
+    D = n + n' - 2C - sqrt((2A)^2 + (2B)^2). Tiny negative values from rounding are left in
+    (minima and thresholds do not care; `rms` clips them).
     """
     b = row_y.shape[0]
     ab = row_ab @ col_xz.T
     d = row_y @ col_y.T
-    h = np.hypot(ab[:b], ab[b:])
+    # sqrt(2A^2 + 2B^2) in place: np.hypot is ~5x slower and allocates.
+    h, h2 = ab[:b], ab[b:]
+    np.multiply(h, h, out=h)
+    np.multiply(h2, h2, out=h2)
+    h += h2
+    np.sqrt(h, out=h)
     d -= h
     return d
 

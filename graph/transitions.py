@@ -68,14 +68,16 @@ def block_rows(n: int) -> int:
 
 
 def _min5(d: np.ndarray) -> np.ndarray:
-    """Separable 5x5 minimum filter: (R, C) -> (R - 4, C - 4), the min over each 5x5 patch."""
-    m = np.minimum(d[:, :-4], d[:, 1:-3])
-    np.minimum(m, d[:, 2:-2], out=m)
-    np.minimum(m, d[:, 3:-1], out=m)
+    """Separable 5x5 minimum filter: (R, C) -> (R - 4, C - 4), the min over each 5x5 patch.
+
+    Per axis min5(x)[i] = min(min2[i], min2[i + 2], x[i + 4]) with min2[i] = min(x[i], x[i + 1]):
+    three passes instead of four.
+    """
+    m2 = np.minimum(d[:, :-1], d[:, 1:])
+    m = np.minimum(m2[:, :-3], m2[:, 2:-1])
     np.minimum(m, d[:, 4:], out=m)
-    out = np.minimum(m[:-4], m[1:-3])
-    np.minimum(out, m[2:-2], out=out)
-    np.minimum(out, m[3:-1], out=out)
+    c2 = np.minimum(m[:-1], m[1:])
+    out = np.minimum(c2[:-3], c2[2:-1])
     np.minimum(out, m[4:], out=out)
     return out
 

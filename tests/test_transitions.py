@@ -59,6 +59,15 @@ def test_blocked_scan_finds_exactly_the_brute_force_minima(block, chunk):
     np.testing.assert_allclose(small, small.T)
 
 
+def test_separable_min_filter_matches_scipy():
+    from scipy.ndimage import minimum_filter
+
+    from graph.transitions import _min5
+
+    x = np.random.default_rng(9).random((37, 61)).astype(np.float32)
+    np.testing.assert_array_equal(_min5(x), minimum_filter(x, size=5)[2:-2, 2:-2])
+
+
 def test_scan_needs_padding():
     win = make_windows(_smooth_clips(1, [20]), 4, np.ones(5))
     with pytest.raises(ValueError):
