@@ -196,8 +196,9 @@ LOCOMOTION_EXCLUDE = ("*wave*",)
 
 @pytest.fixture(scope="module")
 def bandai(bandai_dir):
-    """A motion graph of the Bandai locomotion clips (walk, run, turns) and a full controller
-    trained on it with a test budget (one per session of this module)."""
+    """A motion graph of half the Bandai locomotion clips (walk, run, turns: gestures would trap
+    a one-second look-ahead) and a full controller trained on it with a test budget (40 sample
+    states x 200 alphas), run on every scene: one per session of this module."""
     from dataclasses import replace
 
     from control.training import BUDGETS, TrainSettings, train
@@ -206,9 +207,9 @@ def bandai(bandai_dir):
 
     clips, _ = load_folder(bandai_dir)
     clips = [c for c in clips if not any(fnmatch.fnmatch(c.name, p) for p in LOCOMOTION_EXCLUDE)]
-    g = build_graph(clips).graph
+    g = build_graph(clips[::2]).graph  # every other clip: all gaits, half the build time
     sim = SimGraph.from_graph(g)
-    budget = replace(BUDGETS["default"], states=60, alphas=200)
+    budget = replace(BUDGETS["default"], states=40, alphas=200)
     ctl = Controller.from_training(train(sim, TrainSettings(budget=budget), workers=0))
     runs = {s: evaluate(ctl, sim, load_scene(s), node=start_node(g)) for s in list_scenes()}
     return g, sim, ctl, runs

@@ -125,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     table.to_csv(out / "table1-runs.csv", index=False)
     summary.to_csv(out / "table1.csv", index=False)
-    note = _note(summary, args, budget, scenes)
+    note = _note(summary, args, budget, scenes) + _graph_note(graph, sim, args)
     (out / "table1.md").write_text(
         "# Table 1: average reward per frame\n\n" + table1_markdown(summary, note)
     )
@@ -144,6 +144,21 @@ def run(args: argparse.Namespace) -> int:
     print(markdown_table(summary))
     print(f"\nwrote {out}/table1.md, table1.csv, table1-runs.csv, figure4*.png", file=sys.stderr)
     return 0
+
+
+def _graph_note(graph, sim, args) -> str:
+    cmd = f"pipeline table1 {args.graph} -o {args.out_dir} --seeds {args.seeds}"
+    cmd += f" --budget {args.budget}"
+    for flag in ("states", "alphas"):
+        if getattr(args, flag) is not None:
+            cmd += f" --{flag} {getattr(args, flag)}"
+    if args.frames_scale != 1.0:
+        cmd += f" --frames-scale {args.frames_scale:g}"
+    return (
+        f"\n\nMotion graph `{args.graph.name}`: {graph.n_nodes} nodes, {graph.n_edges} edges, "
+        f"{len(graph.branch_nodes)} branch points, {graph.n_frames / graph.fps:.0f} s of motion "
+        f"from {len(graph.clip_names)} clips (checksum {sim.checksum[:12]}). Made by `{cmd}`."
+    )
 
 
 def _note(summary, args, budget, scenes) -> str:
