@@ -8,7 +8,8 @@ graph is given):
    loop running the same kind of rollouts one agent at a time (measured on a subset of alphas, the
    per-rollout cost is constant), and their ratio (goal >= 50x);
 2. the speed-up of 2 Dask workers over 1 on the same sample states (clusters started beforehand,
-   so startup is not counted; goal >= 1.6x);
+   so startup is not counted; goal >= 1.6x), beside the speed-up two plain numpy processes get
+   on the machine at that moment (its ceiling when other jobs share the cores);
 3. the time of the `paper` budget (750 states x 3000 alphas x 4 s) with one worker per core:
    measured in full with --full, else extrapolated from the first N states (default 60), which
    the output says (goal < 10 min).
@@ -104,6 +105,30 @@ def throughput(sim: SimGraph, settings: TrainSettings, loop_agents: int) -> None
     )
 
 
+def _busy(_: int) -> float:
+    a = np.random.default_rng(0).random((300, 300))
+    for _ in range(150):
+        a = np.tanh(a @ a.T / 300.0)
+    return float(a[0, 0])
+
+
+def machine_ceiling() -> float:
+    """The speed-up 2 processes get over 1 on a plain numpy loop right now (other load on a
+    shared machine lowers it; Dask cannot beat it)."""
+    import multiprocessing as mp
+
+    t = time.perf_counter()
+    for i in range(4):
+        _busy(i)
+    one = time.perf_counter() - t
+    with mp.get_context("spawn").Pool(2) as pool:
+        pool.map(_busy, range(2))  # start-up
+        t = time.perf_counter()
+        pool.map(_busy, range(4))
+        two = time.perf_counter() - t
+    return one / two
+
+
 def scaling(sim: SimGraph, settings: TrainSettings, states: int) -> None:
     from dask.distributed import Client
 
@@ -155,7 +180,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("graph", nargs="?", help="graph.npz (default: build the Bandai Namco graph)")
     ap.add_argument("--loop-agents", type=int, default=40)
-    ap.add_argument("--scaling-states", type=int, default=30)
+    ap.add_argument("--scaling-states", type=int, default=60)
     ap.add_argument("--paper-states", type=int, default=60)
     ap.add_argument("--full", action="store_true", help="measure the whole paper budget")
     args = ap.parse_args()
