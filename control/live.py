@@ -522,14 +522,22 @@ class LiveSession:
     def _paused_record(self, due) -> FrameRecord:
         s = self.simulation
         last = self.last
+        path = self.current_path() if last is None else last.path
+        replanned = False
+        if self._replan_now and s.j > 0:
+            # The user moved a crate or the target while paused: show the new plan at once.
+            s.waypoints = s.navigator.reset(s.t, s.root[:, :2], self.world.at(s.t))
+            path, replanned = self.current_path(), True
+            self._replan_now = False
         return FrameRecord(
             clock=self.clock,
             t=s.t,
             root=s.root[0].copy() if last is None else last.root,
             frame=-1 if last is None else last.frame,
             waypoint=s.waypoints[0].copy() if len(s.waypoints) else self.target.copy(),
-            path=self.current_path() if last is None else last.path,
+            path=path,
             target=self.target.copy(),
+            replanned=replanned,
             paused=True,
             events=due,
         )
