@@ -385,19 +385,33 @@ BLAS_ENV = {
 
 
 def local_cluster(workers: int | None = None):
-    """A dask LocalCluster: one single-threaded worker process per core, BLAS pinned to 1 thread."""
+    """A dask LocalCluster: one single-threaded worker process per core, BLAS pinned to 1 thread.
+
+    The worker processes are started with SIGINT ignored (a disposition they inherit), so a
+    Ctrl-C at a terminal, which reaches the whole process group, interrupts only this process,
+    which then shuts the cluster down; the workers do not die printing tracebacks.
+    """
+    import signal
+    import threading
+
     from dask.distributed import LocalCluster
 
     n = workers or os.cpu_count() or 1
-    return LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=":0",
-        worker_dashboard_address=None,
-        env=dict(BLAS_ENV),
-        silence_logs=50,
-    )
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        return LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",
+            worker_dashboard_address=None,
+            env=dict(BLAS_ENV),
+            silence_logs=50,
+        )
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
 
 
 def train(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -138,30 +139,31 @@ def test_pipeline_train_bad_inputs_exit_2_with_one_line(toy, tmp_path):
 
 
 def test_ctrl_c_leaves_a_checkpoint_that_resumes_to_the_same_controller(toy, tmp_path):
-    args = ["train", toy[2], "--budget", "small", "--states", 40, "--alphas", 48, "--workers", 0]
+    from control.training import TrainResult
+
+    args = ["train", toy[2], "--budget", "small", "--states", 40, "--alphas", 48]
     ck = tmp_path / "c.ckpt.npz"
+    # Ctrl-C at a terminal: SIGINT to the whole process group, Dask workers included.
     proc = subprocess.Popen(
-        [*PIPELINE, *map(str, args), "-o", tmp_path / "c.npz"],
+        [*PIPELINE, *map(str, args), "--workers", "2", "-o", tmp_path / "c.npz"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        start_new_session=True,
     )
-    deadline = time.time() + 60
+    deadline = time.time() + 90
     while not ck.exists() and time.time() < deadline:
         time.sleep(0.05)
-    time.sleep(0.3)
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.rstrip().endswith("pipeline train: interrupted")
     assert not (tmp_path / "c.npz").exists()
-    settings = TrainSettings(budget=Budget(40, 2, 48))
-    from control.training import TrainResult
-
-    part = TrainResult.load_checkpoint(ck, settings, toy[1].checksum)
+    part = TrainResult.load_checkpoint(ck, TrainSettings(budget=Budget(40, 2, 48)), toy[1].checksum)
     assert 0 < part.done.sum() < 40
-    p = _cli(*args, "-o", tmp_path / "c.npz", "--resume")
+    p = _cli(*args, "--workers", 0, "-o", tmp_path / "c.npz", "--resume")
     assert p.returncode == 0, p.stderr
-    p2 = _cli(*args, "-o", tmp_path / "d.npz")
+    p2 = _cli(*args, "--workers", 0, "-o", tmp_path / "d.npz")
     assert p2.returncode == 0, p2.stderr
     a, b = Controller.load(tmp_path / "c.npz"), Controller.load(tmp_path / "d.npz")
     np.testing.assert_array_equal(a.alphas, b.alphas)
