@@ -334,9 +334,12 @@ class Simulation:
         dist = np.hypot(gap[..., 0], gap[..., 1])
         # Agents of a batch often stand at the same place (a training batch starts as one):
         # predict each distinct (root, node, memory) once, and only its real alternatives.
-        key = np.column_stack([self.root[idx], nodes, self.memory[idx]])
-        uniq, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
-        inv = inv.reshape(-1)
+        if len(idx) > 8:
+            key = np.column_stack([self.root[idx], nodes, self.memory[idx]])
+            _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+            inv = inv.reshape(-1)
+        else:  # a handful of agents (run time): not worth the sort
+            first = inv = np.arange(len(idx))
         u_valid = valid[first]
         rows, cols = np.nonzero(u_valid)
         p = pred[first[rows], cols]  # (n, 3) distinct real alternatives
