@@ -8,7 +8,7 @@
    prediction of every alternative one second ahead (root from the branch annotation, crates and
    the last seen enemy extrapolated, the predicted state), alpha(s_t) from the Eq. 3-4
    interpolator, Eq. 2 for every alternative and the argmax. Reference: the goal of 200 us.
-2. Crowd: the median wall time of one frame of a batched evaluation (control.evaluation.batch:
+2. Crowd: the mean time of one frame of a batched evaluation (control.evaluation.batch:
    A agents of one controller in the scene "patrol", with world sampling, the shared planner,
    decisions and Eq. 1 reward) for several A; an A keeps real time at 30 fps when a frame takes
    under 1/30 s. Reference: the goal of 1000 agents.
@@ -17,7 +17,8 @@ Data: the Bandai Namco locomotion clips in ../shared/mocap/ (walk, run and turns
 no --graph is given: decision cost depends on the alternatives per branch point, not the graph's
 size). The controller: --controller, else one with 200 random sample states (the default training
 budget's count; interpolation cost depends on the number of samples and state size only).
-Times are wall-clock medians on this (shared) machine: the load of other jobs slows them.
+Times are medians of this process's CPU time (time.process_time: on a machine shared with other
+jobs, wall time measures their load too); the wall-clock medians are printed beside them.
 """
 
 from __future__ import annotations
@@ -66,8 +67,8 @@ def _controller(path: str | None, sim):
 
 
 def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float, int]:
-    """Median and 90th percentile (us) of one decision for one agent, over branch points met on
-    a greedy run in `scene` (each decision timed `repeats` / points times); decisions timed."""
+    """Median CPU and wall microseconds of one decision for one agent, over the branch points met
+    on a greedy run in `scene` (each timed `repeats` / points times); number of timings."""
     from control.evaluation import decide, evaluate, start_node
     from control.simulate import Simulation
 
@@ -81,15 +82,16 @@ def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float
         if len(idx) == 0:
             continue
         for _ in range(per):
-            t = time.perf_counter()
+            t, w = time.process_time(), time.perf_counter()
             decide(ctl, s, idx)
-            times.append(time.perf_counter() - t)
+            times.append((time.process_time() - t, time.perf_counter() - w))
     us = np.array(times) * 1e6
-    return float(np.median(us)), float(np.percentile(us, 90)), len(us)
+    return float(np.median(us[:, 0])), float(np.median(us[:, 1])), len(us)
 
 
 def crowd_frame_time(ctl, sim, scene, agents: int, frames: int) -> float:
-    """Median wall seconds of one frame for `agents` agents in lock step (after 5 warm-up)."""
+    """Mean CPU and wall seconds of one frame for `agents` agents in lock step (after 5 warm-up
+    frames)."""
     from control.evaluation import batch
 
     b = batch(ctl, sim, scene, agents, spread=2.0, seed=0)
@@ -97,10 +99,12 @@ def crowd_frame_time(ctl, sim, scene, agents: int, frames: int) -> float:
         b.step()
     times = []
     for _ in range(frames):
-        t = time.perf_counter()
+        t, w = time.process_time(), time.perf_counter()
         b.step()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times))
+        times.append((time.process_time() - t, time.perf_counter() - w))
+    # The mean, not the median: replanning (twice a second) and decision frames count in full.
+    cpu, wall = np.mean(np.array(times), axis=0)
+    return float(cpu), float(wall)
 
 
 def main() -> None:
@@ -108,7 +112,7 @@ def main() -> None:
     ap.add_argument("--graph", help="graph.npz (default: built from 20 Bandai locomotion clips)")
     ap.add_argument("--controller", help="controller.npz (default: 200 random sample states)")
     ap.add_argument("--agents", default="100,300,1000,2000", help="crowd sizes to time")
-    ap.add_argument("--frames", type=int, default=60, help="frames timed per crowd size")
+    ap.add_argument("--frames", type=int, default=90, help="frames timed per crowd size (3 s)")
     ap.add_argument("--scene", default="patrol", help="scene of the crowd (default patrol)")
     args = ap.parse_args()
 
@@ -123,24 +127,24 @@ def main() -> None:
         f"{sim.max_alternatives} alternatives; controller: {len(ctl.states)} samples, "
         f"state size {ctl.spec.dim}"
     )
-    med, p90, n = decision_cost(ctl, sim, load_scene("hide"), g)
+    med, wall, n = decision_cost(ctl, sim, load_scene("hide"), g)
     print(
         f"one decision, one agent (state + prediction + interpolation + choice): median "
-        f"{med:.0f} us, p90 {p90:.0f} us over {n} timings; goal {DECISION_GOAL_US:.0f} us -> "
-        f"{DECISION_GOAL_US / med:.2f}x the goal's budget "
+        f"{med:.0f} us CPU ({wall:.0f} us wall) over {n} timings; goal {DECISION_GOAL_US:.0f} us "
+        f"-> {DECISION_GOAL_US / med:.2f}x the goal's budget "
         f"({'meets' if med < DECISION_GOAL_US else 'misses'} it)"
     )
     scene = load_scene(args.scene)
     budget = 1.0 / scene.fps
     best = 0
     for a in (int(x) for x in args.agents.split(",")):
-        ft = crowd_frame_time(ctl, sim, scene, a, args.frames)
-        ok = ft < budget
-        best = max(best, a) if ok else best
+        ft, wall = crowd_frame_time(ctl, sim, scene, a, args.frames)
+        if ft < budget:
+            best = max(best, a)
         print(
-            f"crowd of {a:5d} agents in {args.scene}: {ft * 1e3:7.2f} ms per frame, "
-            f"{ft * 1e6 / a:6.1f} us per agent-frame, {budget / ft:5.2f}x real time at "
-            f"{scene.fps:.0f} fps"
+            f"crowd of {a:5d} agents in {args.scene}: {ft * 1e3:7.2f} ms CPU per frame "
+            f"({wall * 1e3:.2f} ms wall), {ft * 1e6 / a:6.1f} us per agent-frame, "
+            f"{budget / ft:5.2f}x real time at {scene.fps:.0f} fps"
         )
     print(
         f"largest crowd timed that keeps real time: {best} agents; goal {AGENTS_GOAL} -> "

@@ -250,3 +250,46 @@ def test_bandai_runs_are_well_formed(bandai):
         turns = np.abs(wrap_angle(np.diff(run.headings)))
         assert turns.max() < 0.5
         assert len(run.decision_frame) > run.n_frames / 40  # branch points keep coming
+
+
+def test_pipeline_evaluate_writes_tables_motion_and_pictures(toy, tmp_path, capsys):
+    import pandas as pd
+
+    from graph.io import save_graph
+    from mocap.bvh import read_bvh
+    from pipeline.cli import main
+
+    g, sim = toy
+    gp = save_graph(tmp_path / "toy.npz", g)
+    ctl = _learned(sim)
+    cp = ctl.save(tmp_path / "mine.npz")
+    out = tmp_path / "eval"
+    argv = ["evaluate", str(cp), "greedy-path", "random", "--graph", str(gp), "--scene", "hide"]
+    assert main([*argv, "--frames", "120", "--out-dir", str(out), "--bvh", "--plot"]) == 0
+    table = pd.read_csv(out / "evaluation.csv")
+    assert list(table.controller) == ["full", "greedy path", "random walk"]
+    want = evaluate(ctl, sim, load_scene("hide"), 120, node=start_node(g)).metrics()
+    assert table.mean_reward.iloc[0] == pytest.approx(want["mean_reward"])
+    assert "| full |" in (out / "evaluation.md").read_text()
+    assert "| controller | mean_reward |" in capsys.readouterr().out
+    assert read_bvh(out / "hide-full.bvh").n_frames == 120
+    for name in ("trajectories.png", "hide-full-strip.png", "hide-greedy-path-strip.png"):
+        assert (out / name).stat().st_size > 10_000
+
+
+def test_pipeline_evaluate_bad_input(toy, tmp_path, capsys):
+    from graph.io import save_graph
+    from pipeline.cli import main
+
+    g, sim = toy
+    gp = save_graph(tmp_path / "toy.npz", g)
+    assert main(["evaluate", str(tmp_path / "nope.npz"), "--graph", str(gp)]) == 2
+    assert "nope.npz" in capsys.readouterr().err
+    other = _learned(sim)
+    other.graph_checksum = "f" * 64
+    cp = other.save(tmp_path / "other.npz")
+    assert main(["evaluate", str(cp), "--graph", str(gp)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "different motion graph" in err[0]
+    assert main(["evaluate", "greedy-path", "--graph", str(gp), "--scene", "nowhere"]) == 2
+    assert "nowhere" in capsys.readouterr().err
