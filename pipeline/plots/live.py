@@ -47,6 +47,12 @@ HELP = (
 )
 _GROUND_RGB = (244, 244, 240)
 _SIGHT_RGB = (246, 190, 188)  # COLORS["sight"] at 28% over the ground, as plot_scene shades it
+
+
+def _hex(rgb) -> str:
+    return "#" + "".join(f"{int(v):02x}" for v in rgb)
+
+
 EXTRA_COLORS = {
     "trail": "#4c8fe0",
     "skeleton": "#123a8c",
@@ -159,31 +165,38 @@ class LiveView:
         self._restarts = s.restarts
         x0, x1, z0, z1 = self.extent = s.scene.extent()
         snap = s.world.at(s.t)
-        # The ground: one quad textured by an image whose pixels are the sight cells, tinted
-        # where some present enemy sees (opaque: translucent geometry costs extra passes; a
-        # texture: per-cell colours on a mesh cost a lookup per fragment in a software renderer).
-        st = self.sight_step
-        xs = np.arange(x0 + st / 2, x1, st)
-        zs = np.arange(z0 + st / 2, z1, st)
-        gz, gx = np.meshgrid(zs, xs, indexing="ij")  # the image's pixel order: x fastest
-        self._cells = np.stack([gx, gz], axis=-1).reshape(-1, 2)
-        self.ground = pv.ImageData(dimensions=(len(xs), len(zs), 1))
-        self.ground.point_data["rgb"] = np.tile(
-            np.array(_GROUND_RGB, np.uint8), (len(self._cells), 1)
-        )
-        tex = pv.Texture(self.ground)
-        tex.interpolate = False
-        gx1, gz1 = x0 + st * len(xs), z0 + st * len(zs)
-        quad = pv.PolyData(
-            np.array([[x0, 0.0, z0], [gx1, 0.0, z0], [gx1, 0.0, gz1], [x0, 0.0, gz1]]),
-            faces=np.array([4, 0, 1, 2, 3]),
-        )
-        quad.active_texture_coordinates = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-        p.add_mesh(quad, texture=tex, lighting=False)
-        self._texture = tex
+        # The ground. With enemies: one quad textured by an image whose pixels are the sight
+        # cells, tinted where some present enemy sees (opaque: translucent geometry costs extra
+        # passes; a texture: per-cell colours on a mesh cost a lookup per fragment in a software
+        # renderer). Without: the background is the ground (filling a quad costs ~4 ms a frame
+        # at 1280x800 on a software renderer), its edge a line.
+        self.has_sight = snap.n_enemies > 0
+        p.set_background(_hex(_GROUND_RGB) if not self.has_sight else "white")
+        if self.has_sight:
+            st = self.sight_step
+            xs = np.arange(x0 + st / 2, x1, st)
+            zs = np.arange(z0 + st / 2, z1, st)
+            gz, gx = np.meshgrid(zs, xs, indexing="ij")  # the image's pixel order: x fastest
+            self._cells = np.stack([gx, gz], axis=-1).reshape(-1, 2)
+            self.ground = pv.ImageData(dimensions=(len(xs), len(zs), 1))
+            self.ground.point_data["rgb"] = np.tile(
+                np.array(_GROUND_RGB, np.uint8), (len(self._cells), 1)
+            )
+            tex = pv.Texture(self.ground)
+            tex.interpolate = False
+            gx1, gz1 = x0 + st * len(xs), z0 + st * len(zs)
+            quad = pv.PolyData(
+                np.array([[x0, 0.0, z0], [gx1, 0.0, z0], [gx1, 0.0, gz1], [x0, 0.0, gz1]]),
+                faces=np.array([4, 0, 1, 2, 3]),
+            )
+            quad.active_texture_coordinates = np.array(
+                [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+            )
+            p.add_mesh(quad, texture=tex, lighting=False)
+        edge = np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])
+        p.add_mesh(_polyline(edge, 0.003, closed=True), color="#a0a0a0", line_width=2)
         _grid_lines(p, self.extent)
         legend = []
-        self.has_sight = snap.n_enemies > 0
         if self.has_sight:
             legend.append(("enemy's sight", COLORS["sight"]))
         # Crates.
@@ -571,7 +584,7 @@ class Recorder:
             try:
                 if self.frames_dir is not None and png:
                     path = self.frames_dir / f"frame_{n:05d}.png"
-                    iio.imwrite(path, img)
+                    iio.imwrite(path, img, compress_level=1)  # speed over size
                     self.written.append(path)
                 if self.record is not None:
                     if self._movie is None:
