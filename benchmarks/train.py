@@ -146,9 +146,12 @@ def scaling(sim: SimGraph, settings: TrainSettings, states: int) -> None:
             times[n] = time.perf_counter() - t
         cluster.close()
         assert r.complete
+    ceiling = machine_ceiling()
     print(
         f"dask: {states} states x {st.budget.alphas} alphas: 1 worker {times[1]:.1f} s, "
-        f"2 workers {times[2]:.1f} s; speed-up {times[1] / times[2]:.2f}x (goal >= 1.6x)"
+        f"2 workers {times[2]:.1f} s; speed-up {times[1] / times[2]:.2f}x (goal >= 1.6x); "
+        f"2 plain numpy processes get {ceiling:.2f}x on this machine right now "
+        f"(load average {os.getloadavg()[0]:.1f})"
     )
 
 
