@@ -478,8 +478,30 @@ class LiveSession:
         self.paused = not self.paused
 
     def schedule(self, events) -> None:
-        """Queue timed events (session clock) to be applied as the clock reaches them."""
+        """Queue timed events (session clock) to be applied as the clock reaches them; checks
+        first that every scene they switch to exists and every crate they name is there."""
+        events = sorted(events, key=lambda e: e.t)
+        self.check(events)
         self.queue = sorted([*self.queue, *events], key=lambda e: e.t)
+
+    def check(self, events) -> None:
+        """ConfigError naming the event if a crate or scene it refers to does not exist."""
+        scene = self.scene
+        for i, e in enumerate(events):
+            where = f"event {i} ({e.action} at {e.t:g} s)"
+            if e.action == "scene":
+                try:
+                    scene = load_scene(e.scene)
+                except ConfigError as exc:
+                    raise ConfigError(f"{where}: {exc}") from None
+            elif e.action in ("move", "block"):
+                names = [c.name for c in scene.world.crates]
+                ok = e.crate in names if isinstance(e.crate, str) else 0 <= e.crate < len(names)
+                if not ok:
+                    raise ConfigError(
+                        f"{where}: scene {scene.name} has no crate {e.crate!r} "
+                        f"(crates: {', '.join(repr(n) for n in names) or 'none'})"
+                    )
 
     def apply(self, event: Event) -> None:
         """Apply one user action now."""
@@ -504,17 +526,15 @@ class LiveSession:
 
     # --- the loop ----------------------------------------------------------------------------
     def step(self) -> FrameRecord:
-        """Apply due events, then play one frame (unless paused); returns its record."""
+        """Apply due events, then play one frame (unless paused); returns its record (clock and
+        t are those at the start of the frame, when the events were applied)."""
         due = []
         while self.queue and self.queue[0].t <= self.clock + 1e-9:
             ev = self.queue.pop(0)
             self.apply(ev)
             due.append(ev)
+        rec = self._paused_record(due) if self.paused else self._play(due)
         self.clock_frames += 1
-        if self.paused:
-            rec = self._paused_record(due)
-        else:
-            rec = self._play(due)
         self.last = rec
         self.records.append(rec)
         return rec

@@ -240,17 +240,33 @@ def test_pause_resume_restart_and_scene_switch_by_script(trained):
         by_clock[round(rec.clock * fps)] = rec
     paused = [r for r in s.records if r.paused]
     assert len(paused) == round(fps)  # one second of frames
-    assert by_clock[round(2.5 * fps)].t == pytest.approx(1.5 - 1 / fps)  # world time stopped 1 s
-    after_target = by_clock[round(3.0 * fps) + 1]
+    assert paused[0].clock == 1.0 and paused[0].t == 1.0
+    assert by_clock[round(2.5 * fps)].t == pytest.approx(1.5)  # world time stopped for 1 s
+    after_target = by_clock[round(3.0 * fps)]  # applied before this frame planned
     np.testing.assert_allclose(after_target.path[-1], [-8.0, 1.0])
-    restarted = by_clock[round(3.5 * fps) + 1]
+    restarted = by_clock[round(3.5 * fps)]
     assert restarted.t == 0.0
     np.testing.assert_allclose(restarted.root[:2], load_scene("crate-push").start)
     np.testing.assert_allclose(restarted.target, load_scene("crate-push").target)
     assert s.scene.name == "hide" and len(s.world.crates) == 4
     assert s.t == pytest.approx(1.0)  # the scene switched 1 s of frames ago
+    assert by_clock[round(4.0 * fps)].t == 0.0
     assert [e.action for _, _, e in s.fired] == [e.action for e in events]
     assert "hide" in list_scenes()
+
+
+def test_scheduled_events_are_checked_against_their_scenes(trained):
+    s = _session(trained)
+    with pytest.raises(
+        ConfigError, match=r"event 0 \(move at 1 s\): scene crate-push has no crate 'lid'"
+    ):
+        s.schedule([Event(1.0, "move", crate="lid", to=(0.0, 0.0))])
+    with pytest.raises(ConfigError, match="event 1 .*has no crate 7"):
+        s.schedule([Event(1.0, "scene", scene="hide"), Event(2.0, "block", crate=7)])
+    with pytest.raises(ConfigError, match="event 0 .*no scene named 'moon'"):
+        s.schedule([Event(1.0, "scene", scene="moon")])
+    s.schedule([Event(1.0, "scene", scene="hide"), Event(2.0, "block", crate="corner")])
+    assert len(s.queue) == 2
 
 
 def test_arrival_is_the_first_frame_within_the_radius(trained):

@@ -210,6 +210,18 @@ def test_pipeline_play_bad_input_is_one_line_exit_2(trained, tmp_path, capsys, e
     assert len(err) == 1 and problem in err[0] and err[0].startswith("pipeline play: error:")
 
 
+def test_pipeline_play_checks_the_script_before_playing(trained, tmp_path, capsys):
+    _, _, _, gpath, cpath = trained
+    script = tmp_path / "events.json"
+    script.write_text('[{"t": 1, "action": "block", "crate": "lid"}]')
+    out = tmp_path / "frames"
+    args = ["play", str(cpath), "--graph", str(gpath), "--offscreen", "--script", str(script)]
+    assert main(args + ["--frames-dir", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "has no crate 'lid'" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()  # nothing written
+
+
 def test_pipeline_play_refuses_a_controller_for_another_graph(trained, tmp_path, capsys):
     from control.simulate import toy_graph
 
