@@ -134,16 +134,17 @@ def find_minima(
             if rr.size and wc2 is not None:
                 ok = core[rr, cc] < np.maximum(wc2[rr + r0], wc2[cc + c0])
                 rr, cc = rr[ok], cc[ok]
-            if rr.size:
-                src_parts.append(rr + r0)
-                dst_parts.append(cc + c0)
-                val_parts.append(core[rr, cc])
-    src = np.concatenate(src_parts) if src_parts else np.zeros(0, np.int64)
-    dst = np.concatenate(dst_parts) if dst_parts else np.zeros(0, np.int64)
+            a, b = rr + r0, cc + c0
+            # Upper triangle only (mirrored below), never the trivial continuation.
+            ok = (b >= a) & ~((win.clip[a] == win.clip[b]) & (np.abs(a - b) < gap))
+            if ok.any():
+                src_parts.append(a[ok].astype(np.int32))
+                dst_parts.append(b[ok].astype(np.int32))
+                val_parts.append(core[rr[ok], cc[ok]])
+    src = np.concatenate(src_parts) if src_parts else np.zeros(0, np.int32)
+    dst = np.concatenate(dst_parts) if dst_parts else np.zeros(0, np.int32)
     val = rms(np.concatenate(val_parts), win) if val_parts else np.zeros(0)
-    keep = dst >= src
-    keep &= ~((win.clip[src] == win.clip[dst]) & (np.abs(src - dst) < gap))
-    src, dst, val = src[keep], dst[keep], val[keep]
+    del src_parts, dst_parts, val_parts
     # Mirror: a minimum at (a, b) is one at (b, a) since D is symmetric.
     off = src != dst
     src, dst = np.concatenate([src, dst[off]]), np.concatenate([dst, src[off]])
@@ -154,7 +155,13 @@ def find_minima(
     pad = win.clip[np.arange(n_small) * step] < 0
     small[pad] = np.nan
     small[:, pad] = np.nan
-    return Minima(src[order], dst[order], val[order], small, step)
+    return Minima(
+        src[order].astype(np.int64),
+        dst[order].astype(np.int64),
+        val[order].astype(float),
+        small,
+        step,
+    )
 
 
 def select_transitions(
