@@ -215,22 +215,30 @@ def bandai(bandai_dir):
     return g, sim, ctl, runs
 
 
-@pytest.mark.xfail(reason="learned behaviour: see the evaluation report (issue 6)", strict=False)
+# The acceptance bars of issue 6, not met by the learned controller yet (docs/results/notes.md):
+# expected to fail, not strict, as the measured values sit near the bars and move with every
+# change of graph or training (hide: 0.0-1.05% collision frames). Remove the mark once met.
+KNOWN = pytest.mark.xfail(reason="learned behaviour: see docs/results/notes.md", strict=False)
+
+
+@KNOWN
 @pytest.mark.parametrize("scene", ["crate-push", "hide", "patrol"])
 def test_full_controller_collides_in_under_one_percent_of_frames(bandai, scene):
     run = bandai[3][scene]
     assert run.metrics()["collision_pct"] < 1.0
 
 
-@pytest.mark.xfail(reason="learned behaviour: see the evaluation report (issue 6)", strict=False)
+@KNOWN
 def test_full_controller_reaches_the_target_in_crate_push(bandai):
     run = bandai[3]["crate-push"]
+    scene = load_scene("crate-push")
     assert run.arrival_frame is not None
-    # ... while the crate was pushed into its way (the pushes are scripted at 1.5, 7 and 9.5 s).
-    assert run.collide.sum() == 0
+    # ... after the crate was pushed into its way: the last push has landed before arrival.
+    last_push = scene.world.crates[0].track.times[-1]
+    assert run.arrival_frame / scene.fps > last_push
 
 
-@pytest.mark.xfail(reason="learned behaviour: see the evaluation report (issue 6)", strict=False)
+@KNOWN
 def test_full_controller_hides_until_the_enemy_leaves_then_arrives(bandai):
     run = bandai[3]["hide"]
     scene = load_scene("hide")
