@@ -204,9 +204,17 @@ def run(args: argparse.Namespace) -> int:
         _use_x_window()
         from pipeline.plots.live import run_window
 
-        view = run_window(session, window=args.window, record=movie, max_frames=args.frames)
+        view = run_window(
+            session,
+            window=args.window,
+            record=movie,
+            frames_dir=args.frames_dir,
+            every=args.every,
+            max_frames=args.frames,
+        )
         frame_ms = np.array(view.frame_ms)
-        out = {"frames": [], "movie": movie if movie is not None and movie.exists() else None}
+        frames = sorted(args.frames_dir.glob("frame_*.png")) if args.frames_dir else []
+        out = {"frames": frames, "movie": movie if movie is not None and movie.exists() else None}
     _report(session, frame_ms, out)
     return 0
 

@@ -667,7 +667,15 @@ def run_offscreen(
     }
 
 
-def run_window(session, *, window=(1280, 800), record=None, max_frames: int | None = None):
+def run_window(
+    session,
+    *,
+    window=(1280, 800),
+    record=None,
+    frames_dir=None,
+    every: int = 1,
+    max_frames: int | None = None,
+):
     """The interactive window (blocks until it is closed or max_frames frames have played).
 
     A repeating timer of 1000 / fps ms steps the session; mouse and keys act through
@@ -679,7 +687,7 @@ def run_window(session, *, window=(1280, 800), record=None, max_frames: int | No
     plotter.set_background("white")
     view = LiveView(session, plotter, window=window, show_help=True)
     inter = Interaction(view)
-    rec = Recorder(None, record, session.fps) if record else None
+    rec = Recorder(frames_dir, record, session.fps) if (frames_dir or record) else None
     iren = plotter.iren.interactor
     iren.SetInteractorStyle(vtk.vtkInteractorStyleUser())  # no camera moves on left-drag
 
@@ -711,8 +719,9 @@ def run_window(session, *, window=(1280, 800), record=None, max_frames: int | No
         # Our own repeating timer (not pyvista's, which renders once more after the callback),
         # so the frame time counted covers step, update and render.
         view.tick(render=True)
-        if rec is not None:
-            rec.add(view.image())
+        png = frames_dir is not None and steps[0] % every == 0
+        if rec is not None and (png or record is not None):
+            rec.add(view.image(), frame=steps[0], png=png)
         steps[0] += 1
         if steps[0] >= limit:
             plotter.close()
