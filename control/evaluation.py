@@ -154,9 +154,10 @@ class Run:
             "scene": self.scene,
             "frames": self.n_frames,
             "mean_reward": float(self.reward.sum() / t),
-            "reward_collision": float(-w.intersect * self.collide.sum() / t),
-            "reward_seen": float(-w.seen * self.seen.sum() / t),
-            "reward_distance": float(-w.waypoint * self.distance.sum() / t),
+            # 0.0 - x: a part that is zero reads 0.0, not -0.0.
+            "reward_collision": float(0.0 - w.intersect * self.collide.sum() / t),
+            "reward_seen": float(0.0 - w.seen * self.seen.sum() / t),
+            "reward_distance": float(0.0 - w.waypoint * self.distance.sum() / t),
             "collision_frames": int(self.collide.sum()),
             "collision_pct": float(100.0 * self.collide.sum() / t),
             "seen_frames": int(self.seen.sum()),
@@ -501,7 +502,10 @@ def markdown_table(df, digits: int = 2) -> str:
 
     def cell(v) -> str:
         if isinstance(v, float | np.floating):
-            return "-" if v != v else f"{v:.{digits}f}"
+            if v != v:
+                return "-"
+            text = f"{v:.{digits}f}"
+            return f"{0.0:.{digits}f}" if float(text) == 0 else text  # no "-0.00"
         return str(v)
 
     head = "| " + " | ".join(str(c) for c in df.columns) + " |"

@@ -5,7 +5,9 @@
   controllers; frames where a run is seen are marked with dots, frames in collision with crosses.
 - `plot_pose_strip(graph, run, scene, path)`: the paper's Figures 1, 2 and 5, panels at chosen
   times: the world at that time (crates, enemies and what they see), the path walked so far, the
-  skeleton, and faint poses every second before it.
+  skeleton, and faint poses every second of the 12 s before it.
+- `plot_reward_over_time(runs, path)`, `plot_decisions(graph, run, scene, path)`: Eq. 1 against
+  time; the alternatives at branch points and where each leads in one second.
 - `animate_run(graph, run, scene, path)`: a GIF (or MP4 by the file's suffix) of the skeleton
   moving through the scene with its crates and enemies, at real time (every `stride`-th frame).
 
@@ -402,7 +404,8 @@ class ScenePainter:
         self.trail.copy_from(trail)
         self.skel.points = self._skeleton_segments(j).reshape(-1, 3)
         if self.ghost_every:
-            past = np.arange(j % self.ghost_every, j, self.ghost_every)
+            # The last 12 s at most: a long run's earlier poses would hide the scene.
+            past = np.arange(j % self.ghost_every, j, self.ghost_every)[-12:]
             # With no earlier pose the ghost is the current one (hidden under the solid skeleton).
             segs = np.concatenate([self._skeleton_segments(k) for k in (*past, j)])
             self.ghost.copy_from(_segments(segs))
