@@ -165,34 +165,22 @@ class LiveView:
         self._restarts = s.restarts
         x0, x1, z0, z1 = self.extent = s.scene.extent()
         snap = s.world.at(s.t)
-        # The ground. With enemies: one quad textured by an image whose pixels are the sight
-        # cells, tinted where some present enemy sees (opaque: translucent geometry costs extra
-        # passes; a texture: per-cell colours on a mesh cost a lookup per fragment in a software
-        # renderer). Without: the background is the ground (filling a quad costs ~4 ms a frame
-        # at 1280x800 on a software renderer), its edge a line.
+        # The ground is the background (filling a ground quad costs ~4 ms a frame at 1280x800
+        # on a software renderer), its edge a line. The enemies' sight: grid cells some present
+        # enemy sees, merged into one opaque quad per run of seen cells along x (opaque:
+        # translucent geometry costs extra passes; few solid quads: per-cell colours or a
+        # texture cost a lookup per fragment).
         self.has_sight = snap.n_enemies > 0
-        p.set_background(_hex(_GROUND_RGB) if not self.has_sight else "white")
+        p.set_background(_hex(_GROUND_RGB))
         if self.has_sight:
             st = self.sight_step
             xs = np.arange(x0 + st / 2, x1, st)
             zs = np.arange(z0 + st / 2, z1, st)
-            gz, gx = np.meshgrid(zs, xs, indexing="ij")  # the image's pixel order: x fastest
+            gz, gx = np.meshgrid(zs, xs, indexing="ij")  # rows along z, x fastest
             self._cells = np.stack([gx, gz], axis=-1).reshape(-1, 2)
-            self.ground = pv.ImageData(dimensions=(len(xs), len(zs), 1))
-            self.ground.point_data["rgb"] = np.tile(
-                np.array(_GROUND_RGB, np.uint8), (len(self._cells), 1)
-            )
-            tex = pv.Texture(self.ground)
-            tex.interpolate = False
-            gx1, gz1 = x0 + st * len(xs), z0 + st * len(zs)
-            quad = pv.PolyData(
-                np.array([[x0, 0.0, z0], [gx1, 0.0, z0], [gx1, 0.0, gz1], [x0, 0.0, gz1]]),
-                faces=np.array([4, 0, 1, 2, 3]),
-            )
-            quad.active_texture_coordinates = np.array(
-                [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
-            )
-            p.add_mesh(quad, texture=tex, lighting=False)
+            self._grid = (len(zs), len(xs), x0, z0, st)
+            self.sight = pv.PolyData(np.zeros((4, 3)), faces=np.array([4, 0, 1, 2, 3]))
+            p.add_mesh(self.sight, color=_hex(_SIGHT_RGB), lighting=False)
         edge = np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])
         p.add_mesh(_polyline(edge, 0.003, closed=True), color="#a0a0a0", line_width=2)
         _grid_lines(p, self.extent)
@@ -329,8 +317,7 @@ class LiveView:
             self.selected_mesh.points = np.vstack([ring, ring[:1]])
         if self.has_sight:
             seen = enemy_sees(snap, self._cells).any(axis=-1)
-            self.ground.point_data["rgb"][:] = np.where(seen[:, None], _SIGHT_RGB, _GROUND_RGB)
-            self.ground.Modified()
+            self.sight.copy_from(_runs_mesh(seen, *self._grid))
         for e, (disc, tick, a1, a2) in enumerate(self.enemy_actors):
             pos, h = snap.enemy_position[e], snap.enemy_heading[e]
             disc.points = _ring(pos, 0.35, 0.06)
@@ -426,6 +413,35 @@ class LiveView:
             if i >= 0:
                 return i, g
         return -1, ground_point(ren, x, y, 0.0)
+
+
+def _runs_mesh(seen: np.ndarray, nz: int, nx: int, x0: float, z0: float, step: float):
+    """PolyData of one quad per run of True cells along x in the (nz, nx) grid `seen` (flat,
+    x fastest) of `step` m cells from (x0, z0), at 1 cm above the ground."""
+    import pyvista as pv
+
+    grid = seen.reshape(nz, nx)
+    pad = np.zeros((nz, 1), dtype=np.int8)
+    d = np.diff(np.hstack([pad, grid.astype(np.int8), pad]), axis=1)
+    rows, start = np.nonzero(d == 1)
+    _, stop = np.nonzero(d == -1)  # same row-major order: the k-th run ends at stop[k]
+    if len(rows) == 0:
+        return pv.PolyData(np.zeros((4, 3)), faces=np.array([4, 0, 1, 2, 3]))  # a zero quad
+    xa, xb = x0 + start * step, x0 + stop * step
+    za, zb = z0 + rows * step, z0 + (rows + 1) * step
+    y = np.full(len(rows), 0.01)
+    pts = np.stack(
+        [
+            np.column_stack([xa, y, za]),
+            np.column_stack([xb, y, za]),
+            np.column_stack([xb, y, zb]),
+            np.column_stack([xa, y, zb]),
+        ],
+        axis=1,
+    ).reshape(-1, 3)
+    idx = np.arange(4 * len(rows)).reshape(-1, 4)
+    faces = np.column_stack([np.full(len(rows), 4), idx]).ravel()
+    return pv.PolyData(pts, faces=faces)
 
 
 def _bone_pairs(parents: np.ndarray, pelvis: int) -> np.ndarray:
