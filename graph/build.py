@@ -19,6 +19,7 @@ from .root import bake_root, forward_axis, motion_group, motion_kind
 from .transitions import (
     CELL_SECONDS,
     THRESHOLD_FACTOR,
+    THRESHOLD_FLOOR,
     Minima,
     clip_scales,
     default_threshold,
@@ -121,7 +122,9 @@ def scan(
     default = default_threshold(win, n_clips)
     scale = clip_scales(win, n_clips)
     ceiling = CEILING_FACTOR * np.maximum(default, threshold or 0.0)
-    per_clip = CEILING_FACTOR * np.maximum(THRESHOLD_FACTOR * scale, threshold or 0.0)
+    per_clip = CEILING_FACTOR * np.maximum(
+        np.maximum(THRESHOLD_FACTOR * scale, THRESHOLD_FLOOR), threshold or 0.0
+    )
     per_window = np.where(win.clip >= 0, per_clip[np.maximum(win.clip, 0)], 0.0)
     minima = find_minima(
         win, float(ceiling.max(initial=0.0)), progress=progress, window_ceiling=per_window
@@ -177,7 +180,7 @@ def prune(clip_frames: np.ndarray, t: Transitions) -> tuple[Transitions, tuple]:
         src = np.concatenate([seg_src, tr_src])
         dst = np.concatenate([seg_dst, tr_dst])
         size = np.concatenate([node_frame[seg_dst] - node_frame[seg_src], np.zeros(len(tk))])
-        mask = largest_scc(len(node_clip), src, dst, size)
+        mask = largest_scc(len(node_clip), src, dst, size, node_clip)
         inside = mask[tr_src] & mask[tr_dst]
         if inside.all():
             return tk, (node_clip, node_frame, seg_src, seg_dst, tr_src, tr_dst, mask)

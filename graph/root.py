@@ -141,8 +141,13 @@ def motion_kind(clip: Clip, forward: np.ndarray) -> str:
 
 
 def motion_group(clip: Clip, forward: np.ndarray) -> str:
-    """The motion kind, with turns split by side when the name says so (turn-left, turn-right):
-    the groups among which a branch point should offer variety."""
+    """The family a clip belongs to, among which a branch point should offer variety: its name
+    without the trailing take number ("dataset-2_wave-left-hand_normal_003" ->
+    "dataset-2_wave-left-hand_normal") when that leaves letters, else its motion kind with turns
+    split by side when the name says so."""
+    base = re.sub(r"[\d_\-. ]+$", "", clip.name)
+    if re.search(r"[A-Za-z]", base):
+        return base
     kind = motion_kind(clip, forward)
     name = clip.name.lower()
     if kind == "turn":

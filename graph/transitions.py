@@ -13,6 +13,10 @@ from .distance import Windows, column_features, fused_block, natural_distances, 
 # NATURAL_STEP frames later in the same clip (see default_threshold).
 NATURAL_STEP = 2
 THRESHOLD_FACTOR = 2.0
+# Smallest default threshold (RMS m): still clips (standing) change so little per frame that 2x
+# their natural change would only ever accept near-identical windows; a few centimeters of RMS
+# difference disappear in a 1/3 s blend.
+THRESHOLD_FLOOR = 0.05
 PER_CELL = 4  # transitions kept per source cell (see select_transitions)
 CELL_SECONDS = 0.5
 
@@ -52,13 +56,14 @@ def clip_scales(win: Windows, n_clips: int) -> np.ndarray:
 def default_threshold(win: Windows, n_clips: int) -> np.ndarray:
     """(C, C) default transition threshold in RMS meters for each (source clip, target clip).
 
-    THRESHOLD_FACTOR x the larger of the two clips' natural scales (`clip_scales`): a transition
+    THRESHOLD_FACTOR x the larger of the two clips' natural scales (`clip_scales`), at least
+    THRESHOLD_FLOOR: a transition
     is accepted when the two windows differ by about as much as the faster of the two motions
     changes by itself in NATURAL_STEP frames. A single global number would either reject every
     walk-run transition (runs change the pose ~3x faster) or accept sloppy walk-walk ones.
     """
     sc = clip_scales(win, n_clips)
-    return THRESHOLD_FACTOR * np.maximum(sc[:, None], sc[None, :])
+    return np.maximum(THRESHOLD_FACTOR * np.maximum(sc[:, None], sc[None, :]), THRESHOLD_FLOOR)
 
 
 def block_rows(n: int) -> int:
