@@ -122,3 +122,17 @@ def test_settings_round_trip_and_validation():
         TrainSettings(state="nothing")
     with pytest.raises(ConfigError):
         TrainSettings(temperature=0.0)
+
+
+def test_existing_scheduler_by_address_gives_the_same_controller(sim):
+    from dask.distributed import Client
+
+    from control.training import local_cluster
+
+    cluster = local_cluster(1)
+    try:
+        with Client(cluster):
+            remote = train(sim, SETTINGS, scheduler=cluster.scheduler_address)
+    finally:
+        cluster.close()
+    _same(train(sim, SETTINGS, workers=0), remote)
