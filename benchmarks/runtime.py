@@ -1,7 +1,7 @@
 """Run-time speed of the greedy controller: one decision, and agents kept at 30 fps real time.
 
     /work/venv/bin/python benchmarks/runtime.py [--graph graph.npz] [--controller controller.npz]
-                                                [--agents 100,300,1000,2000] [--frames 60]
+                                                [--agents 100,1000,2000,3000] [--frames 60]
 
 1. Decision: the median cost for ONE agent at a branch point of everything the run-time rule does
    (control.evaluation.decide): the current state s_t (shape-context bins + enemy bit), the
@@ -111,7 +111,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--graph", help="graph.npz (default: built from 20 Bandai locomotion clips)")
     ap.add_argument("--controller", help="controller.npz (default: 200 random sample states)")
-    ap.add_argument("--agents", default="100,300,1000,2000", help="crowd sizes to time")
+    ap.add_argument("--agents", default="100,1000,2000,3000", help="crowd sizes to time")
     ap.add_argument("--frames", type=int, default=90, help="frames timed per crowd size (3 s)")
     ap.add_argument("--scene", default="patrol", help="scene of the crowd (default patrol)")
     args = ap.parse_args()
