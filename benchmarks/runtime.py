@@ -1,7 +1,7 @@
 """Run-time speed of the greedy controller: one decision, and agents kept at 30 fps real time.
 
     /work/venv/bin/python benchmarks/runtime.py [--graph graph.npz] [--controller controller.npz]
-                                                [--agents 100,1000,2000,3000] [--frames 60]
+                                                [--agents 100,1000,2000,3000] [--frames 90]
 
 1. Decision: the median cost for ONE agent at a branch point of everything the run-time rule does
    (control.evaluation.decide): the current state s_t (shape-context bins + enemy bit), the
