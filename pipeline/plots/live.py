@@ -180,6 +180,7 @@ class LiveView:
             self._cells = np.stack([gx, gz], axis=-1).reshape(-1, 2)
             self._grid = (len(zs), len(xs), x0, z0, st)
             self.sight = pv.PolyData(np.zeros((4, 3)), faces=np.array([4, 0, 1, 2, 3]))
+            self._sight_key = None
             p.add_mesh(self.sight, color=_hex(_SIGHT_RGB), lighting=False)
         edge = np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])
         p.add_mesh(_polyline(edge, 0.003, closed=True), color="#a0a0a0", line_width=2)
@@ -280,8 +281,12 @@ class LiveView:
     def _camera(self) -> None:
         """Perspective view from the +z side, ELEVATION degrees above the ground, fitted."""
         x0, x1, z0, z1 = self.extent
+        span = max(x1 - x0, z1 - z0)
+        # Room for the grid's labels (x ones below the near edge, z ones left of the scene) and
+        # for the legend on the right.
+        x0, x1, z1 = x0 - 0.05 * span, x1 + 0.2 * (x1 - x0), z1 + 0.08 * span
         cam = self.plotter.camera
-        centre = np.array([(x0 + x1) / 2, 0.0, (z0 + z1) / 2 + 0.04 * (z1 - z0)])
+        centre = np.array([(x0 + x1) / 2, 0.0, (z0 + z1) / 2 - 0.1 * (z1 - z0)])
         e = math.radians(ELEVATION)
         view = math.radians(30.0)
         aspect = self.window[0] / self.window[1]
@@ -316,8 +321,20 @@ class LiveView:
             ring = _xyz(corners[sel], CRATE_HEIGHT + 0.01)
             self.selected_mesh.points = np.vstack([ring, ring[:1]])
         if self.has_sight:
-            seen = enemy_sees(snap, self._cells).any(axis=-1)
-            self.sight.copy_from(_runs_mesh(seen, *self._grid))
+            # Sight only changes when an enemy or a crate does (a static guard: computed once).
+            key = np.concatenate(
+                [
+                    snap.enemy_position.ravel(),
+                    snap.enemy_heading,
+                    snap.enemy_present,
+                    snap.crates.centers.ravel(),
+                    snap.crates.headings,
+                ]
+            )
+            if self._sight_key is None or not np.array_equal(key, self._sight_key):
+                seen = enemy_sees(snap, self._cells).any(axis=-1)
+                self.sight.copy_from(_runs_mesh(seen, *self._grid))
+                self._sight_key = key
         for e, (disc, tick, a1, a2) in enumerate(self.enemy_actors):
             pos, h = snap.enemy_position[e], snap.enemy_heading[e]
             disc.points = _ring(pos, 0.35, 0.06)
