@@ -208,6 +208,11 @@ def assemble(
     pelvis = skeleton.pelvis
     clip_frames = np.array([c.n_frames for c in clips], dtype=np.int64)
     t, (node_clip, node_frame, seg_src, seg_dst, tr_src, tr_dst, mask) = prune(clip_frames, t)
+    if len(t) == 0 or not mask.any():
+        raise ConfigError(
+            f"no transitions form a cycle under threshold {threshold:g} m, so every walk would "
+            "dead-end; raise --threshold or add clips"
+        )
     cpos, crot, coff = _clip_store(clips)
 
     seg_ok = mask[seg_src] & mask[seg_dst]

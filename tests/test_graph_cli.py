@@ -61,6 +61,7 @@ def test_build_annotate_walk_and_distances(clips_dir, tmp_path, capsys):
     [
         (["build-graph", "/nonexistent/clips", "-o", "{tmp}/g.npz"], "no such file"),
         (["build-graph", "{clips}", "-o", "{tmp}/g.npz", "--threshold", "-1"], "threshold"),
+        (["build-graph", "{clips}", "-o", "{tmp}/g.npz", "--threshold", "1e-5"], "dead-end"),
         (["walk", "{tmp}/missing.npz", "-o", "{tmp}/w.bvh"], "no such file"),
         (["walk", "{tmp}/notgraph.npz", "-o", "{tmp}/w.bvh"], "expected a graph artifact"),
         (["annotate", "{tmp}/garbage.npz"], "not a readable"),
