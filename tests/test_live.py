@@ -310,10 +310,11 @@ def test_each_push_changes_the_planned_path_within_one_second(trained):
 
 
 @pytest.mark.xfail(
-    reason="blocked by the controller's behaviour, not the live loop: at the agent's branch "
-    "points the alternatives' 1-s positions differ by a few centimetres (median 7 cm on this "
-    "graph), so no choice steers clear of a crate corner the plan hugs, and the agent circles "
-    "the target instead of coming within 0.5 m (0 of 5 training seeds pass; see the report)",
+    reason="blocked by the motion graph / controller, not the live loop: at branch points the "
+    "alternatives' 1-s positions differ by a median 7 cm (heading 6 deg) on this graph, so no "
+    "choice steers clear of a crate corner the plan hugs or lines up on the target; even an "
+    "exhaustive 7-edge lookahead over the full Bandai graph gets no closer than 3.3 m to the "
+    "crate-push target in 40 s (0 of 5 training seeds pass here; see the play report)",
     strict=False,
 )
 def test_acceptance_three_pushes_no_collision_and_arrival(trained):
