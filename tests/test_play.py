@@ -201,10 +201,12 @@ def test_pipeline_play_offscreen_writes_frames_and_a_movie(trained, tmp_path, ca
         (["--record", "x.avi"], "mp4 or .gif"),
     ],
 )
-def test_pipeline_play_bad_input_is_one_line_exit_2(trained, tmp_path, capsys, extra, problem):
+def test_pipeline_play_bad_input_is_one_line_exit_2(
+    trained, tmp_path, capsys, monkeypatch, extra, problem
+):
     _, _, _, gpath, cpath = trained
     args = ["play", str(cpath), "--graph", str(gpath), "--offscreen", "--frames", "2"]
-    os.chdir(tmp_path)
+    monkeypatch.chdir(tmp_path)
     assert main(args + extra) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and problem in err[0] and err[0].startswith("pipeline play: error:")
