@@ -14,7 +14,7 @@ import pytest
 from control.controller import Controller, greedy_path_following, random_walk
 from control.simulate import SimGraph, Simulation, toy_graph
 from control.state import StateSpec
-from control.training import Budget, TrainSettings, train
+from control.training import RING_EDGES, Budget, TrainSettings, train
 from control.world import Crate, Track, World
 from graph.io import save_graph
 from mocap.errors import ArtifactError
@@ -42,7 +42,7 @@ def test_save_load_round_trip(trained, toy, tmp_path):
     np.testing.assert_array_equal(back.states, trained.states)
     np.testing.assert_array_equal(back.alphas, trained.alphas)
     assert back.spec == trained.spec and back.graph_checksum == toy[1].checksum
-    q = (np.random.default_rng(0).random((10, 25)) < 0.3).astype(float)
+    q = (np.random.default_rng(0).random((10, trained.spec.dim)) < 0.3).astype(float)
     np.testing.assert_array_equal(back.alpha(q), trained.alpha(q))
     # The checksum of the MotionGraph itself is accepted too.
     Controller.load(path, graph=toy[0])
@@ -95,7 +95,7 @@ def test_random_walk_uses_every_alternative(toy):
 def test_reduced_state_controller_layout(toy):
     r = train(toy[1], TrainSettings(budget=Budget(2, 2, 16, 1.0), state="no-obstacles"), workers=0)
     ctl = Controller.from_training(r)
-    assert ctl.spec == StateSpec("no-obstacles") and ctl.alphas.shape == (2, 2)
+    assert ctl.spec == StateSpec("no-obstacles", RING_EDGES) and ctl.alphas.shape == (2, 2)
 
 
 def _cli(*args, **kw):
@@ -122,7 +122,7 @@ def test_pipeline_train_writes_a_loadable_controller(toy, tmp_path):
     )
     assert p.returncode == 0, p.stderr
     ctl = Controller.load(out, graph=toy[1])
-    assert len(ctl.states) == 3 and ctl.alphas.shape == (3, 26)
+    assert len(ctl.states) == 3 and ctl.alphas.shape == (3, 34)
     assert "states" in p.stderr or "state/s" in p.stderr or "3/3" in p.stderr
 
 
