@@ -158,7 +158,34 @@ def main() -> None:
     )
     print(
         f"  GEMM work {flops / 1e12:.2f} TFLOP -> {rate / 1e9:.1f} GFLOP/s = "
-        f"{rate / peak:.2f} of the GEMM rate (goal >= 0.3)"
+        f"{rate / peak:.2f} of the GEMM rate above"
+    )
+    # The machine is shared: time the stage on a slice with the GEMM timed right before and
+    # after it, several times, so both rates see the same load.
+    from graph.distance import Windows
+
+    cut = min(8000, n)
+    sub = Windows(
+        win.xz[:cut],
+        win.y[:cut],
+        win.norm[:cut],
+        win.clip[:cut],
+        win.start[:cut],
+        win.k,
+        win.total_weight,
+    )
+    ratios = []
+    for _ in range(5):
+        g0 = gemm_rate(2 * 1024, 2 * kk, 4096, repeats=3)
+        t = time.perf_counter()
+        scan(sub, len(world))
+        st = time.perf_counter() - t
+        g1 = gemm_rate(2 * 1024, 2 * kk, 4096, repeats=3)
+        ratios.append(stage_flops(sub) / st / ((g0 + g1) / 2))
+    print(
+        f"  interleaved with GEMM timings ({cut}-window slice, 5 runs): median "
+        f"{np.median(ratios):.2f} of the GEMM rate (min {min(ratios):.2f}, max "
+        f"{max(ratios):.2f}) (goal >= 0.3)"
     )
 
     rng = np.random.default_rng(0)
