@@ -40,7 +40,7 @@ Choices (why):
   things are caught at every phase; the start node is a uniform branch node (the paper's
   "skeletal configuration").
 - Budgets (`BUDGETS`): paper = 25 scenarios x 30 configurations x 3000 alphas x 4 s; default =
-  150 states (30 scenarios x 5) x 600 alphas (about 40 s on two cores); small = 12 x 64 (smoke
+  150 states (30 scenarios x 5) x 600 alphas (20-40 s on two cores); small = 12 x 64 (smoke
   tests). `states` need not be a multiple of `configurations` (the last scenario gets fewer).
 - Determinism: sample state i of scenario s uses SeedSequence(seed, spawn_key=(s, ...)) only, so
   results do not depend on the number of workers or the order tasks finish in.
