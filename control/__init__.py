@@ -1,1 +1,4 @@
-"""The hostile world and the learned controller: scenes, planner, state, reward, training, evaluation."""
+"""The hostile world and the learned controller.
+
+Scenes, planner, state, reward, value function, interpolator, training, evaluation.
+"""

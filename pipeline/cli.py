@@ -27,17 +27,14 @@ COMMANDS = {
 
 def _modules():
     for name, module in COMMANDS.items():
-        try:
-            yield name, importlib.import_module(f"pipeline.commands.{module}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"pipeline.commands.{module}":
-                raise
+        yield name, importlib.import_module(f"pipeline.commands.{module}")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pipeline",
-        description="skulk: motion graphs from BVH clips and a learned controller for a hostile world.",
+        description="skulk: motion graphs from BVH clips and a learned controller "
+        "for a hostile world.",
     )
     sub = parser.add_subparsers(dest="command", metavar="STAGE", required=True)
     for name, mod in _modules():

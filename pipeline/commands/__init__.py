@@ -1,1 +1,4 @@
-"""One module per subcommand, each with HELP, EXAMPLE, add_arguments(parser) and run(args) -> int."""
+"""One module per subcommand.
+
+Each has HELP, EXAMPLE, add_arguments(parser) and run(args) -> int.
+"""
