@@ -455,9 +455,15 @@ class LiveSession:
         self._replan_now = True
 
     def block(self, crate: int | str, ahead: float = DEFAULT_AHEAD, duration: float = 0.0):
-        """Move the crate onto the agent's current path, `ahead` m along it; returns (x, z)."""
-        to = point_along(self.current_path(), ahead)
-        self.move_crate(crate, to, duration)
+        """Move the crate onto the agent's current path, `ahead` m along it, but never over the
+        target: at most the crate's half diagonal + the agent's radius + 0.3 m short of the
+        path's end (an adversary, not a cheat). Returns the crate's new centre (x, z)."""
+        i = self.crate_index(crate)
+        path = self.current_path()
+        length = float(np.hypot(*np.diff(path, axis=0).T).sum()) if len(path) > 1 else 0.0
+        clear = 0.5 * math.hypot(*self.world.crates[i].size) + self.world.agent_radius + 0.3
+        to = point_along(path, max(0.0, min(ahead, length - clear)))
+        self.move_crate(i, to, duration)
         return to
 
     def set_target(self, to) -> None:

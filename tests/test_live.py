@@ -224,6 +224,20 @@ def test_a_crate_moved_while_paused_shows_the_new_plan_at_once(trained):
     assert not segments_hit_boxes(rec.path[:-1], rec.path[1:], grown).any()
 
 
+def test_a_block_never_covers_the_target(trained):
+    s = _session(trained)
+    s.run(30)
+    target = point_along(s.current_path(), 3.0)
+    s.set_target(target)
+    s.step()
+    to = s.block("pushed", ahead=4.5)  # beyond the path's end
+    rec = s.step()
+    size = np.array(s.world.crates[0].size)
+    clear = 0.5 * math.hypot(*size) + s.world.agent_radius + 0.3
+    assert np.hypot(*(to - target)) == pytest.approx(clear, abs=0.02)
+    assert s.plan.target_free and np.allclose(rec.path[-1], target)
+
+
 def test_pause_resume_restart_and_scene_switch_by_script(trained):
     events = [
         Event(1.0, "pause"),
