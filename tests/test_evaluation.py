@@ -215,10 +215,10 @@ def bandai(bandai_dir):
     return g, sim, ctl, runs
 
 
-# The acceptance bars of issue 6, not met by the learned controller yet (docs/results/notes.md):
-# expected to fail, not strict, as the measured values sit near the bars and move with every
-# change of graph or training (hide: 0.0-1.05% collision frames). Remove the mark once met.
-KNOWN = pytest.mark.xfail(reason="learned behaviour: see docs/results/notes.md", strict=False)
+# The acceptance bars of issue 6, not met by the learned controller yet (docs/results/notes.md).
+# Strict: runs are seeded, so a change that meets a bar turns the test into an unexpected pass,
+# which fails the suite until the mark is removed and the bar guards the result.
+KNOWN = pytest.mark.xfail(reason="learned behaviour: see docs/results/notes.md", strict=True)
 
 
 @KNOWN
@@ -238,7 +238,6 @@ def test_full_controller_reaches_the_target_in_crate_push(bandai):
     assert run.arrival_frame / scene.fps > last_push
 
 
-@KNOWN
 def test_full_controller_hides_until_the_enemy_leaves_then_arrives(bandai):
     run = bandai[3]["hide"]
     scene = load_scene("hide")

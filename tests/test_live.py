@@ -329,7 +329,7 @@ def test_each_push_changes_the_planned_path_within_one_second(trained):
     "choice steers clear of a crate corner the plan hugs or lines up on the target; even an "
     "exhaustive 7-edge lookahead over the full Bandai graph gets no closer than 3.3 m to the "
     "crate-push target in 40 s (0 of 5 training seeds pass here; see the play report)",
-    strict=False,
+    strict=True,  # seeded: meeting the bar fails the suite until this mark is removed
 )
 def test_acceptance_three_pushes_no_collision_and_arrival(trained):
     """Issue 7: the crate pushed onto the agent's current path three times (4.5 m ahead, a 0.3 s
