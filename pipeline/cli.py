@@ -30,8 +30,15 @@ def _modules():
         yield name, importlib.import_module(f"pipeline.commands.{module}")
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argparse parser whose usage errors are one line (and exit 2, as argparse does)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pipeline",
         description="skulk: motion graphs from BVH clips and a learned controller "
         "for a hostile world.",
