@@ -12,6 +12,7 @@ from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from graph.io import load_graph
 from mocap.errors import ConfigError
+from pipeline.argtypes import positive_int
 
 HELP = "run controllers greedily in a scene; table of average reward per frame and its parts"
 EXAMPLE = (
@@ -33,17 +34,6 @@ TABLE_COLUMNS = [
 ]
 
 
-def _frames(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected a whole number of frames, got {text!r}"
-        ) from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected at least 1 frame, got {v}")
-    return v
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -61,7 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"a shipped scene ({', '.join(list_scenes())}) or a scene .toml file (default hide)",
     )
     parser.add_argument(
-        "--frames", type=_frames, default=None, help="frames to run (default: the scene's own)"
+        "--frames", type=positive_int, default=None, help="frames to run (default: the scene's own)"
     )
     parser.add_argument(
         "--out-dir", type=Path, default=None, help="write evaluation.csv / .md (and pictures) here"

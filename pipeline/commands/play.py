@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from mocap.errors import ConfigError
+from pipeline.argtypes import positive_int
 
 HELP = "live demo: drag crates into the agent's way while the controller replans in real time"
 EXAMPLE = (
@@ -27,15 +28,6 @@ EXAMPLE = (
     "--frames-dir frames/ --record play.mp4"
 )
 
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {v}")
-    return v
 
 
 def _window(text: str) -> tuple[int, int]:
@@ -79,7 +71,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--frames",
-        type=_positive_int,
+        type=positive_int,
         default=None,
         help="frames to play off-screen (default: the scene's length); in the window: quit after",
     )
@@ -87,7 +79,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--frames-dir", type=Path, default=None, help="write every frame as a PNG here"
     )
     parser.add_argument(
-        "--every", type=_positive_int, default=1, help="with --frames-dir: every N-th frame only"
+        "--every", type=positive_int, default=1, help="with --frames-dir: every N-th frame only"
     )
     parser.add_argument(
         "--record",

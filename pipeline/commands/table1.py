@@ -21,24 +21,13 @@ from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings
 from graph.io import load_graph
 from mocap.errors import ConfigError
+from pipeline.argtypes import positive_int
 
 HELP = "train full / no-obstacles / no-enemies controllers over seeds; Table 1 and Figure 4"
 EXAMPLE = (
     "pipeline table1 graph.npz -o docs/results --seeds 5 --budget default\n"
     "  pipeline table1 graph.npz -o /tmp/t1 --seeds 1 --budget small --frames-scale 0.1  (quick)"
 )
-
-
-def _positive(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected a positive whole number, got {text!r}"
-        ) from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {v}")
-    return v
 
 
 def _scale(text: str) -> float:
@@ -62,7 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(default docs/results)",
     )
     parser.add_argument(
-        "--seeds", type=_positive, default=5, help="training seeds per controller (default 5)"
+        "--seeds", type=positive_int, default=5, help="training seeds per controller (default 5)"
     )
     parser.add_argument(
         "--budget",
@@ -70,8 +59,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="default",
         help="training budget of every controller (default: default)",
     )
-    parser.add_argument("--states", type=_positive, default=None, help="override: sample states")
-    parser.add_argument("--alphas", type=_positive, default=None, help="override: alphas per state")
+    parser.add_argument("--states", type=positive_int, default=None, help="override: sample states")
+    parser.add_argument(
+        "--alphas", type=positive_int, default=None, help="override: alphas per state"
+    )
     parser.add_argument(
         "--cache-dir",
         type=Path,

@@ -14,6 +14,7 @@ from control.state import MODES
 from control.training import BUDGETS, TrainSettings, train
 from graph.io import load_graph
 from mocap.errors import ConfigError
+from pipeline.argtypes import count, positive_int
 
 HELP = "learn a controller by sampling control parameters for random sample states (Dask)"
 EXAMPLE = (
@@ -23,24 +24,6 @@ EXAMPLE = (
 )
 
 
-def _positive(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {v}")
-    return v
-
-
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {v}")
-    return v
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -67,13 +50,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--states",
-        type=_positive,
+        type=positive_int,
         default=None,
         help="number of sample states (overrides the budget's)",
     )
     parser.add_argument(
         "--alphas",
-        type=_positive,
+        type=positive_int,
         default=None,
         help="random control parameter sets per state (overrides the budget's)",
     )
@@ -85,7 +68,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--workers",
-        type=_count,
+        type=count,
         default=None,
         help="Dask LocalCluster workers (default: one per core; 0 = no Dask)",
     )
