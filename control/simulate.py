@@ -491,48 +491,75 @@ class RolloutResult:
         return self.reward_sum / max(self.n_frames, 1)
 
 
+class _Tally:
+    """Per-agent sums of a rollout (and, with record, its per-frame log). `rows` maps the A
+    agents to the simulation's entries: all of them in `run`, their groups in `grouped_run`."""
+
+    def __init__(self, n_agents: int, n_frames: int, gamma: float, record: bool):
+        a = n_agents
+        self.n_frames, self.gamma, self.disc = n_frames, gamma, 1.0
+        self.score, self.total, self.dist = np.zeros(a), np.zeros(a), np.zeros(a)
+        self.hit = np.zeros(a, dtype=np.int64)
+        self.seen = np.zeros(a, dtype=np.int64)
+        self.decisions = np.zeros(a, dtype=np.int64)
+        self.rec = (
+            dict(
+                roots=np.empty((n_frames + 1, a, 3)),
+                frames=np.empty((n_frames, a), dtype=np.int64),
+                rewards=np.empty((n_frames, a)),
+                waypoints=np.empty((n_frames, a, 2)),
+            )
+            if record
+            else {}
+        )
+
+    def before(self, j: int, sim: Simulation, rows) -> None:
+        """Log frame j's roots, frames and waypoints (record only), before it is played."""
+        if self.rec:
+            self.rec["roots"][j] = sim.root[rows]
+            self.rec["frames"][j] = sim.frame[rows]
+            self.rec["waypoints"][j] = sim.waypoints[rows]
+
+    def add(self, j: int, r: np.ndarray, terms, rows) -> None:
+        """Count frame j's reward r (entries,) and its terms."""
+        self.score += self.disc * r[rows]
+        self.disc *= self.gamma
+        self.total += r[rows]
+        self.hit += terms.intersect[rows]
+        self.seen += terms.seen[rows]
+        self.dist += terms.distance[rows]
+        if self.rec:
+            self.rec["rewards"][j] = r[rows]
+
+    def result(self, sim: Simulation, rows) -> RolloutResult:
+        if self.rec:
+            self.rec["roots"][self.n_frames] = sim.root[rows]
+        return RolloutResult(
+            self.score,
+            self.total,
+            self.hit,
+            self.seen,
+            self.dist,
+            self.decisions,
+            self.n_frames,
+            **self.rec,
+        )
+
+
 def run(sim: Simulation, chooser: Chooser, n_frames: int, gamma: float = 1.0, record: bool = False):
     """Run a Simulation n_frames frames with a chooser at branch points; returns a RolloutResult."""
-    a = sim.n_agents
-    score = np.zeros(a)
-    total = np.zeros(a)
-    hit = np.zeros(a, dtype=np.int64)
-    seen = np.zeros(a, dtype=np.int64)
-    dist = np.zeros(a)
-    decisions = np.zeros(a, dtype=np.int64)
-    rec = (
-        dict(
-            roots=np.empty((n_frames + 1, a, 3)),
-            frames=np.empty((n_frames, a), dtype=np.int64),
-            rewards=np.empty((n_frames, a)),
-            waypoints=np.empty((n_frames, a, 2)),
-        )
-        if record
-        else {}
-    )
-    disc = 1.0
+    tally = _Tally(sim.n_agents, n_frames, gamma, record)
+    every = slice(None)
     for j in range(n_frames):
         idx = sim.observe()
         if len(idx):
             alts = sim.alternatives(idx)
             sim.choose(idx, chooser(sim, alts))
-            decisions[idx] += 1
-        if record:
-            rec["roots"][j] = sim.root
-            rec["frames"][j] = sim.frame
-            rec["waypoints"][j] = sim.waypoints
+            tally.decisions[idx] += 1
+        tally.before(j, sim, every)
         r, terms = sim.advance()
-        score += disc * r
-        disc *= gamma
-        total += r
-        hit += terms.intersect
-        seen += terms.seen
-        dist += terms.distance
-        if record:
-            rec["rewards"][j] = r
-    if record:
-        rec["roots"][n_frames] = sim.root
-    return RolloutResult(score, total, hit, seen, dist, decisions, n_frames, **rec)
+        tally.add(j, r, terms, every)
+    return tally.result(sim, every)
 
 
 class _Count:
@@ -562,23 +589,7 @@ def grouped_run(
     group = np.zeros(a, dtype=np.int64)
     proxy = _Count(a)
     k_max = sim.sim.max_alternatives
-    score = np.zeros(a)
-    total = np.zeros(a)
-    hit = np.zeros(a, dtype=np.int64)
-    seen = np.zeros(a, dtype=np.int64)
-    dist = np.zeros(a)
-    decisions = np.zeros(a, dtype=np.int64)
-    rec = (
-        dict(
-            roots=np.empty((n_frames + 1, a, 3)),
-            frames=np.empty((n_frames, a), dtype=np.int64),
-            rewards=np.empty((n_frames, a)),
-            waypoints=np.empty((n_frames, a, 2)),
-        )
-        if record
-        else {}
-    )
-    disc = 1.0
+    tally = _Tally(a, n_frames, gamma, record)
     for j in range(n_frames):
         widx = sim.observe()
         if len(widx):
@@ -597,7 +608,7 @@ def grouped_run(
                 alts.distance[rows],
             )
             k = np.asarray(chooser(proxy, sub), dtype=np.int64)
-            decisions[agents] += 1
+            tally.decisions[agents] += 1
             # Split: one group per distinct (group, choice); the first keeps the group's id.
             key = group[agents] * k_max + k
             uk, inv = np.unique(key, return_inverse=True)
@@ -608,22 +619,10 @@ def grouped_run(
                 ids[~first] = sim._split(pg[~first])
             group[agents] = ids[inv.reshape(-1)]
             sim._take(ids, pk)
-        if record:
-            rec["roots"][j] = sim.root[group]
-            rec["frames"][j] = sim.frame[group]
-            rec["waypoints"][j] = sim.waypoints[group]
+        tally.before(j, sim, group)
         r, terms = sim.advance()
-        score += disc * r[group]
-        disc *= gamma
-        total += r[group]
-        hit += terms.intersect[group]
-        seen += terms.seen[group]
-        dist += terms.distance[group]
-        if record:
-            rec["rewards"][j] = r[group]
-    if record:
-        rec["roots"][n_frames] = sim.root[group]
-    out = RolloutResult(score, total, hit, seen, dist, decisions, n_frames, **rec)
+        tally.add(j, r, terms, group)
+    out = tally.result(sim, group)
     out.extra["groups"] = sim.n_agents
     return out
 
