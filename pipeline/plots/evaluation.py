@@ -27,6 +27,7 @@ import numpy as np
 from control.geometry import box_corners
 from control.sight import enemy_sees
 from pipeline.plots import new_plotter, save_png
+from pipeline.plots.ground import grid_lines, polygons, polyline, segments, xyz
 
 CRATE_HEIGHT = 1.0  # m, how tall crates are drawn
 RUN_COLORS = ("#1f5fbf", "#d6336c", "#2b8a3e", "#e67700", "#6741d9", "#0b7285", "#862e9c")
@@ -34,43 +35,10 @@ C_CRATE, C_SIGHT, C_ENEMY, C_ABSENT = "#a0703c", "#e8464a", "#7a0d10", "#9a9a9a"
 C_TARGET, C_TRACK, C_GROUND, C_SKEL = "#1a9641", "#6b4a2a", "#f4f4f0", "#1f3f8f"
 
 
-def _xyz(p2: np.ndarray, y: float = 0.0) -> np.ndarray:
-    p = np.asarray(p2, dtype=float)
-    return np.stack([p[..., 0], np.full(p.shape[:-1], y), p[..., 1]], axis=-1)
-
-
-def _polyline(points2: np.ndarray, y: float):
-    import pyvista as pv
-
-    return pv.lines_from_points(_xyz(points2, y))
-
-
-def _segments(segs: np.ndarray):
-    """PolyData of S separate 3D segments (S, 2, 3)."""
-    import pyvista as pv
-
-    segs = np.asarray(segs, dtype=float).reshape(-1, 2, 3)
-    n = len(segs)
-    lines = np.column_stack([np.full(n, 2), 2 * np.arange(n), 2 * np.arange(n) + 1]).ravel()
-    return pv.PolyData(segs.reshape(-1, 3), lines=lines)
-
-
-def _flat(rings: Sequence[np.ndarray], y: float):
-    """Filled ground polygons from rings (K_i, 2)."""
-    import pyvista as pv
-
-    pts, faces, n = [], [], 0
-    for ring in rings:
-        pts.append(_xyz(ring, y))
-        faces += [len(ring), *range(n, n + len(ring))]
-        n += len(ring)
-    return pv.PolyData(np.vstack(pts), faces=np.array(faces))
-
-
 def _box_points(corners: np.ndarray, height: float) -> np.ndarray:
     """(C * 8, 3) points of C crates (C, 4, 2) as cuboids from the ground to `height`."""
-    lo = _xyz(corners, 0.0)
-    hi = _xyz(corners, height)
+    lo = xyz(corners, 0.0)
+    hi = xyz(corners, height)
     return np.concatenate([lo, hi], axis=1).reshape(-1, 3)
 
 
@@ -136,34 +104,6 @@ def _bones(skeleton) -> np.ndarray:
     return np.array([(j, parents[j]) for j in range(len(parents)) if under[j] and j != p])
 
 
-def _grid(plotter, extent, labels: bool = True) -> None:
-    x0, x1, z0, z1 = extent
-    span = max(x1 - x0, z1 - z0)
-    step = next(s for s in (0.5, 1, 2, 5, 10, 20, 50, 1e9) if span / s <= 12)
-    xs = np.arange(math.ceil(x0 / step), math.floor(x1 / step) + 1) * step
-    zs = np.arange(math.ceil(z0 / step), math.floor(z1 / step) + 1) * step
-    segs = [[[x, 0.002, z0], [x, 0.002, z1]] for x in xs]
-    segs += [[[x0, 0.002, z], [x1, 0.002, z]] for z in zs]
-    plotter.add_mesh(_segments(np.array(segs)), color="#d0d0d0", line_width=1)
-    if not labels:
-        return
-    bottom, left = z1 + 0.03 * span, x0 - 0.03 * span
-    pts = [[x, 0.1, bottom] for x in xs] + [[left, 0.1, z] for z in zs]
-    text = [f"{x + 0.0:g}" for x in xs] + [f"{z + 0.0:g}" for z in zs]
-    pts += [[(x0 + x1) / 2, 0.1, bottom + 0.04 * span], [left - 0.04 * span, 0.1, (z0 + z1) / 2]]
-    text += ["x (m)", "z (m)"]
-    plotter.add_point_labels(
-        np.array(pts),
-        text,
-        font_size=14,
-        shape=None,
-        show_points=False,
-        always_visible=True,
-        text_color="black",
-        justification_horizontal="center",
-    )
-
-
 def _legend(plotter, items: list[tuple[str, str]], width: float = 0.22) -> None:
     height = min(0.6, 0.04 * len(items))
     leg = plotter.add_legend(
@@ -225,19 +165,19 @@ def plot_trajectories(
     plotter.remove_all_lights()
     x0, x1, z0, z1 = ext
     plotter.add_mesh(
-        _flat([np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])], 0.0), color=C_GROUND
+        polygons([np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])], 0.0), color=C_GROUND
     )
-    _grid(plotter, ext)
+    grid_lines(plotter, ext)
     items: list[tuple[str, str]] = []
     if any(snap.enemy_present):
         for e in np.flatnonzero(snap.enemy_present):
             fan = sight_fan(snap, int(e), ext)
-            mesh = pv.PolyData(_xyz(fan, 0.01), faces=_fan_faces(len(fan) - 1).ravel())
+            mesh = pv.PolyData(xyz(fan, 0.01), faces=_fan_faces(len(fan) - 1).ravel())
             plotter.add_mesh(mesh, color=C_SIGHT, opacity=0.22)
         items.append((f"enemy sight (t = {t:g} s)", C_SIGHT))
     if snap.n_crates:
         plotter.add_mesh(
-            _flat(list(box_corners(snap.crates)), 0.02),
+            polygons(list(box_corners(snap.crates)), 0.02),
             color=C_CRATE,
             show_edges=True,
             edge_color="#4a3015",
@@ -249,52 +189,52 @@ def plot_trajectories(
         centres = np.array([scene.world.at(tt).crates.centers for tt in times])  # (T, C, 2)
         moved = np.ptp(centres, axis=0).max(axis=1) > 1e-6
         for i in np.flatnonzero(moved):
-            plotter.add_mesh(_polyline(centres[:, i], 0.015), color=C_TRACK, line_width=2)
+            plotter.add_mesh(polyline(centres[:, i], 0.015), color=C_TRACK, line_width=2)
         if moved.any():
             items.append(("crate motion", C_TRACK))
     for e in range(snap.n_enemies):
         pos, h = snap.enemy_position[e], snap.enemy_heading[e]
         col = C_ENEMY if snap.enemy_present[e] else C_ABSENT
         plotter.add_mesh(
-            pv.Disc(center=_xyz(pos, 0.05), inner=0, outer=0.35, normal=(0, 1, 0)), color=col
+            pv.Disc(center=xyz(pos, 0.05), inner=0, outer=0.35, normal=(0, 1, 0)), color=col
         )
         tip = pos + 0.9 * np.array([math.sin(h), math.cos(h)])
         plotter.add_mesh(
-            _segments(np.array([[_xyz(pos, 0.05), _xyz(tip, 0.05)]])), color=col, line_width=4
+            segments(np.array([[xyz(pos, 0.05), xyz(tip, 0.05)]])), color=col, line_width=4
         )
         track = scene.world.enemies[e].track
         if len(track.times) > 1:
             plotter.add_mesh(
-                _polyline(track.values[:, :2], 0.015), color=col, line_width=2, opacity=0.6
+                polyline(track.values[:, :2], 0.015), color=col, line_width=2, opacity=0.6
             )
     if snap.n_enemies:
         items.append(("enemy (facing)", C_ENEMY))
-    plotter.add_mesh(_segments(_target_cross(scene.target, 0.06)), color=C_TARGET, line_width=6)
+    plotter.add_mesh(segments(_target_cross(scene.target, 0.06)), color=C_TARGET, line_width=6)
     items.append(("target", C_TARGET))
     start = np.asarray(scene.start, dtype=float)
     plotter.add_mesh(
-        pv.Disc(center=_xyz(start, 0.06), inner=0.25, outer=0.4, normal=(0, 1, 0)), color="black"
+        pv.Disc(center=xyz(start, 0.06), inner=0.25, outer=0.4, normal=(0, 1, 0)), color="black"
     )
     items.append(("start", "black"))
     for k, (name, run) in enumerate(runs.items()):
         col = RUN_COLORS[k % len(RUN_COLORS)]
         xy = run.positions
-        line = _polyline(xy, 0.07 + 0.002 * k).clip_box((x0, x1, -1.0, 1.0, z0, z1), invert=False)
+        line = polyline(xy, 0.07 + 0.002 * k).clip_box((x0, x1, -1.0, 1.0, z0, z1), invert=False)
         if line.n_points:
             plotter.add_mesh(line, color=col, line_width=5, render_lines_as_tubes=True)
         if run.seen.any():
-            pts = pv.PolyData(_xyz(xy[run.seen][::3], 0.08))
+            pts = pv.PolyData(xyz(xy[run.seen][::3], 0.08))
             plotter.add_mesh(pts, color=col, point_size=9, render_points_as_spheres=True)
         if run.collide.any():
             c = xy[run.collide][::3]
             s = 0.12
             crosses = np.concatenate(
                 [
-                    np.stack([_xyz(c + [-s, -s], 0.09), _xyz(c + [s, s], 0.09)], axis=1),
-                    np.stack([_xyz(c + [-s, s], 0.09), _xyz(c + [s, -s], 0.09)], axis=1),
+                    np.stack([xyz(c + [-s, -s], 0.09), xyz(c + [s, s], 0.09)], axis=1),
+                    np.stack([xyz(c + [-s, s], 0.09), xyz(c + [s, -s], 0.09)], axis=1),
                 ]
             )
-            plotter.add_mesh(_segments(crosses), color=col, line_width=3)
+            plotter.add_mesh(segments(crosses), color=col, line_width=3)
         m = run.metrics()
         items.append(
             (
@@ -336,10 +276,10 @@ class ScenePainter:
         self.extent = ext = view_extent(scene, [run.positions])
         x0, x1, z0, z1 = ext
         p.add_mesh(
-            _flat([np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])], -0.08), color=C_GROUND
+            polygons([np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])], -0.08), color=C_GROUND
         )
-        _grid(p, ext, labels=top)
-        p.add_mesh(_segments(_target_cross(scene.target, 0.02)), color=C_TARGET, line_width=6)
+        grid_lines(p, ext, labels=top)
+        p.add_mesh(segments(_target_cross(scene.target, 0.02)), color=C_TARGET, line_width=6)
         snap = scene.world.at(0.0)
         self.n_crates = snap.n_crates
         if snap.n_crates:
@@ -356,13 +296,13 @@ class ScenePainter:
             head = pv.Sphere(radius=0.3, center=(0, 1.6, 0))
             self.head_actors.append(p.add_mesh(head, color=C_ENEMY))
             self.heads.append((head, head.points.copy() - np.array([0, 1.6, 0])))
-        self.trail = pv.PolyData(np.repeat(_xyz(run.positions[:1], 0.06), 2, axis=0))
+        self.trail = pv.PolyData(np.repeat(xyz(run.positions[:1], 0.06), 2, axis=0))
         self.trail.lines = np.array([2, 0, 1])
         p.add_mesh(self.trail, color="#ff8c00", line_width=3)
         segs = self._skeleton_segments(0)
-        self.skel = _segments(segs)
+        self.skel = segments(segs)
         p.add_mesh(self.skel, color=C_SKEL, line_width=5, render_lines_as_tubes=True)
-        self.ghost = _segments(segs)
+        self.ghost = segments(segs)
         if self.ghost_every:
             p.add_mesh(self.ghost, color="#7f9ccf", line_width=2, opacity=0.6)
         self.text = p.add_text("", position="upper_left", font_size=11, color="black")
@@ -393,14 +333,14 @@ class ScenePainter:
             on = bool(snap.enemy_present[e])
             self.fan_actors[e].SetVisibility(on)
             if on:
-                self.fans[e].points = _xyz(sight_fan(snap, e, self.extent, self.n_rays), 0.03)
+                self.fans[e].points = xyz(sight_fan(snap, e, self.extent, self.n_rays), 0.03)
             head, base = self.heads[e]
-            head.points = base + _xyz(snap.enemy_position[e], 1.6)
+            head.points = base + xyz(snap.enemy_position[e], 1.6)
             self.head_actors[e].prop.color = C_ENEMY if on else C_ABSENT
         xy = run.positions[: j + 1]
         if len(xy) < 2:
             xy = np.repeat(xy, 2, axis=0)
-        trail = pv.lines_from_points(_xyz(xy, 0.06))
+        trail = pv.lines_from_points(xyz(xy, 0.06))
         self.trail.copy_from(trail)
         self.skel.points = self._skeleton_segments(j).reshape(-1, 3)
         if self.ghost_every:
@@ -408,7 +348,7 @@ class ScenePainter:
             past = np.arange(j % self.ghost_every, j, self.ghost_every)[-12:]
             # With no earlier pose the ghost is the current one (hidden under the solid skeleton).
             segs = np.concatenate([self._skeleton_segments(k) for k in (*past, j)])
-            self.ghost.copy_from(_segments(segs))
+            self.ghost.copy_from(segments(segs))
         seen = " SEEN" if run.seen[j] else ""
         hit = " COLLISION" if run.collide[j] else ""
         self.text.SetText(
@@ -582,21 +522,21 @@ def plot_decisions(
     plotter.remove_all_lights()
     x0, x1, z0, z1 = ext
     plotter.add_mesh(
-        _flat([np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])], 0.0), color=C_GROUND
+        polygons([np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])], 0.0), color=C_GROUND
     )
-    _grid(plotter, ext)
+    grid_lines(plotter, ext)
     items = []
     for e in np.flatnonzero(snap.enemy_present):
         fan = sight_fan(snap, int(e), ext)
-        mesh = pv.PolyData(_xyz(fan, 0.01), faces=_fan_faces(len(fan) - 1).ravel())
+        mesh = pv.PolyData(xyz(fan, 0.01), faces=_fan_faces(len(fan) - 1).ravel())
         plotter.add_mesh(mesh, color=C_SIGHT, opacity=0.22)
     if snap.enemy_present.any():
         items.append((f"enemy sight (t = {t:.1f} s)", C_SIGHT))
     if snap.n_crates:
-        plotter.add_mesh(_flat(list(box_corners(snap.crates)), 0.02), color=C_CRATE)
+        plotter.add_mesh(polygons(list(box_corners(snap.crates)), 0.02), color=C_CRATE)
         items.append((f"crates (t = {t:.1f} s)", C_CRATE))
     if len(xy) > 1:
-        plotter.add_mesh(_polyline(xy, 0.05), color="#1f5fbf", line_width=4)
+        plotter.add_mesh(polyline(xy, 0.05), color="#1f5fbf", line_width=4)
         items.append(("root path", "#1f5fbf"))
     for j, pred, f, k in ends:
         order = np.argsort(np.argsort(-f))  # 0 = best
@@ -604,8 +544,8 @@ def plot_decisions(
         for i in range(n):
             u = order[i] / max(n - 1, 1)
             col = (u, 0.65 * (1 - u) + 0.1, 0.1)
-            seg = np.array([[_xyz(run.roots[j, :2], 0.06), _xyz(pred[i], 0.06)]])
-            plotter.add_mesh(_segments(seg), color=col, line_width=5 if i == k else 1.5)
+            seg = np.array([[xyz(run.roots[j, :2], 0.06), xyz(pred[i], 0.06)]])
+            plotter.add_mesh(segments(seg), color=col, line_width=5 if i == k else 1.5)
     items += [("alternative, best f", (0.0, 0.75, 0.1)), ("alternative, worst f", (1.0, 0.1, 0.1))]
     items.append(("bold: chosen", "black"))
     _legend(plotter, items, width=0.2)

@@ -34,7 +34,8 @@ import numpy as np
 from control.geometry import box_corners
 from control.sight import enemy_sees
 from pipeline.plots import new_plotter
-from pipeline.plots.world import COLORS, _grid_lines, _polyline, _segments, _xyz
+from pipeline.plots.ground import grid_lines, polyline, segments, xyz
+from pipeline.plots.world import COLORS
 
 CRATE_HEIGHT = 0.6  # m: crates are drawn as boxes this tall (the world itself is 2D)
 ELEVATION = 55.0  # degrees above the ground of the camera's line of sight
@@ -75,8 +76,8 @@ def _box_mesh(n: int):
 
 def _box_points(corners: np.ndarray, height: float) -> np.ndarray:
     """(C * 8, 3) bottom then top corners of boxes whose ground corners are (C, 4, 2)."""
-    bottom = _xyz(corners, 0.0)
-    top = _xyz(corners, height)
+    bottom = xyz(corners, 0.0)
+    top = xyz(corners, height)
     return np.concatenate([bottom, top], axis=1).reshape(-1, 3)
 
 
@@ -92,9 +93,7 @@ def _cross(target, size: float = 0.4, y: float = 0.05) -> np.ndarray:
 
 def _ring(center, radius: float, y: float, n: int = 32) -> np.ndarray:
     a = np.linspace(0, 2 * math.pi, n, endpoint=False)
-    return _xyz(
-        np.column_stack([center[0] + radius * np.sin(a), center[1] + radius * np.cos(a)]), y
-    )
+    return xyz(np.column_stack([center[0] + radius * np.sin(a), center[1] + radius * np.cos(a)]), y)
 
 
 def ground_point(renderer, x: float, y: float, height: float = 0.0) -> np.ndarray | None:
@@ -183,8 +182,8 @@ class LiveView:
             self._sight_key = None
             p.add_mesh(self.sight, color=_hex(_SIGHT_RGB), lighting=False)
         edge = np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])
-        p.add_mesh(_polyline(edge, 0.003, closed=True), color="#a0a0a0", line_width=2)
-        _grid_lines(p, self.extent)
+        p.add_mesh(polyline(edge, 0.003, closed=True), color="#a0a0a0", line_width=2)
+        grid_lines(p, self.extent)
         legend = []
         if self.has_sight:
             legend.append(("enemy's sight", COLORS["sight"]))
@@ -230,7 +229,7 @@ class LiveView:
             self.waypoint, color=COLORS["path"], point_size=14, render_points_as_spheres=True
         )
         legend.append(("next waypoint", COLORS["path"]))
-        self.target = _segments(_cross(s.target))
+        self.target = segments(_cross(s.target))
         p.add_mesh(self.target, color=COLORS["target"], line_width=6, lighting=False)
         legend.append(("target", COLORS["target"]))
         # The agent: trail, disc (red when it touches a crate), skeleton.
@@ -318,7 +317,7 @@ class LiveView:
             corners = box_corners(snap.crates)
             self.crates.points = _box_points(corners, CRATE_HEIGHT)
             sel = min(self.selected, snap.n_crates - 1)
-            ring = _xyz(corners[sel], CRATE_HEIGHT + 0.01)
+            ring = xyz(corners[sel], CRATE_HEIGHT + 0.01)
             self.selected_mesh.points = np.vstack([ring, ring[:1]])
         if self.has_sight:
             # Sight only changes when an enemy or a crate does (a static guard: computed once).
@@ -339,21 +338,21 @@ class LiveView:
             pos, h = snap.enemy_position[e], snap.enemy_heading[e]
             disc.points = _ring(pos, 0.35, 0.06)
             tip = pos + 0.9 * np.array([math.sin(h), math.cos(h)])
-            tick.points = _xyz(np.array([pos, tip]), 0.07)
+            tick.points = xyz(np.array([pos, tip]), 0.07)
             color = COLORS["enemy"] if snap.enemy_present[e] else COLORS["absent"]
             a1.prop.color = color
             a2.prop.color = color
         root = s.root if rec is None else rec.root
         path = s.current_path() if rec is None else rec.path
-        self.path.copy_from(_polyline(path, 0.04))
+        self.path.copy_from(polyline(path, 0.04))
         wp = rec.waypoint if rec is not None else path[min(1, len(path) - 1)]
-        self.waypoint.points = _xyz(np.asarray(wp).reshape(1, 2), 0.05)
+        self.waypoint.points = xyz(np.asarray(wp).reshape(1, 2), 0.05)
         self.target.points = _cross(s.target).reshape(-1, 3)
         if rec is not None and not rec.paused:
             self.trail_points.append(root[:2].copy())
             del self.trail_points[:-TRAIL]
         if len(self.trail_points) >= 2:
-            self.trail.copy_from(_polyline(np.array(self.trail_points), 0.03))
+            self.trail.copy_from(polyline(np.array(self.trail_points), 0.03))
         self.disc.points = _ring(root[:2], self._radius, 0.02)
         hit = rec is not None and rec.collide
         self.disc_actor.prop.color = EXTRA_COLORS["hit"] if hit else EXTRA_COLORS["disc"]

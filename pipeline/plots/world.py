@@ -22,6 +22,7 @@ from control.scenes import Scene
 from control.sight import enemy_sees
 from control.state import StateSpec, occupancy
 from pipeline.plots import new_plotter, save_png
+from pipeline.plots.ground import grid_lines, polygons, polyline, segments, xyz
 
 # Layer heights (m above the ground) so nothing hides what should lie on top of it.
 _GROUND, _SIGHT, _TRACK, _CRATE, _BINS, _PATH, _MARK = 0.0, 0.01, 0.015, 0.02, 0.03, 0.04, 0.05
@@ -37,44 +38,6 @@ COLORS = {
     "bins": "#7b3fa0",
     "track": "#6b4a2a",
 }
-
-
-def _xyz(points2: np.ndarray, y: float) -> np.ndarray:
-    """Ground points (..., 2) in (x, z) to 3D (..., 3) at height y."""
-    p = np.asarray(points2, dtype=float)
-    return np.stack([p[..., 0], np.full(p.shape[:-1], y), p[..., 1]], axis=-1)
-
-
-def _polygons(rings: list[np.ndarray], y: float):
-    """A PolyData of filled polygons from rings (K_i, 2)."""
-    import pyvista as pv
-
-    pts, faces, n = [], [], 0
-    for ring in rings:
-        pts.append(_xyz(ring, y))
-        faces += [len(ring), *range(n, n + len(ring))]
-        n += len(ring)
-    return pv.PolyData(np.vstack(pts), faces=np.array(faces))
-
-
-def _polyline(points2: np.ndarray, y: float, closed: bool = False):
-    import pyvista as pv
-
-    p = _xyz(points2, y)
-    if closed:
-        p = np.vstack([p, p[:1]])
-    return pv.lines_from_points(p)
-
-
-def _segments(segs: np.ndarray):
-    """PolyData of separate 3D segments (S, 2, 3)."""
-    import pyvista as pv
-
-    pts = segs.reshape(-1, 3)
-    lines = np.column_stack(
-        [np.full(len(segs), 2), np.arange(0, 2 * len(segs), 2), np.arange(1, 2 * len(segs), 2)]
-    ).ravel()
-    return pv.PolyData(pts, lines=lines)
 
 
 def _disc(center, radius: float, y: float, n: int = 40) -> np.ndarray:
@@ -95,35 +58,6 @@ def _bin_rings(spec: StateSpec, position, heading: float) -> list[np.ndarray]:
             inner = (np.column_stack([np.sin(a), np.cos(a)]) * edges[r])[::-1]
             rings.append(np.asarray(position) + np.vstack([outer, inner]))
     return rings
-
-
-def _grid_lines(plotter, extent) -> None:
-    """Meter grid on the ground with labels along the bottom and left edges."""
-    x0, x1, z0, z1 = extent
-    span = max(x1 - x0, z1 - z0)
-    step = next(s for s in (0.5, 1, 2, 5, 10, 20, 50, 1e9) if span / s <= 12)
-    xs = np.arange(math.ceil(x0 / step), math.floor(x1 / step) + 1) * step
-    zs = np.arange(math.ceil(z0 / step), math.floor(z1 / step) + 1) * step
-    segs = [[[x, 0.002, z0], [x, 0.002, z1]] for x in xs] + [
-        [[x0, 0.002, z], [x1, 0.002, z]] for z in zs
-    ]
-    plotter.add_mesh(_segments(np.array(segs, dtype=float)), color="#d0d0d0", line_width=1)
-    # x labels under the bottom edge (largest z: z grows down the page), z labels on the left.
-    bottom, left = z1 + 0.03 * span, x0 - 0.03 * span
-    pts = [[x, 0.1, bottom] for x in xs] + [[left, 0.1, z] for z in zs]
-    text = [f"{x + 0.0:g}" for x in xs] + [f"{z + 0.0:g}" for z in zs]
-    pts += [[(x0 + x1) / 2, 0.1, bottom + 0.035 * span], [left - 0.035 * span, 0.1, (z0 + z1) / 2]]
-    text += ["x (m)", "z (m)"]
-    plotter.add_point_labels(
-        np.array(pts),
-        text,
-        font_size=14,
-        shape=None,
-        show_points=False,
-        always_visible=True,
-        text_color="black",
-        justification_horizontal="center",
-    )
 
 
 def plot_scene(
@@ -162,9 +96,9 @@ def plot_scene(
     plotter.remove_all_lights()  # flat colors: a map, not a lit 3D scene
     legend: list[tuple[str, str]] = []
 
-    ground = _polygons([np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])], _GROUND)
+    ground = polygons([np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])], _GROUND)
     plotter.add_mesh(ground, color="#f4f4f0")
-    _grid_lines(plotter, (x0, x1, z0, z1))
+    grid_lines(plotter, (x0, x1, z0, z1))
 
     # Sight: every grid cell centre some present enemy sees.
     if snap.n_enemies:
@@ -187,7 +121,7 @@ def plot_scene(
     # Crates, and the paths of those that move.
     if snap.n_crates:
         plotter.add_mesh(
-            _polygons(list(box_corners(snap.crates)), _CRATE),
+            polygons(list(box_corners(snap.crates)), _CRATE),
             color=COLORS["crate"],
             show_edges=True,
             edge_color="#4a3015",
@@ -201,7 +135,7 @@ def plot_scene(
                 continue
             centres = np.array([scene.world.at(tt).crates.centers[i] for tt in times[::4]])
             if np.ptp(centres, axis=0).max() > 1e-6:
-                plotter.add_mesh(_polyline(centres, _TRACK), color=COLORS["track"], line_width=2)
+                plotter.add_mesh(polyline(centres, _TRACK), color=COLORS["track"], line_width=2)
                 moved = True
         if moved:
             legend.append(("crate motion", COLORS["track"]))
@@ -214,10 +148,10 @@ def plot_scene(
         color = ["#0b7285", "#c2255c", "#5c940d", "#364fc7", "#e67700"][k % 5]
         traj = np.asarray(traj, dtype=float)
         plotter.add_mesh(
-            _polyline(traj, _PATH), color=color, line_width=4, render_lines_as_tubes=True
+            polyline(traj, _PATH), color=color, line_width=4, render_lines_as_tubes=True
         )
         plotter.add_mesh(
-            pv.PolyData(_xyz(traj[:1], _MARK)),
+            pv.PolyData(xyz(traj[:1], _MARK)),
             color=color,
             point_size=12,
             render_points_as_spheres=True,
@@ -249,32 +183,32 @@ def _agent_layers(plotter, scene, snap, agent, heading, spec, legend) -> None:
 
     occ = occupancy(spec, snap, agent, heading)
     rings = _bin_rings(spec, agent, heading)
-    outline = pv.merge([_polyline(r, _BINS, closed=True) for r in rings])
+    outline = pv.merge([polyline(r, _BINS, closed=True) for r in rings])
     plotter.add_mesh(outline, color=COLORS["bins"], line_width=1, opacity=0.7)
     if occ.any():
-        full = _polygons([rings[i] for i in np.flatnonzero(occ)], _BINS)
+        full = polygons([rings[i] for i in np.flatnonzero(occ)], _BINS)
         plotter.add_mesh(full, color=COLORS["bins"], opacity=0.55)
     legend.append((f"occupied bins ({int(occ.sum())}/{spec.n_bins})", COLORS["bins"]))
     p = plan(snap, scene.target, scene.world.agent_radius)
     line = p.path(agent)
     wp = p.query(agent[None])
     plotter.add_mesh(
-        _polyline(line, _PATH), color=COLORS["path"], line_width=5, render_lines_as_tubes=True
+        polyline(line, _PATH), color=COLORS["path"], line_width=5, render_lines_as_tubes=True
     )
     label = "planner path" + ("" if wp.reachable[0] else " (target unreachable)")
     legend.append((label, COLORS["path"]))
     plotter.add_mesh(
-        pv.PolyData(_xyz(wp.point, _MARK)),
+        pv.PolyData(xyz(wp.point, _MARK)),
         color=COLORS["path"],
         point_size=16,
         render_points_as_spheres=True,
     )
     legend.append(("next waypoint", COLORS["path"]))
     r = scene.world.agent_radius
-    plotter.add_mesh(_polygons([_disc(agent, r, _MARK)], _MARK), color=COLORS["agent"])
+    plotter.add_mesh(polygons([_disc(agent, r, _MARK)], _MARK), color=COLORS["agent"])
     tip = agent + 2.2 * r * np.array([math.sin(heading), math.cos(heading)])
     plotter.add_mesh(
-        _segments(np.array([[_xyz(agent, _MARK), _xyz(tip, _MARK)]])),
+        segments(np.array([[xyz(agent, _MARK), xyz(tip, _MARK)]])),
         color=COLORS["agent"],
         line_width=4,
     )
@@ -288,7 +222,7 @@ def _target(plotter, tgt, legend) -> None:
             [[tgt[0] - 0.4, _MARK, tgt[1] + 0.4], [tgt[0] + 0.4, _MARK, tgt[1] - 0.4]],
         ]
     )
-    plotter.add_mesh(_segments(cross), color=COLORS["target"], line_width=6)
+    plotter.add_mesh(segments(cross), color=COLORS["target"], line_width=6)
     legend.append(("target", COLORS["target"]))
 
 
@@ -299,15 +233,15 @@ def _enemies(plotter, scene, snap, legend) -> None:
         pos, h = snap.enemy_position[e], snap.enemy_heading[e]
         color = COLORS["enemy"] if snap.enemy_present[e] else COLORS["absent"]
         any_absent |= not snap.enemy_present[e]
-        plotter.add_mesh(_polygons([_disc(pos, 0.35, _MARK)], _MARK), color=color)
+        plotter.add_mesh(polygons([_disc(pos, 0.35, _MARK)], _MARK), color=color)
         tip = pos + 0.9 * np.array([math.sin(h), math.cos(h)])
         plotter.add_mesh(
-            _segments(np.array([[_xyz(pos, _MARK), _xyz(tip, _MARK)]])), color=color, line_width=4
+            segments(np.array([[xyz(pos, _MARK), xyz(tip, _MARK)]])), color=color, line_width=4
         )
         track = scene.world.enemies[e].track
         if len(track.times) > 1:
             plotter.add_mesh(
-                _polyline(track.values[:, :2], _TRACK), color=color, line_width=2, opacity=0.6
+                polyline(track.values[:, :2], _TRACK), color=color, line_width=2, opacity=0.6
             )
     if snap.n_enemies and snap.enemy_present.any():
         legend.append(("enemy (facing)", COLORS["enemy"]))
