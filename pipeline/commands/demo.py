@@ -20,6 +20,7 @@ from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings, train
 from mocap.errors import ConfigError
+from pipeline.commands.evaluate import TABLE_COLUMNS
 
 HELP = "ingest, build the graph, train, evaluate on every scene; pictures and tables + index.md"
 EXAMPLE = (
@@ -28,17 +29,8 @@ EXAMPLE = (
     "  pipeline demo -o /tmp/demo --quick          (a minute: small training, short runs)"
 )
 DEFAULT_EXCLUDE = ("*wave*",)
-COLUMNS = [
-    "controller",
-    "mean_reward",
-    "reward_collision",
-    "reward_seen",
-    "reward_distance",
-    "collision_frames",
-    "seen_frames",
-    "mean_waypoint_distance",
-    "arrival_frame",
-]
+# The evaluate command's table without the decision count, which a demo reader does not need.
+COLUMNS = [c for c in TABLE_COLUMNS if c != "decisions"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
