@@ -27,7 +27,7 @@ import numpy as np
 from control.geometry import box_corners
 from control.sight import enemy_sees
 from pipeline.plots import new_plotter, save_png
-from pipeline.plots.ground import grid_lines, polygons, polyline, segments, xyz
+from pipeline.plots.ground import grid_lines, polygons, polyline, segments, top_camera, xyz
 
 CRATE_HEIGHT = 1.0  # m, how tall crates are drawn
 RUN_COLORS = ("#1f5fbf", "#d6336c", "#2b8a3e", "#e67700", "#6741d9", "#0b7285", "#862e9c")
@@ -117,19 +117,8 @@ def _top_camera(plotter, extent, window, share: float = 0.74) -> None:
     """Parallel camera straight above: x right, z down; the scene in the left `share`."""
     x0, x1, z0, z1 = extent
     span = max(x1 - x0, z1 - z0)
-    fx0, fx1 = x0 - 0.1 * span, x1 + 0.02 * span
-    top, bottom = z0 - 0.09 * span, z1 + 0.1 * span
-    aspect = window[0] / window[1]
-    w, h = fx1 - fx0, bottom - top
-    half_h = max(h / 2, w / (2 * aspect * share))
-    focal = np.array([(fx0 + fx1) / 2 + half_h * aspect * (1 - share), 0.0, (top + bottom) / 2])
-    cam = plotter.camera
-    cam.focal_point = focal
-    cam.position = focal + np.array([0.0, 100.0, 0.0])
-    cam.up = (0.0, 0.0, -1.0)
-    plotter.enable_parallel_projection()
-    cam.parallel_scale = half_h
-    plotter.renderer.ResetCameraClippingRange()
+    frame = (x0 - 0.1 * span, x1 + 0.02 * span, z0 - 0.09 * span, z1 + 0.1 * span)
+    top_camera(plotter, frame, window, share)
 
 
 def _target_cross(target, y: float, size: float = 0.4) -> np.ndarray:

@@ -77,3 +77,23 @@ def grid_lines(plotter, extent, labels: bool = True) -> None:
         text_color="black",
         justification_horizontal="center",
     )
+
+
+def top_camera(plotter, frame, window, share: float = 0.75) -> None:
+    """Parallel camera straight above the ground: x to the right, z down the page.
+
+    frame: visible (xmin, xmax, top, bottom) in meters; window: (width, height) pixels; the frame
+    fills the left `share` of the picture (the legend takes the rest).
+    """
+    fx0, fx1, top, bottom = frame
+    aspect = window[0] / window[1]
+    w, h = fx1 - fx0, bottom - top
+    half_h = max(h / 2, w / (2 * aspect * share))
+    focal = np.array([(fx0 + fx1) / 2 + half_h * aspect * (1 - share), 0.0, (top + bottom) / 2])
+    cam = plotter.camera
+    cam.focal_point = focal
+    cam.position = focal + np.array([0.0, 100.0, 0.0])
+    cam.up = (0.0, 0.0, -1.0)
+    plotter.enable_parallel_projection()
+    cam.parallel_scale = half_h
+    plotter.renderer.ResetCameraClippingRange()

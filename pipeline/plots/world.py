@@ -22,7 +22,7 @@ from control.scenes import Scene
 from control.sight import enemy_sees
 from control.state import StateSpec, occupancy
 from pipeline.plots import new_plotter, save_png
-from pipeline.plots.ground import grid_lines, polygons, polyline, segments, xyz
+from pipeline.plots.ground import grid_lines, polygons, polyline, segments, top_camera, xyz
 
 # Layer heights (m above the ground) so nothing hides what should lie on top of it.
 _GROUND, _SIGHT, _TRACK, _CRATE, _BINS, _PATH, _MARK = 0.0, 0.01, 0.015, 0.02, 0.03, 0.04, 0.05
@@ -173,7 +173,7 @@ def plot_scene(
         font_size=12,
         color="black",
     )
-    _top_camera(plotter, (x0, x1, z0, z1), window)
+    top_camera(plotter, _frame((x0, x1, z0, z1)), window)
     return save_png(plotter, path)
 
 
@@ -254,21 +254,3 @@ def _frame(extent) -> tuple[float, float, float, float]:
     x0, x1, z0, z1 = extent
     span = max(x1 - x0, z1 - z0)
     return (x0 - 0.09 * span, x1 + 0.02 * span, z0 - 0.1 * span, z1 + 0.1 * span)
-
-
-def _top_camera(plotter, extent, window) -> None:
-    """Parallel camera straight above, x to the right, the scene in the left 75% of the picture."""
-    fx0, fx1, top, bottom = _frame(extent)
-    aspect = window[0] / window[1]
-    share = 0.75
-    w, h = fx1 - fx0, bottom - top
-    half_h = max(h / 2, w / (2 * aspect * share))
-    dx = half_h * aspect * (1 - share)
-    focal = np.array([(fx0 + fx1) / 2 + dx, 0.0, (top + bottom) / 2])
-    cam = plotter.camera
-    cam.focal_point = focal
-    cam.position = focal + np.array([0.0, 100.0, 0.0])
-    cam.up = (0.0, 0.0, -1.0)
-    plotter.enable_parallel_projection()
-    cam.parallel_scale = half_h
-    plotter.renderer.ResetCameraClippingRange()
