@@ -8,6 +8,14 @@ import pandas as pd
 from .motion_graph import SEGMENT, TRANSITION, MotionGraph
 
 KIND_ORDER = ["standing", "walk", "turn", "run", "other"]
+# Local motion where a transition leaves and arrives (`motion_table`): clip kinds say nothing about
+# the standing starts and stops inside CMU's clips. Root speed and turning rate over the first and
+# last END_SECONDS of the blend, where the ease weight is near 1 (source) or 0 (target).
+MOTION_ORDER = ["standing", "walk", "turn", "run"]
+END_SECONDS = 0.1
+STANDING_SPEED = 0.3  # m/s
+RUN_SPEED = 2.0  # m/s
+TURN_RATE = np.radians(30.0)  # rad/s
 
 
 def summary_table(g: MotionGraph) -> pd.DataFrame:
@@ -72,6 +80,44 @@ def kind_table(g: MotionGraph) -> pd.DataFrame:
     for a in sk[~cross]:
         table.loc[a, "self"] += 1
     return table
+
+
+def classify_motion(speed: np.ndarray, turn_rate: np.ndarray) -> np.ndarray:
+    """(...) "standing" below STANDING_SPEED (m/s), "run" from RUN_SPEED, else "turn" from
+    TURN_RATE (|rad/s|), else "walk"."""
+    out = np.where(np.abs(turn_rate) >= TURN_RATE, "turn", "walk").astype("<U8")
+    out[speed >= RUN_SPEED] = "run"
+    out[speed < STANDING_SPEED] = "standing"
+    return out
+
+
+def transition_motion(g: MotionGraph) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Transition edges (T,) and their local motion (`classify_motion`) where they leave (the
+    first END_SECONDS of the edge) and where they arrive (its last END_SECONDS)."""
+    tr = np.flatnonzero(g.edge_kind == TRANSITION)
+    m = max(1, int(round(END_SECONDS * g.fps)))
+    offs = np.arange(m)
+
+    def motion(first: np.ndarray) -> np.ndarray:
+        d = g.frame_delta[first[:, None] + offs].astype(float)  # (T, m, 3)
+        speed = np.hypot(d[..., 0], d[..., 1]).mean(axis=1) * g.fps
+        return classify_motion(speed, d[..., 2].mean(axis=1) * g.fps)
+
+    start = g.edge_start[tr]
+    # The last m steps between frames of the edge itself (a transition has k + 1 frames).
+    return tr, motion(start), motion(start + np.maximum(g.edge_len[tr] - 1 - m, 0))
+
+
+def motion_table(g: MotionGraph) -> pd.DataFrame:
+    """Transitions counted by the local motion where they leave (rows) and where they arrive
+    (columns), any clips (`transition_motion`)."""
+    _, src, dst = transition_motion(g)
+    code = {name: i for i, name in enumerate(MOTION_ORDER)}
+    counts = np.zeros((len(MOTION_ORDER),) * 2, dtype=np.int64)
+    np.add.at(counts, ([code[m] for m in src], [code[m] for m in dst]), 1)
+    return pd.DataFrame(
+        counts, index=pd.Index(MOTION_ORDER, name="from \\ to"), columns=MOTION_ORDER
+    )
 
 
 def branch_table(g: MotionGraph) -> pd.DataFrame:

@@ -10,9 +10,13 @@ import numpy as np
 from .distance import Windows, column_features, fused_block, natural_distances, rms, row_features
 
 # Default threshold = THRESHOLD_FACTOR x the median distance between a window and the window
-# NATURAL_STEP frames later in the same clip (see default_threshold).
+# NATURAL_STEP frames later in the same clip (see default_threshold). Measured on the shared clips
+# (fraction of data kept, largest transition joint jump / largest natural one, blend foot sliding /
+# source): factor 2 keeps CMU 20% (jump 1.05x, slide 0.95x), Bandai 72% with one walk->standing
+# transition; 2.5 keeps CMU 72% (1.32x, 1.74x); 3 keeps CMU 78% (1.37x, 1.91x) and Bandai 75%
+# (1.63x, 1.02x) with 269 walk/turn->standing and 20 standing->locomotion transitions.
 NATURAL_STEP = 2
-THRESHOLD_FACTOR = 2.0
+THRESHOLD_FACTOR = 3.0
 # Smallest default threshold (RMS m): still clips (standing) change so little per frame that 2x
 # their natural change would only ever accept near-identical windows; a few centimeters of RMS
 # difference disappear in a 1/3 s blend.

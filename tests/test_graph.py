@@ -199,3 +199,43 @@ def test_save_load_round_trip_and_errors(g, tmp_path):
     bad.positions = bad.positions[:-1]
     with pytest.raises(ArtifactError, match="axis 0 is"):
         save_graph(tmp_path / "bad.npz", bad)
+
+
+def test_classify_motion_thresholds():
+    from graph.report import classify_motion
+
+    speed = np.array([0.0, 0.29, 0.31, 1.2, 1.2, 1.99, 2.0, 3.0])
+    turn = np.radians([90.0, 0, 0, 10, -31, 0, 0, 90])
+    assert list(classify_motion(speed, turn)) == [
+        "standing", "standing", "walk", "walk", "turn", "walk", "run", "run"
+    ]
+
+
+def test_motion_table_counts_each_transition_by_its_played_root_speed(g):
+    from graph.report import END_SECONDS, classify_motion, motion_table, transition_motion
+
+    tr, src, dst = transition_motion(g)
+    m = int(round(END_SECONDS * g.fps))
+    # Independently: the root path of a transition's ends from FK of the played frames.
+    p = g.skeleton.pelvis
+
+    def fk_motion(first):
+        wr, wp = forward_kinematics(
+            g.skeleton,
+            g.positions[first : first + m + 1].astype(float),
+            g.rotations[first : first + m + 1].astype(float),
+            upto=p,
+        )
+        root = root_state(wp[:, p], wr[:, p], g.forward)
+        speed = np.linalg.norm(np.diff(root[:, :2], axis=0), axis=1).mean() * g.fps
+        turn = np.angle(np.exp(1j * np.diff(root[:, 2]))).mean() * g.fps
+        return classify_motion(np.array([speed]), np.array([turn]))[0]
+
+    for i in range(0, len(tr), max(1, len(tr) // 25)):
+        e = tr[i]
+        assert src[i] == fk_motion(g.edge_start[e])
+        assert dst[i] == fk_motion(g.edge_start[e] + g.edge_len[e] - 1 - m)
+    t = motion_table(g)
+    assert t.values.sum() == len(tr) == np.sum(g.edge_kind == TRANSITION)
+    assert t.loc["walk"].sum() == np.sum(src == "walk")
+    assert t["walk"].sum() == np.sum(dst == "walk")

@@ -8,7 +8,7 @@ import pytest
 from graph.build import build_graph
 from graph.motion_graph import TRANSITION
 from graph.quality import transition_quality, walk_quality
-from graph.report import kind_table, summary_table
+from graph.report import clip_table, kind_table, motion_table, summary_table
 from graph.sources import load_clips
 from graph.walk import random_walk
 
@@ -42,9 +42,15 @@ def test_bandai_keeps_most_data_and_links_every_kind(bandai):
         ("run", "turn"),
     ]:
         assert t.loc[a, b] > 0, (a, b)
-    # Standing is reachable and leavable: some standing clip frames are in the graph.
-    kinds = bandai.clip_kinds[bandai.node_clip]
-    assert np.any(kinds == "standing")
+    # Standing is reachable and leavable: most standing clip frames are in the graph, many
+    # transitions stop the agent (standing is where it waits behind a crate) and some restart it.
+    ct = clip_table(bandai)
+    standing = ct[ct.kind == "standing"]
+    assert standing.kept_frames.sum() >= 0.5 * standing.frames.sum()
+    assert t.loc[["walk", "turn"], "standing"].sum() >= 50
+    assert t.loc["standing", ["walk", "turn", "run"]].sum() >= 5
+    # ... and the stops are real: the blend ends slower than 0.3 m/s.
+    assert motion_table(bandai).loc[["walk", "turn"], "standing"].sum() >= 50
 
 
 def test_bandai_ten_minute_walk_never_dead_ends_and_is_smooth(bandai):
@@ -65,10 +71,29 @@ def test_bandai_transition_quality(bandai):
     assert np.percentile(q["jump_ratio"], 99) < 1.5
 
 
-def test_cmu_graph_is_connected_smooth_and_cross_clip(cmu):
+def test_cmu_graph_keeps_most_data_and_links_standing_walking_turning_running(cmu):
     s = summary_table(cmu).iloc[0]
-    assert s.cross_clip > 0 and s.clips_kept >= 3
+    assert s.kept_fraction >= 0.5
+    assert s.cross_clip > s.self_clip
+    # CMU's standing is inside clips (starts and stops): count by local motion, not clip kind.
+    m = motion_table(cmu)
+    for a, b in [
+        ("standing", "walk"),
+        ("walk", "standing"),
+        ("walk", "run"),
+        ("run", "walk"),
+        ("walk", "turn"),
+        ("turn", "walk"),
+        ("turn", "standing"),
+        ("standing", "turn"),
+    ]:
+        assert m.loc[a, b] > 0, (a, b)
+
+
+def test_cmu_graph_is_smooth_and_a_ten_minute_walk_never_dead_ends(cmu):
     q = transition_quality(cmu)
     assert q["transition_jump_max"] <= 2.0 * q["natural_jump_max"]
     assert q["blend_slide_mean"] <= 2.0 * q["source_slide_mean"]
-    random_walk(cmu, 600.0, seed=1)
+    edges = random_walk(cmu, 600.0, seed=1)
+    assert cmu.edge_len[edges].sum() >= 600 * cmu.fps
+    np.testing.assert_array_equal(cmu.edge_src[edges[1:]], cmu.edge_dst[edges[:-1]])

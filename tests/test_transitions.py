@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from graph.distance import distance_matrix, make_windows, rms
-from graph.transitions import clip_scales, default_threshold, find_minima, select_transitions
+from graph.transitions import (
+    THRESHOLD_FACTOR,
+    clip_scales,
+    default_threshold,
+    find_minima,
+    select_transitions,
+)
 
 
 def _smooth_clips(seed, lengths, joints=5):
@@ -82,8 +88,8 @@ def test_thresholds_scale_with_each_clips_motion():
     s = clip_scales(win, 2)
     assert s[1] > 1.5 * s[0]
     thr = default_threshold(win, 2)
-    assert thr[0, 0] == pytest.approx(2.0 * s[0])
-    assert thr[0, 1] == thr[1, 0] == pytest.approx(2.0 * s[1])
+    assert thr[0, 0] == pytest.approx(THRESHOLD_FACTOR * s[0])
+    assert thr[0, 1] == thr[1, 0] == pytest.approx(THRESHOLD_FACTOR * s[1])
 
 
 def test_selection_respects_clip_ends_threshold_and_cells():

@@ -13,7 +13,7 @@ import pandas as pd
 from graph.build import build_graph
 from graph.io import save_graph
 from graph.quality import transition_quality
-from graph.report import clip_table, kind_table, summary_table
+from graph.report import clip_table, kind_table, motion_table, summary_table
 from mocap.errors import ConfigError
 
 from .distances import add_input_arguments, load, progress
@@ -30,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         metavar="METERS",
         help="one transition threshold (RMS point distance over the window) for every clip pair; "
-        "default: 2 x the larger of the two clips' median 2-frame natural distance",
+        "default: 3 x the larger of the two clips' median 2-frame natural distance",
     )
     parser.add_argument(
         "--plot-dir", metavar="DIR", help="write distances.png, graph.png, walk.png"
@@ -78,6 +78,11 @@ def run(args) -> int:
     print(summary_table(g).to_string(index=False))
     print("\ntransitions by kind (rows: from, columns: to; self = within one clip)")
     print(kind_table(g).to_string())
+    print(
+        "\ntransitions by local motion where they leave (rows) and arrive (columns): standing"
+        " < 0.3 m/s, run >= 2 m/s, turn >= 30 deg/s"
+    )
+    print(motion_table(g).to_string())
     print("\nquality")
     print(quality_table(g).to_string(index=False))
     ct = clip_table(g)
