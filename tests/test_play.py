@@ -94,10 +94,12 @@ def test_frames_show_the_crate_the_agent_and_the_path(trained, tmp_path):
     # The pushed crate's top (lit: within 60 of its colour), now on the way, not in frame 0.
     assert _near(last, top, _rgb(COLORS["crate"]), tol=60)
     assert not _near(first, top, _rgb(COLORS["crate"]), tol=60)
-    # The planner's path around it: orange at two thirds of its first leg beyond the waypoint.
+    # The planner's path around it (a corner of the grown crate in between): orange halfway
+    # along its last leg, from the crate to the target (a leg along the crate's far side is
+    # hidden behind the 0.6 m box from this camera).
     path = rec.path
-    k = min(2, len(path) - 1)
-    probe = path[k - 1] + 0.66 * (path[k] - path[k - 1])
+    assert len(path) >= 3
+    probe = path[-2] + 0.5 * (path[-1] - path[-2])
     assert _near(last, display_point(ren, (probe[0], 0.04, probe[1])), _rgb(COLORS["path"]))
     # The skeleton at the agent: its pelvis pixel is skeleton-blue.
     joints = s.joints(rec)
