@@ -27,7 +27,6 @@ from pipeline.plots.live import (
     LiveView,
     display_point,
     ground_point,
-    movie_format,
     run_offscreen,
 )
 
@@ -159,19 +158,6 @@ def test_mouse_drags_crates_and_sets_targets_keys_act(trained):
     assert view._scene is s.scene
     assert ui.key("q") == "quit" and ui.quit
     view.close()
-
-
-def test_movie_format_falls_back_to_gif_without_ffmpeg(tmp_path):
-    path, note = movie_format(tmp_path / "a.mp4")
-    try:
-        import imageio_ffmpeg  # noqa: F401
-
-        assert path.suffix == ".mp4" and note == ""
-    except ImportError:
-        assert path == tmp_path / "a.gif" and "imageio-ffmpeg" in note
-    assert movie_format(tmp_path / "b.gif") == (tmp_path / "b.gif", "")
-    with pytest.raises(ValueError, match="mp4 or .gif"):
-        movie_format(tmp_path / "c.avi")
 
 
 def test_pipeline_play_offscreen_writes_frames_and_a_movie(trained, tmp_path, capsys):

@@ -4,8 +4,8 @@ A window shows the scene from above at an angle; the agent runs on the trained c
 you drag crates into its way, set targets, pause, restart and switch scenes (see
 pipeline/plots/live.py for the controls). `--offscreen` runs the same loop without a window,
 driven by a `--script` of timed events (control/live.py documents the format), and writes PNG
-frames (`--frames-dir`) and / or a movie (`--record out.mp4`, or .gif). The result table (frames,
-collisions, arrival, frame and decision times) goes to stdout.
+frames (`--frames-dir`) and / or a movie (`--record out.mp4`: H.264 at the clip frame rate, or
+.gif). The result table (frames, collisions, arrival, frame and decision times) goes to stdout.
 
 On a desktop: `pipeline play controller.npz --scene crate-push --graph graph.npz`. On a server
 without a display: `xvfb-run -s "-screen 0 1280x800x24" pipeline play ...`, or `--offscreen`.
@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 from mocap.errors import ConfigError
@@ -27,7 +28,6 @@ EXAMPLE = (
     "  pipeline play controller.npz --scene crate-push --offscreen --script events.toml "
     "--frames-dir frames/ --record play.mp4"
 )
-
 
 
 def _window(text: str) -> tuple[int, int]:
@@ -85,8 +85,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--record",
         type=Path,
         default=None,
-        help="save the session as a movie: .mp4 (needs imageio-ffmpeg, else a .gif is written "
-        "beside it) or .gif",
+        help="save the session as a movie: .mp4 (H.264, every frame at the clip frame rate) or "
+        ".gif (every 2nd frame)",
     )
     parser.add_argument(
         "--window", type=_window, default=(1280, 800), help="WIDTHxHEIGHT (default 1280x800)"
@@ -123,20 +123,32 @@ def _use_x_window() -> None:
         del os.environ["VTK_DEFAULT_OPENGL_WINDOW"]
 
 
-def _check_outputs(args) -> tuple[Path | None, str]:
+def _check_outputs(args) -> Path | None:
+    """The movie path, checked before anything is played: a .mp4 or .gif name, in an existing
+    folder where a file can be created (tried: permissions alone do not tell, e.g. for root)."""
     from pipeline.plots.live import movie_format
 
-    movie, note = None, ""
+    movie = None
     if args.record is not None:
         try:
-            movie, note = movie_format(args.record)
+            movie = movie_format(args.record)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
-        if not movie.parent.is_dir():
-            raise ConfigError(f"{movie}: folder {movie.parent} does not exist")
+        folder = movie.parent
+        if movie.is_dir():
+            raise ConfigError(f"{movie}: is a folder, not a movie file name")
+        if not folder.exists():
+            raise ConfigError(f"{movie}: folder {folder} does not exist")
+        if not folder.is_dir():
+            raise ConfigError(f"{movie}: {folder} is not a folder")
+        try:
+            with tempfile.NamedTemporaryFile(dir=folder, prefix=f".{movie.stem}.", suffix=".try"):
+                pass
+        except OSError as exc:
+            raise ConfigError(f"{movie}: cannot write in {folder} ({exc.strerror})") from None
     if args.frames_dir is not None and args.frames_dir.exists() and not args.frames_dir.is_dir():
         raise ConfigError(f"{args.frames_dir}: exists and is not a folder")
-    return movie, note
+    return movie
 
 
 def run(args: argparse.Namespace) -> int:
@@ -158,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
         )
     scene = load_scene(args.scene)
     events = load_script(args.script) if args.script is not None else []
-    movie, note = _check_outputs(args)
+    movie = _check_outputs(args)
     graph = load_graph(args.graph)
     sim = SimGraph.from_graph(graph)
     controller = Controller.load(args.controller, graph=sim)
@@ -173,8 +185,6 @@ def run(args: argparse.Namespace) -> int:
         node=start_node(graph, kinds),
     )
     session.schedule(events)
-    if note:
-        print(f"pipeline play: {note}", file=sys.stderr)
     if args.offscreen:
         from tqdm import tqdm
 

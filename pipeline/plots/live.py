@@ -10,7 +10,7 @@ times. Every actor is made once per scene; a frame only moves points (`update`).
     view = LiveView(session)                 # off-screen (EGL) by default
     view.tick()                              # one session step, then update and render
     img = view.image()                       # (H, W, 3) uint8 of what is on screen
-    run_offscreen(session, 300, frames_dir="frames/", record="out.gif")
+    run_offscreen(session, 300, frames_dir="frames/", record="out.mp4")
     run_window(session)                      # the interactive window (needs a display)
 
 The window (`run_window`): left-drag a crate to move it; left-click the ground to set the target;
@@ -557,14 +557,22 @@ class Interaction:
         return ""
 
 
+MOVIE_SUFFIXES = (".mp4", ".gif")
+
+
 class Recorder:
-    """Frames to PNG files in a folder and / or one movie (.mp4 with imageio-ffmpeg, else .gif),
-    written by a background thread so the loop keeps its pace; `close()` finishes the files
-    (a movie is written to a temporary name and renamed when complete)."""
+    """Frames to PNG files in a folder and / or one movie, written by a background thread so the
+    loop keeps its pace; `close()` finishes the files.
+
+    The movie: .mp4 is every frame at `fps`, H.264 in yuv420p (a frame of odd width or height
+    gets its last column or row repeated: the encoder needs even sizes); .gif is every
+    `gif_every`-th frame, halved when wider than 1000 px. It is written to a temporary name
+    beside `record` and renamed when complete, so `record` is never a half-written file
+    (`close(keep=False)`, or an error while writing, removes the temporary file instead)."""
 
     def __init__(self, frames_dir=None, record=None, fps: float = 30.0, gif_every: int = 2):
         self.frames_dir = None if frames_dir is None else Path(frames_dir)
-        self.record = None if record is None else Path(record)
+        self.record = None if record is None else movie_format(record)
         self.fps = float(fps)
         self.gif_every = int(gif_every)
         self.count = 0
@@ -581,6 +589,10 @@ class Recorder:
         self._thread = threading.Thread(target=self._work, daemon=True)
         self._thread.start()
 
+    @property
+    def mp4(self) -> bool:
+        return self.record is not None and self.record.suffix.lower() == ".mp4"
+
     def add(self, image: np.ndarray, frame: int | None = None, png: bool = True) -> None:
         """Queue one (H, W, 3) uint8 frame: for the movie, and as PNG `frame_NNNNN.png` (the
         session frame number, default: a running count) unless png=False."""
@@ -594,14 +606,17 @@ class Recorder:
         import imageio.v2 as iio2
         import imageio.v3 as iio
 
-        if self.record.suffix.lower() == ".mp4":
+        if self.mp4:
             return iio2.get_writer(
                 self._tmp,
                 format="FFMPEG",
                 fps=self.fps,
                 codec="libx264",
-                quality=7,
-                macro_block_size=8,
+                pixelformat="yuv420p",
+                quality=None,  # the constant rate factor below instead
+                macro_block_size=1,  # sizes are made even here, never rescaled by imageio
+                ffmpeg_params=["-crf", "20", "-preset", "veryfast", "-movflags", "+faststart"],
+                ffmpeg_log_level="error",
             )
         return iio.imopen(self._tmp, "w", plugin="pillow")
 
@@ -612,6 +627,8 @@ class Recorder:
             item = self._q.get()
             if item is None:
                 break
+            if self._error is not None:
+                continue  # drain the queue after a failure
             k, n, png, img = item
             try:
                 if self.frames_dir is not None and png:
@@ -621,45 +638,62 @@ class Recorder:
                 if self.record is not None:
                     if self._movie is None:
                         self._movie = self._open_movie()
-                    if self.record.suffix.lower() == ".mp4":
-                        self._movie.append_data(img)
+                    if self.mp4:
+                        self._movie.append_data(_even(img))
                     elif k % self.gif_every == 0:
                         small = img[::2, ::2] if img.shape[1] > 1000 else img
                         self._movie.write(small, duration=1e3 * self.gif_every / self.fps, loop=0)
             except BaseException as exc:  # noqa: BLE001 (re-raised in the loop's thread)
                 self._error = exc
 
-    def close(self) -> Path | None:
-        """Finish writing; returns the movie path (None if no movie)."""
+    def close(self, keep: bool = True) -> Path | None:
+        """Finish writing; returns the movie path (None if no movie, or keep=False: the movie
+        is discarded, as after an interrupted session)."""
         self._q.put(None)
         self._thread.join()
-        if self._movie is not None:
-            self._movie.close()
-        if self._error is not None:
+        try:
+            if self._movie is not None:
+                self._movie.close()
+        except Exception as exc:  # noqa: BLE001 (the encoder failing to finish the file)
+            self._error = self._error or exc
+        if self._error is not None or not keep:
             if self._tmp is not None and self._tmp.exists():
                 self._tmp.unlink()
-            raise self._error
+            if self._error is not None:
+                raise self._error
+            return None
         if self._tmp is not None and self._tmp.exists():
             os.replace(self._tmp, self.record)
             return self.record
         return None
 
 
-def movie_format(path: str | os.PathLike) -> tuple[Path, str]:
-    """The movie path to write and a note: .mp4 needs imageio-ffmpeg, else it falls back to a
-    .gif beside it (note says so); .gif as is. Other suffixes: ValueError."""
+def _even(img: np.ndarray) -> np.ndarray:
+    """(H, W, 3) image padded to even H and W by repeating its last row / column (yuv420p
+    stores colour at half resolution, so H.264 needs even sizes)."""
+    h, w = img.shape[:2]
+    if h % 2 == 0 and w % 2 == 0:
+        return img
+    return np.pad(img, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
+
+
+def movie_format(path: str | os.PathLike) -> Path:
+    """`path` as a movie file name: .mp4 (H.264, through the imageio-ffmpeg dependency) or .gif;
+    ValueError for any other suffix."""
     path = Path(path)
     suffix = path.suffix.lower()
-    if suffix == ".gif":
-        return path, ""
-    if suffix != ".mp4":
-        raise ValueError(f"{path}: --record needs a .mp4 or .gif file name")
-    try:
-        import imageio_ffmpeg  # noqa: F401
-    except ImportError:
-        gif = path.with_suffix(".gif")
-        return gif, f"MP4 needs the imageio-ffmpeg package (not installed): writing {gif} instead"
-    return path, ""
+    if suffix not in MOVIE_SUFFIXES:
+        got = f"{suffix!r}" if suffix else "no suffix"
+        raise ValueError(f"{path}: --record needs a .mp4 or .gif file name (got {got})")
+    if suffix == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            raise ValueError(
+                f"{path}: MP4 needs the imageio-ffmpeg package (a skulk dependency: "
+                "pip install imageio-ffmpeg), or record a .gif"
+            ) from None
+    return path
 
 
 def run_offscreen(
@@ -673,11 +707,13 @@ def run_offscreen(
     progress=None,
 ) -> dict:
     """Play n_frames of `session` off-screen with rendering; PNG frames (every `every`-th) to
-    frames_dir and / or a movie to `record`. Returns timing figures (ms): frame_ms (T,)
-    step + update + render, capture_ms (frames grabbed), and the written paths."""
+    frames_dir and / or a movie to `record` (.mp4: every frame at the session's frame rate;
+    .gif: see Recorder; none if the loop fails or is interrupted). Returns timing figures (ms):
+    frame_ms (T,) step + update + render, capture_ms (frames grabbed), and the written paths."""
     view = LiveView(session, window=window)
     rec = Recorder(frames_dir, record, session.fps) if (frames_dir or record) else None
     capture = []
+    done = False
     try:
         for k in range(int(n_frames)):
             view.tick()
@@ -688,8 +724,9 @@ def run_offscreen(
                 capture.append(1e3 * (time.perf_counter() - t0))
             if progress is not None:
                 progress(k)
+        done = True
     finally:
-        movie = rec.close() if rec is not None else None
+        movie = rec.close(keep=done) if rec is not None else None  # interrupted: no movie
         view.close()
     return {
         "frame_ms": np.array(view.frame_ms),
@@ -760,9 +797,11 @@ def run_window(
 
     iren.AddObserver("TimerEvent", on_timer)
     plotter.iren.create_timer(int(1000 / session.fps), repeating=True)
+    done = False
     try:
         plotter.show(auto_close=False)
+        done = True
     finally:
         if rec is not None:
-            rec.close()
+            rec.close(keep=done)  # a failed session leaves no movie
     return view
