@@ -13,6 +13,8 @@ as inside / intersecting, as in shapely's `covers` and `intersects`.
 
 from __future__ import annotations
 
+import math
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -134,10 +136,104 @@ def segments_hit_boxes(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray
     return _slab_xz(ax, az, bx - ax, bz - az, boxes.halves)
 
 
+def _slab_floats(a: float, d: float, h: float) -> tuple[float, float] | None:
+    """`_slab_axis` for one float: (entry, exit), or None where the array form gets NaN (which
+    makes its test false)."""
+    if d == 0.0:
+        return (-math.inf, math.inf) if abs(a) <= h else (math.inf, -math.inf)
+    inv = 1.0 / d
+    t1 = (-h - a) * inv
+    t2 = (h - a) * inv
+    if t1 != t1 or t2 != t2:
+        return None
+    return (t1, t2) if t1 <= t2 else (t2, t1)
+
+
+class BoxFrame:
+    """Per-box constants of the box-frame tests, computed when first asked for: cos, sin (B,) of
+    the headings; rows, one tuple (cx, cz, cos, sin, hx, hz, reach) of plain floats per box for
+    the few-pair tests (reach: the radius of a disc around the box, grown far beyond rounding)."""
+
+    def __init__(self, boxes: Boxes):
+        self.boxes = boxes
+        self.cos, self.sin = np.cos(boxes.headings), np.sin(boxes.headings)
+
+    @cached_property
+    def rows(self) -> list[tuple[float, ...]]:
+        b = self.boxes
+        reach = np.hypot(b.halves[:, 0], b.halves[:, 1]) * (1 + 1e-9) + 1e-9
+        cols = (*b.centers.T.tolist(), self.cos.tolist(), self.sin.tolist(), *b.halves.T.tolist())
+        return list(zip(*cols, reach.tolist(), strict=True))
+
+
+_FRAMES: list[BoxFrame] = []  # the last few boxes asked for
+
+
+def box_frame(boxes: Boxes) -> BoxFrame:
+    """The BoxFrame of `boxes` (by identity), computed once: a frame's crates are queried by every
+    decision of the frame (the boxes of a snapshot are never changed in place)."""
+    for frame in _FRAMES:
+        if frame.boxes is boxes:
+            return frame
+    frame = BoxFrame(boxes)
+    _FRAMES.insert(0, frame)
+    del _FRAMES[4:]  # a snapshot and its extrapolation, with room for another world's
+    return frame
+
+
+_JOINED: list[tuple[Boxes, Boxes, Boxes]] = []  # the last few pairs joined
+
+
+def joined_boxes(a: Boxes, b: Boxes) -> Boxes:
+    """The boxes of `a` then those of `b`, joined once per pair (by identity): the crates of a
+    snapshot and of its extrapolation, tested together by every decision of a frame."""
+    for x, y, both in _JOINED:
+        if x is a and y is b:
+            return both
+    both = Boxes(*(np.concatenate([u, v]) for u, v in zip(a, b, strict=True)))
+    _JOINED.insert(0, (a, b, both))
+    del _JOINED[2:]
+    return both
+
+
+def _blocked_floats(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray:
+    """`segments_blocked` for a few segments a -> b (M, 2) in plain floats: the same operations as
+    `segments_hit_boxes` in the same order (so the same answers), pair by pair, stopping at the
+    first box hit. For the handful of sight lines of one decision a numpy slab test costs some
+    fifty calls whatever its size; this costs about a microsecond per (segment, box) pair."""
+    rows = box_frame(boxes).rows
+    out = np.zeros(len(a), dtype=bool)
+    for i, ((px, pz), (qx, qz)) in enumerate(zip(a.tolist(), b.tolist(), strict=True)):
+        lo_x, hi_x = (px, qx) if px <= qx else (qx, px)
+        lo_z, hi_z = (pz, qz) if pz <= qz else (qz, pz)
+        for cx, cz, c, s, hx, hz, r in rows:
+            if lo_x > cx + r or hi_x < cx - r or lo_z > cz + r or hi_z < cz - r:
+                continue  # the segment's bounding box misses the disc around the box
+            dx, dz = px - cx, pz - cz
+            ax, az = dx * c - dz * s, dx * s + dz * c
+            dx, dz = qx - cx, qz - cz
+            slab_x = _slab_floats(ax, (dx * c - dz * s) - ax, hx)
+            slab_z = _slab_floats(az, (dx * s + dz * c) - az, hz)
+            if slab_x is None or slab_z is None:
+                continue
+            if max(slab_x[0], slab_z[0], 0.0) <= min(slab_x[1], slab_z[1], 1.0):
+                out[i] = True
+                break
+    return out
+
+
+# Up to this many (segment, box) pairs `segments_blocked` tests in plain floats.
+_FEW_PAIRS = 32
+
+
 def segments_blocked(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray:
-    """(...) bool: the segment a -> b meets any box (sight or passage blocked)."""
+    """(...) bool: the segment a -> b meets any box (sight or passage blocked). A few pairwise
+    segments (M, 2) are tested in plain floats, with the same answers."""
     if boxes.n == 0:
         return np.zeros(np.broadcast_shapes(np.shape(a)[:-1], np.shape(b)[:-1]), dtype=bool)
+    pairwise = isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape == b.shape
+    if pairwise and a.ndim == 2 and len(a) * boxes.n <= _FEW_PAIRS:
+        return _blocked_floats(a, b, boxes)
     return segments_hit_boxes(a, b, boxes).any(axis=-1)
 
 

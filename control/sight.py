@@ -18,14 +18,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import Boxes, segments_hit_boxes, wrap_angle
+from .geometry import Boxes, segments_blocked, wrap_angle
 
 
 def _unblocked(eyes: np.ndarray, points: np.ndarray, crates: Boxes) -> np.ndarray:
     """(M,) bool: segment from eye (M, 2) to point (M, 2), pairwise, meets no crate."""
     if crates.n == 0 or len(points) == 0:
         return np.ones(len(points), dtype=bool)
-    return ~segments_hit_boxes(eyes, points, crates).any(axis=-1)
+    return ~segments_blocked(eyes, points, crates)
 
 
 def _sight(snapshot, points: np.ndarray, candidates: np.ndarray) -> np.ndarray:
@@ -73,24 +73,41 @@ def agent_sees(snapshot, points: np.ndarray) -> np.ndarray:
     return _sight(snapshot, points, present)
 
 
+def one_enemy_sees(snapshot, enemy: int, points: np.ndarray) -> np.ndarray:
+    """(M,) bool: enemy `enemy` (an index) sees the agents at points (M, 2); the same test as
+    `enemy_sees` for one column, with the enemy's presence, range and field of view as plain
+    numbers (an absent enemy or a full field of view costs no array work: a run-time decision
+    asks this for one agent and its few alternatives)."""
+    if not snapshot.enemy_present[enemy] or len(points) == 0:
+        return np.zeros(len(points), dtype=bool)
+    eye = snapshot.enemy_position[enemy]
+    d = points - eye
+    dist = np.hypot(d[:, 0], d[:, 1])
+    ok = dist <= snapshot.enemy_range[enemy]
+    fov = snapshot.enemy_fov[enemy]
+    if fov < 2.0 * np.pi:
+        off = np.abs(wrap_angle(np.arctan2(d[:, 0], d[:, 1]) - snapshot.enemy_heading[enemy]))
+        # An agent standing on the enemy's eye is seen whatever the direction.
+        ok &= (off <= 0.5 * fov) | (dist == 0)
+    k = np.flatnonzero(ok)
+    ok[k] = _unblocked(np.repeat(eye[None], len(k), axis=0), points[k], snapshot.crates)
+    return ok
+
+
 def enemy_sees_one(snapshot, points: np.ndarray, enemy: np.ndarray) -> np.ndarray:
     """(...) bool: enemy `enemy` ((...) int, -1 = none) sees the agent at point (..., 2)."""
     points = np.asarray(points, dtype=float)
-    idx = np.broadcast_to(np.asarray(enemy, dtype=np.int64), points.shape[:-1])
+    idx = np.asarray(enemy, dtype=np.int64)
+    if idx.shape != points.shape[:-1]:
+        idx = np.broadcast_to(idx, points.shape[:-1])
     out = np.zeros(idx.shape, dtype=bool)
-    if snapshot.n_enemies == 0:
-        return out
     flat_i, flat_p, flat_o = idx.reshape(-1), points.reshape(-1, 2), out.reshape(-1)
-    m = np.flatnonzero(flat_i >= 0)
-    e = flat_i[m]
-    d = flat_p[m] - snapshot.enemy_position[e]
-    dist = np.hypot(d[:, 0], d[:, 1])
-    ok = snapshot.enemy_present[e] & (dist <= snapshot.enemy_range[e])
-    fov = snapshot.enemy_fov[e]
-    off = np.abs(wrap_angle(np.arctan2(d[:, 0], d[:, 1]) - snapshot.enemy_heading[e]))
-    ok &= (fov >= 2.0 * np.pi) | (off <= 0.5 * fov) | (dist == 0)
-    k = m[ok]
-    flat_o[k] = _unblocked(snapshot.enemy_position[flat_i[k]], flat_p[k], snapshot.crates)
+    for e in range(snapshot.n_enemies):  # enemies are few, agents many
+        on = np.flatnonzero(flat_i == e)
+        if len(on) == len(flat_i):  # one agent's alternatives all remember the same enemy
+            flat_o[:] = one_enemy_sees(snapshot, e, flat_p)
+        elif len(on):
+            flat_o[on] = one_enemy_sees(snapshot, e, flat_p[on])
     return out
 
 
