@@ -75,14 +75,14 @@ def decide(controller, simulation: Simulation, idx: np.ndarray, alpha_of=None, r
     State s_t, prediction of every alternative one second ahead, alpha(s_t) (Eq. 3-4), goodness
     (Eq. 2) and the largest f. Returns (alternatives, f (m, K), choice (m,)); not yet applied.
     A random-walk controller chooses uniformly with `rng` (f all 0)."""
-    alts = simulation.alternatives(idx)
     if controller.kind == "random":
         if rng is None:
             raise ConfigError("a random-walk controller needs an rng")
+        alts = simulation.alternatives(idx)
         k = RandomChooser(rng)(simulation, alts)
         return alts, np.where(alts.valid, 0.0, np.nan), k
-    alpha_of = alpha_of or _alpha_source(controller)
-    alpha = alpha_of(simulation.current_state(idx))
+    alts, s_t = simulation.decision(idx)
+    alpha = (alpha_of or _alpha_source(controller))(s_t)
     f = goodness(alpha, alts.s_next, alts.distance)
     k = greedy_choice(f, alts.valid)
     return alts, np.where(alts.valid, f, np.nan), k

@@ -49,12 +49,16 @@ class InverseDistanceInterpolator:
         self.states_ = states
         self.alphas_ = alphas
         self._sq_norms = np.einsum("md,md->m", states, states)
+        # A query within this squared distance of sample i coincides with it (see `weights`).
+        self._exact_d2 = 1e-12 * (1.0 + self._sq_norms)
         return self
 
     def weights(self, states: np.ndarray) -> np.ndarray:
         """(Q, M) normalised weights of the samples for query states (Q, D) (rows sum to 1)."""
-        q = np.atleast_2d(np.asarray(states, dtype=float))
-        if q.shape[1] != self.states_.shape[1]:
+        q = np.asarray(states, dtype=float)
+        if q.ndim == 1:
+            q = q[None, :]
+        if q.ndim != 2 or q.shape[1] != self.states_.shape[1]:
             raise ConfigError(
                 f"state has {q.shape[1]} components, the interpolator {self.states_.shape[1]}"
             )
@@ -67,14 +71,13 @@ class InverseDistanceInterpolator:
             kth = np.partition(d2, self.k - 1, axis=1)[:, self.k - 1 : self.k]
             w = np.where(d2 <= kth, w, 0.0)
         # Exact at a sample: the eps -> 0 limit puts all the weight on the coinciding samples.
-        exact = d2 <= 1e-12 * (1.0 + self._sq_norms)
-        hit = exact.any(axis=1)
-        if hit.any():
+        exact = d2 <= self._exact_d2
+        if exact.any():
+            hit = exact.any(axis=1)
             w[hit] = exact[hit].astype(float)
         return w / w.sum(axis=1, keepdims=True)
 
     def predict(self, states: np.ndarray) -> np.ndarray:
         """Control parameters (Q, P) for query states (Q, D) (or (P,) for one state (D,))."""
-        single = np.ndim(states) == 1
         out = self.weights(states) @ self.alphas_  # Eq. 3
-        return out[0] if single else out
+        return out[0] if np.ndim(states) == 1 else out

@@ -15,7 +15,8 @@ so choosing edge e sets frame = edge_start[e] without moving. Per frame j (time 
 2. the agents still at a node (branch points) choose: `alternatives(idx)` predicts for each
    alternative the root one second ahead (edge_offset_1s), the state s_{t+1} there in the world
    extrapolated one second (control.state.predicted_state), and ||y - p|| to the current waypoint;
-   a chooser picks one, `choose(idx, k)` applies it;
+   a chooser picks one, `choose(idx, k)` applies it (`decision(idx)`: the alternatives and the
+   current states s_t together, for the run-time rule);
 3. `advance()`: the reward of Eq. 1 at the current roots, then every root moves by its frame's
    delta and agents that finished an edge wait at its end node.
 
@@ -46,7 +47,7 @@ from mocap.errors import ConfigError
 from .planner import Navigator
 from .reward import RewardTerms, RewardWeights, combine, reward_terms
 from .sight import nearest_seen_enemy
-from .state import StateSpec, current_state, predicted_state
+from .state import StateSpec, current_state, decision_states, predicted_state
 from .value import goodness, greedy_choice, stochastic_choice
 
 
@@ -232,8 +233,9 @@ def _move(root: np.ndarray, delta: np.ndarray) -> np.ndarray:
     h = root[..., 2]
     c, s = np.cos(h), np.sin(h)
     dx, dz = delta[..., 0], delta[..., 1]
-    out = np.empty(np.broadcast_shapes(root.shape, delta.shape))
-    out[..., 0] = root[..., 0] + dx * c + dz * s
+    x = root[..., 0] + dx * c + dz * s
+    out = np.empty(x.shape + (3,))
+    out[..., 0] = x
     out[..., 1] = root[..., 1] - dx * s + dz * c
     out[..., 2] = h + delta[..., 2]
     return out
@@ -326,29 +328,47 @@ class Simulation:
 
     def alternatives(self, idx: np.ndarray) -> Alternatives:
         """Predictions for the alternatives of agents idx (m,) waiting at branch nodes."""
+        return self._alternatives(idx, False)[0]
+
+    def decision(self, idx: np.ndarray) -> tuple[Alternatives, np.ndarray]:
+        """`alternatives(idx)` and `current_state(idx)` (m, D) together: what a decision needs,
+        with the states now and one second ahead computed side by side (decision_states)."""
+        return self._alternatives(idx, True)
+
+    def _alternatives(self, idx: np.ndarray, now: bool) -> tuple[Alternatives, np.ndarray | None]:
         nodes = self.node[idx]
         edges = self.sim.alt_edge[nodes]
         valid = edges >= 0
-        pred = _move(self.root[idx, None, :], self.sim.alt_offset[nodes])  # (m, K, 3)
+        root = self.root[idx]
+        pred = _move(root[:, None, :], self.sim.alt_offset[nodes])  # (m, K, 3)
         gap = self.waypoints[idx, None, :] - pred[..., :2]
         dist = np.hypot(gap[..., 0], gap[..., 1])
         # Agents of a batch often stand at the same place (a training batch starts as one):
         # predict each distinct (root, node, memory) once, and only its real alternatives.
         if len(idx) > 8:
-            key = np.column_stack([self.root[idx], nodes, self.memory[idx]])
+            key = np.column_stack([root, nodes, self.memory[idx]])
             _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
             inv = inv.reshape(-1)
+            rows, cols = np.nonzero(valid[first])
+            rows = first[rows]
         else:  # a handful of agents (run time): not worth the sort
-            first = inv = np.arange(len(idx))
-        u_valid = valid[first]
-        rows, cols = np.nonzero(u_valid)
-        p = pred[first[rows], cols]  # (n, 3) distinct real alternatives
-        s_pairs = predicted_state(
-            self.spec, self.ahead, p[:, :2], p[:, 2], self.memory[idx[first[rows]]]
-        )
-        s_u = np.zeros(u_valid.shape + (self.spec.dim,))
-        s_u[rows, cols] = s_pairs
-        return Alternatives(idx, edges, valid, pred, s_u[inv], dist)
+            inv = None
+            rows, cols = np.nonzero(valid)
+        p = pred[rows, cols]  # (n, 3) distinct real alternatives
+        memory = self.memory[idx[rows]]
+        if now:
+            now_at = (root[:, :2], root[:, 2])
+            s_now, s_pairs = decision_states(
+                self.spec, self.snapshot, self.ahead, *now_at, p[:, :2], p[:, 2], memory
+            )
+        else:
+            s_now = None
+            s_pairs = predicted_state(self.spec, self.ahead, p[:, :2], p[:, 2], memory)
+        s_next = np.zeros(valid.shape + (self.spec.dim,))
+        s_next[rows, cols] = s_pairs
+        if inv is not None:  # agents of one place share its predictions
+            s_next = s_next[first[inv]]
+        return Alternatives(idx, edges, valid, pred, s_next, dist), s_now
 
     def _take(self, idx: np.ndarray, k: np.ndarray) -> None:
         nodes = self.node[idx]

@@ -17,23 +17,26 @@ paper's comparison drop a part: "full" (R*S + 1), "no-obstacles" (1: enemy bit o
     memory = nearest_seen_enemy(snap, positions, memory)    # last seen enemy per agent (A,)
     ahead = snap.extrapolate(1.0)                           # share between all alternatives
     s_next = predicted_state(spec, ahead, future_pos, future_head, memory)  # (A, K, D)
+    s_t, s_n = decision_states(spec, snap, ahead, positions, headings, p, h, mem)  # (A, D), (n, D)
 
 `predicted_state` implements the paper's prediction: the agent at its predicted position and
 heading, crates and the last seen enemy moved on at their current velocities (`ahead`), sight
-re-tested there.
+re-tested there. `decision_states` gives both states of one decision (agents now, n predicted
+places (n, 2), (n,) with their memory) in fewer numpy calls: the run-time path.
 `memory` broadcasts against the leading shape of the positions; -1 means no enemy seen yet (bit 0).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from mocap.errors import ConfigError
 
-from .geometry import point_box_distance
-from .sight import enemy_sees, enemy_sees_one
+from .geometry import box_frame, joined_boxes, point_box_distance
+from .sight import enemy_sees, enemy_sees_one, one_enemy_sees
 
 MODES = ("full", "no-obstacles", "no-enemies")
 
@@ -123,14 +126,20 @@ class StateSpec:
         """(S,) sector centre angle in radians relative to the agent's heading."""
         return 2.0 * np.pi * np.arange(self.sectors) / self.sectors
 
+    @cached_property
+    def _bin_offsets(self) -> tuple[np.ndarray, np.ndarray]:
+        """(R*S,) r cos(phi) and r sin(phi) of every bin: constants of the layout, computed once
+        (the state is evaluated for every decision)."""
+        r = np.repeat(self.bin_radii, self.sectors)
+        phi = np.tile(self.bin_angles, self.rings)
+        return r * np.cos(phi), r * np.sin(phi)
+
     def bin_xz(self, positions: np.ndarray, headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World x and z (..., R*S) of the bin centres of agents at positions (..., 2), headings."""
         positions = np.asarray(positions, dtype=float)
         h = np.asarray(headings, dtype=float)[..., None]
         sh, ch = np.sin(h), np.cos(h)
-        r = np.repeat(self.bin_radii, self.sectors)
-        phi = np.tile(self.bin_angles, self.rings)
-        rc, rs = r * np.cos(phi), r * np.sin(phi)
+        rc, rs = self._bin_offsets
         # (sin(h + phi), cos(h + phi)) by the angle sums, so no trigonometry per bin.
         x = positions[..., 0, None] + sh * rc + ch * rs
         return x, positions[..., 1, None] + ch * rc - sh * rs
@@ -140,17 +149,35 @@ class StateSpec:
         return np.stack(self.bin_xz(positions, headings), axis=-1)
 
 
+# Up to this many (agent, crate) pairs every bin is tested against every crate at once: for the
+# few agents of a run-time decision that is a dozen numpy calls, where selecting the crates near
+# each agent first costs more calls than it saves.
+_DENSE_PAIRS = 64
+
+
+def _inside(bx: np.ndarray, bz: np.ndarray, crates) -> np.ndarray:
+    """(..., B, C) bool: bin centre (bx, bz) (..., B) inside crate c, every pair at once."""
+    frame = box_frame(crates)
+    dx = bx[..., None] - crates.centers[:, 0]
+    dz = bz[..., None] - crates.centers[:, 1]
+    inside = np.abs(dx * frame.cos - dz * frame.sin) <= crates.halves[:, 0]
+    inside &= np.abs(dx * frame.sin + dz * frame.cos) <= crates.halves[:, 1]
+    return inside
+
+
 def occupancy(spec: StateSpec, snapshot, positions: np.ndarray, headings: np.ndarray) -> np.ndarray:
     """(..., R*S) bool: bin centre inside a crate, agents at positions (..., 2), headings (...)."""
     positions = np.asarray(positions, dtype=float)
     bx, bz = spec.bin_xz(positions, headings)  # (..., B)
+    crates = snapshot.crates
+    if crates.n == 0:
+        return np.zeros(bx.shape, dtype=bool)
+    if (bx.size // bx.shape[-1]) * crates.n <= _DENSE_PAIRS:
+        return _inside(bx, bz, crates).any(axis=-1)
     out = np.zeros(bx.shape, dtype=bool)
-    if snapshot.n_crates == 0:
-        return out
     flat_p = positions.reshape(-1, 2)
     bx, bz = bx.reshape(len(flat_p), -1), bz.reshape(len(flat_p), -1)
     flat_o = out.reshape(len(flat_p), -1)
-    crates = snapshot.crates
     # Only crates within the outer bin radius of an agent can hold its bin centres: test those
     # (agent, crate) pairs, one crate at a time (crates are few, agents many).
     near = point_box_distance(flat_p, crates) <= spec.bin_radii[-1]  # (A, C)
@@ -166,12 +193,13 @@ def occupancy(spec: StateSpec, snapshot, positions: np.ndarray, headings: np.nda
 
 
 def _assemble(spec: StateSpec, snapshot, positions, headings, enemy_bit) -> np.ndarray:
-    parts = []
+    """The state vectors (..., D): occupancy bins then the enemy bit, written into one array."""
+    out = np.zeros(np.shape(positions)[:-1] + (spec.dim,))
     if spec.uses_bins:
-        parts.append(occupancy(spec, snapshot, positions, headings))
+        out[..., : spec.n_bins] = occupancy(spec, snapshot, positions, headings)
     if spec.uses_enemy:
-        parts.append(np.asarray(enemy_bit)[..., None])
-    return np.concatenate(parts, axis=-1).astype(np.float64)
+        out[..., -1] = enemy_bit
+    return out
 
 
 def current_state(
@@ -210,3 +238,42 @@ def predicted_state(
                 f"predicted_state: enemies must be 'last-seen' or 'all', got {enemies!r}"
             )
     return _assemble(spec, ahead, positions, headings, bit)
+
+
+def decision_states(
+    spec: StateSpec,
+    snapshot,
+    ahead,
+    positions: np.ndarray,
+    headings: np.ndarray,
+    future_positions: np.ndarray,
+    future_headings: np.ndarray,
+    last_seen: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The states of one decision: s_t (m, D) of agents at positions (m, 2), headings (m,) in
+    `snapshot`, and s_{t+1} (n, D) of predicted places future_positions (n, 2), future_headings
+    (n,) in `ahead` (`snapshot.extrapolate(1.0)`) with remembered enemies last_seen (n,).
+
+    The same numbers as `current_state` and `predicted_state` (last-seen enemies); for the few
+    agents of a run-time decision the bins of both are tested in one pass over the crates of both
+    snapshots side by side, which halves the numpy calls of the largest part of a decision."""
+    m, n, c = len(positions), len(future_positions), snapshot.crates.n
+    if not spec.uses_bins or c == 0 or (m + n) * c > _DENSE_PAIRS:
+        return (
+            current_state(spec, snapshot, positions, headings),
+            predicted_state(spec, ahead, future_positions, future_headings, last_seen),
+        )
+    s_now, s_next = np.zeros((m, spec.dim)), np.zeros((n, spec.dim))
+    bx, bz = spec.bin_xz(
+        np.concatenate([positions, future_positions]), np.concatenate([headings, future_headings])
+    )
+    inside = _inside(bx, bz, joined_boxes(snapshot.crates, ahead.crates))  # (m + n, B, 2C)
+    s_now[:, : spec.n_bins] = inside[:m, :, :c].any(axis=-1)
+    s_next[:, : spec.n_bins] = inside[m:, :, c:].any(axis=-1)
+    if spec.uses_enemy:
+        bit = np.zeros(m, dtype=bool)
+        for e in range(snapshot.n_enemies):  # as enemy_sees(...).any(axis=-1), an enemy at a time
+            bit |= one_enemy_sees(snapshot, e, positions)
+        s_now[:, -1] = bit
+        s_next[:, -1] = enemy_sees_one(ahead, future_positions, last_seen)
+    return s_now, s_next
