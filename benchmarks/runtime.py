@@ -8,6 +8,9 @@
    prediction of every alternative one second ahead (root from the branch annotation, crates and
    the last seen enemy extrapolated, the predicted state), alpha(s_t) from the Eq. 3-4
    interpolator, Eq. 2 for every alternative and the argmax. Reference: the goal of 200 us.
+   Also printed: the median of the first decision at each point, cold (after the frame's
+   planning), which pays as well for what a frame computes once for all its decisions: the
+   snapshot extrapolated one second and the crate constants (control.geometry.box_frame).
 2. Crowd: the mean time of one frame of a batched evaluation (control.evaluation.batch:
    A agents of one controller in the scene "patrol", with world sampling, the shared planner,
    decisions and Eq. 1 reward) for several A; an A keeps real time at 30 fps when a frame takes
@@ -66,14 +69,16 @@ def _controller(path: str | None, sim):
     return Controller(spec, states, alphas, np.zeros(m), graph_checksum=sim.checksum)
 
 
-def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float, int]:
+def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float, int, float]:
     """Median CPU and wall microseconds of one decision for one agent, over the branch points met
-    on a greedy run in `scene` (each timed `repeats` / points times); number of timings."""
+    on a greedy run in `scene` (each timed `repeats` / points times); number of timings; and the
+    median CPU microseconds of the first decision at each point, which also pays for what a frame
+    computes once for all its decisions (the snapshot extrapolated one second, crate constants)."""
     from control.evaluation import decide, evaluate, start_node
     from control.simulate import Simulation
 
     run = evaluate(ctl, sim, scene, 600, node=start_node(g))
-    times = []
+    times, first = [], []
     per = max(1, repeats // max(len(run.decision_frame), 1))
     for j, node in zip(run.decision_frame, run.decision_node, strict=True):
         root = run.roots[j]
@@ -81,12 +86,19 @@ def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float
         idx = s.observe()
         if len(idx) == 0:
             continue
-        for _ in range(per):
+        for i in range(per):
             t, w = time.process_time(), time.perf_counter()
             decide(ctl, s, idx)
             times.append((time.process_time() - t, time.perf_counter() - w))
+            if i == 0:
+                first.append(times[-1][0])
     us = np.array(times) * 1e6
-    return float(np.median(us[:, 0])), float(np.median(us[:, 1])), len(us)
+    return (
+        float(np.median(us[:, 0])),
+        float(np.median(us[:, 1])),
+        len(us),
+        float(np.median(first) * 1e6),
+    )
 
 
 def crowd_frame_time(ctl, sim, scene, agents: int, frames: int) -> float:
@@ -127,12 +139,16 @@ def main() -> None:
         f"{sim.max_alternatives} alternatives; controller: {len(ctl.states)} samples, "
         f"state size {ctl.spec.dim}"
     )
-    med, wall, n = decision_cost(ctl, sim, load_scene("hide"), g)
+    med, wall, n, cold = decision_cost(ctl, sim, load_scene("hide"), g)
     print(
         f"one decision, one agent (state + prediction + interpolation + choice): median "
         f"{med:.0f} us CPU ({wall:.0f} us wall) over {n} timings; goal {DECISION_GOAL_US:.0f} us "
         f"-> {DECISION_GOAL_US / med:.2f}x the goal's budget "
         f"({'meets' if med < DECISION_GOAL_US else 'misses'} it)"
+    )
+    print(
+        f"first decision at a branch point, cold (with the frame's one-second extrapolation and "
+        f"crate constants): median {cold:.0f} us CPU"
     )
     scene = load_scene(args.scene)
     budget = 1.0 / scene.fps
