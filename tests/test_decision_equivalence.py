@@ -54,8 +54,14 @@ def _crowd(sim, scene, rng, n: int, t: float) -> Simulation:
     return s
 
 
+def _not_the_fast_path(*args, **kwargs):
+    raise AssertionError("one agent's decision left the side-by-side states")
+
+
 @pytest.mark.parametrize("scene_name", list_scenes())
-def test_one_agent_decides_as_in_a_batch(bandai_sim, scene_name):
+def test_one_agent_decides_as_in_a_batch(bandai_sim, scene_name, monkeypatch):
+    import control.state
+
     sim = bandai_sim
     scene = load_scene(scene_name)
     rng = np.random.default_rng(7)
@@ -67,12 +73,15 @@ def test_one_agent_decides_as_in_a_batch(bandai_sim, scene_name):
             # The reference: every waiting agent decided together, through the batched paths
             # (distinct places predicted once, crates near each agent, numpy sight lines).
             alts, f, k = decide(ctl, s, idx)
-            for j, a in enumerate(idx):
-                one_alts, one_f, one_k = decide(ctl, s, idx[j : j + 1])
+            with monkeypatch.context() as mp:  # one agent: only the small-size paths
+                mp.setattr(control.state, "current_state", _not_the_fast_path)
+                mp.setattr(control.state, "predicted_state", _not_the_fast_path)
+                one = [decide(ctl, s, idx[j : j + 1]) for j in range(len(idx))]
+            for j, (one_alts, one_f, one_k) in enumerate(one):
                 np.testing.assert_array_equal(one_alts.s_next[0], alts.s_next[j])
                 np.testing.assert_array_equal(one_alts.distance[0], alts.distance[j])
                 np.testing.assert_allclose(one_f[0], f[j], rtol=1e-12, atol=1e-12)
-                assert one_k[0] == k[j], (scene_name, int(a))
+                assert one_k[0] == k[j], (scene_name, int(idx[j]))
             decisions += len(idx)
     assert decisions > 300
 
