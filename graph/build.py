@@ -15,6 +15,7 @@ from .blend import blend_frames, move_frames
 from .distance import Windows, align_2d_batch, default_weights, make_windows
 from .motion_graph import SEGMENT, TRANSITION, MotionGraph, relative_delta, root_state
 from .prune import largest_scc
+from .quality import transition_quality
 from .root import bake_root, forward_axis, motion_group, motion_kind
 from .transitions import (
     CELL_SECONDS,
@@ -28,6 +29,11 @@ from .transitions import (
 )
 
 WINDOW_SECONDS = 1.0 / 3.0
+# A blend whose largest joint jump between frames exceeds JUMP_LIMIT x the larger of its two
+# clips' largest natural one is dropped after blending (then the graph is pruned again): the
+# threshold bounds a window distance, this bounds what a viewer sees. Measured: CMU's laugh and hop
+# clips give a few such blends (up to 3.8x) once arms weigh a quarter; Bandai gives none over 1.5x.
+JUMP_LIMIT = 1.5
 CEILING_FACTOR = 1.25  # candidate minima are kept up to this times the threshold (for re-use)
 
 
@@ -152,6 +158,22 @@ def choose_transitions(
         dst_frame=d.win.start[b] + k,
         cost=cost,
     )
+
+
+def jumpy_transitions(g: MotionGraph, cand: Transitions) -> np.ndarray:
+    """(len(cand),) bool: candidates whose blend in `g` jumps more than JUMP_LIMIT x natural
+    (graph.quality.transition_quality's jump_ratio); candidates pruned away are False."""
+    q = transition_quality(g)
+    bad = q["edges"][q["jump_ratio"] > JUMP_LIMIT]
+    span = int(max(g.clip_frames.max(), 1)) + 1
+
+    def key(sc, sf, dc, df):
+        pair = len(g.clip_names) * span
+        return (np.asarray(sc) * span + sf) * pair + np.asarray(dc) * span + df
+
+    src, dst = g.edge_src[bad], g.edge_dst[bad]
+    bad_keys = key(g.node_clip[src], g.node_frame[src], g.node_clip[dst], g.node_frame[dst])
+    return np.isin(key(cand.src_clip, cand.src_frame, cand.dst_clip, cand.dst_frame), bad_keys)
 
 
 def _structure(clip_frames: np.ndarray, t: Transitions):
@@ -369,11 +391,16 @@ def build_graph(
     groups = np.unique([motion_group(c, forward) for c in baked], return_inverse=True)[1]
     cand = choose_transitions(d, thr, clip_frames, baked[0].fps, groups)
     g = assemble(baked, cand, k, forward, d.weights, float(np.max(thr)))
+    jumpy = jumpy_transitions(g, cand)
+    if jumpy.any():
+        cand = cand.take(~jumpy)
+        g = assemble(baked, cand, k, forward, d.weights, float(np.max(thr)))
     g.info.update(
         threshold_min=float(np.min(thr)),
         threshold_median=float(np.median(thr)),
         threshold_fixed=float(threshold is not None),
         candidates=float(len(cand)),
+        dropped_jumpy=float(jumpy.sum()),
         minima=float(len(d.minima.src)),
     )
     return BuildResult(g, d, cand, thr)

@@ -16,17 +16,27 @@ GEMMs plus elementwise work; memory stays O(N x block).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
 
 from mocap.skeleton import Skeleton
 
+# Arm joints (by name: Bandai's Shoulder/UpperArm/LowerArm/Hand, CMU's Collar/Shldr/ForeArm/Hand,
+# Mixamo's Shoulder/Arm/ForeArm/Hand) count ARM_WEIGHT: arms swing freely and are what differs most
+# between standing gestures (waving) and locomotion, while the feet and the root make a transition
+# seamless. Measured on Bandai: with weight 1, 12 of 275 standing branch points can start walking;
+# with 0.25, 194 of 343, blends still within 1x of the largest natural joint jump.
+ARM_WEIGHT = 0.25
+ARM_NAMES = re.compile(r"shoulder|shldr|collar|clavicle|arm|elbow|wrist|hand", re.IGNORECASE)
+
 
 def default_weights(skeleton: Skeleton) -> np.ndarray:
     """(J,) joint weights: 1 for the pelvis and the joints below it, 0 above it (a ground-level
     root such as Bandai's `joint_Root` is not a body point) and 0 for finger-like joints (below a
-    joint with 4+ children, e.g. CMU's hands), so hands do not outweigh the body."""
+    joint with 4+ children, e.g. CMU's hands), so hands do not outweigh the body; ARM_WEIGHT for
+    arm joints (ARM_NAMES)."""
     parents = np.asarray(skeleton.parents)
     n = skeleton.n_joints
     pelvis = skeleton.pelvis
@@ -38,6 +48,8 @@ def default_weights(skeleton: Skeleton) -> np.ndarray:
             w[j] = 1.0
         elif p >= 0 and w[p] > 0 and counts[p] < 4:
             w[j] = 1.0
+    arms = np.array([bool(ARM_NAMES.search(name)) for name in skeleton.names], dtype=bool)
+    w[arms & (w > 0)] = ARM_WEIGHT
     return w
 
 

@@ -11,10 +11,11 @@ from .distance import Windows, column_features, fused_block, natural_distances, 
 
 # Default threshold = THRESHOLD_FACTOR x the median distance between a window and the window
 # NATURAL_STEP frames later in the same clip (see default_threshold). Measured on the shared clips
-# (fraction of data kept, largest transition joint jump / largest natural one, blend foot sliding /
-# source): factor 2 keeps CMU 20% (jump 1.05x, slide 0.95x), Bandai 72% with one walk->standing
-# transition; 2.5 keeps CMU 72% (1.32x, 1.74x); 3 keeps CMU 78% (1.37x, 1.91x) and Bandai 75%
-# (1.63x, 1.02x) with 269 walk/turn->standing and 20 standing->locomotion transitions.
+# with arm weights 1 (fraction of data kept, largest transition joint jump / largest natural one,
+# blend foot sliding / source): factor 2 keeps CMU 20% (jump 0.5x, slide 0.95x) and Bandai 72% with
+# one walk->standing transition; 3 keeps CMU 78% (0.7x, 1.9x) and Bandai 75% (1.0x, 1.0x) with 269
+# transitions into standing. With the default weights (arms 0.25) and the jump limit of
+# graph.build: CMU 82% (0.75x, 1.7x), Bandai 75% (0.96x, 1.0x).
 NATURAL_STEP = 2
 THRESHOLD_FACTOR = 3.0
 # Smallest default threshold (RMS m): still clips (standing) change so little per frame that 2x

@@ -7,6 +7,7 @@ import pytest
 from scipy.optimize import minimize
 
 from graph.distance import (
+    ARM_WEIGHT,
     align_2d,
     align_2d_batch,
     default_weights,
@@ -119,7 +120,12 @@ def test_real_clip_windows_match_direct(bandai_dir):
     ]
     world = [c.world()[1][:60] for c in clips]
     w = default_weights(clips[0].skeleton)
-    assert w[0] == 0 and w[clips[0].skeleton.pelvis] == 1 and w.sum() == 21
+    names = list(clips[0].skeleton.names)
+    assert w[0] == 0 and w[clips[0].skeleton.pelvis] == 1
+    # 13 body joints at 1 (hips to toes and head), 8 arm joints (shoulder to hand) at ARM_WEIGHT.
+    assert w[names.index("Hand_L")] == w[names.index("Shoulder_R")] == ARM_WEIGHT
+    assert w[names.index("Head")] == w[names.index("Toes_R")] == 1
+    assert w.sum() == pytest.approx(13 + 8 * ARM_WEIGHT)
     win = make_windows(world, 10, w, dtype=np.float32)
     d = distance_block(win, 0, win.n)
     for a, b in [(3, 70), (40, 12), (5, 5)]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from graph.build import build_graph
+from graph.build import JUMP_LIMIT, build_graph
 from graph.motion_graph import TRANSITION
 from graph.quality import transition_quality, walk_quality
 from graph.report import clip_table, kind_table, motion_table, summary_table
@@ -92,6 +92,9 @@ def test_cmu_graph_keeps_most_data_and_links_standing_walking_turning_running(cm
 
 def test_cmu_graph_is_smooth_and_a_ten_minute_walk_never_dead_ends(cmu):
     q = transition_quality(cmu)
+    # The jump limit of graph.build was exercised (some blends dropped) and holds per transition.
+    assert cmu.info["dropped_jumpy"] >= 1
+    assert q["jump_ratio"].max() <= JUMP_LIMIT
     assert q["transition_jump_max"] <= 2.0 * q["natural_jump_max"]
     assert q["blend_slide_mean"] <= 2.0 * q["source_slide_mean"]
     edges = random_walk(cmu, 600.0, seed=1)
