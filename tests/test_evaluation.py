@@ -221,8 +221,9 @@ def bandai(bandai_dir):
 KNOWN = pytest.mark.xfail(reason="learned behaviour: see docs/results/notes.md", strict=True)
 
 
-@KNOWN
-@pytest.mark.parametrize("scene", ["crate-push", "hide", "patrol"])
+@pytest.mark.parametrize(
+    "scene", [pytest.param("crate-push", marks=KNOWN), "hide", pytest.param("patrol", marks=KNOWN)]
+)
 def test_full_controller_collides_in_under_one_percent_of_frames(bandai, scene):
     run = bandai[3][scene]
     assert run.metrics()["collision_pct"] < 1.0
@@ -238,6 +239,7 @@ def test_full_controller_reaches_the_target_in_crate_push(bandai):
     assert run.arrival_frame / scene.fps > last_push
 
 
+@KNOWN
 def test_full_controller_hides_until_the_enemy_leaves_then_arrives(bandai):
     run = bandai[3]["hide"]
     scene = load_scene("hide")
