@@ -197,6 +197,7 @@ class Controller:
                 "state_mode": np.array(self.spec.mode),
                 "ring_edges": np.asarray(self.spec.ring_edges, dtype=float),
                 "sectors": np.array(self.spec.sectors, dtype=np.int64),
+                "standing": np.array(self.spec.standing),
                 "state_names": np.array(self.spec.names, dtype=str).reshape(-1),
                 "k": np.array(-1 if self.k is None else self.k, dtype=np.int64),
                 "eps": np.array(self.eps),
@@ -230,7 +231,11 @@ class Controller:
         if mode not in MODES:
             raise ArtifactError(p, f"unknown state mode {mode!r}")
         try:
-            spec = StateSpec(mode, tuple(float(x) for x in d["ring_edges"]), int(d["sectors"]))
+            # Controllers written before the standing bit existed have no "standing" entry.
+            standing = bool(d["standing"]) if "standing" in d else False
+            spec = StateSpec(
+                mode, tuple(float(x) for x in d["ring_edges"]), int(d["sectors"]), standing
+            )
         except (ConfigError, TypeError, ValueError) as exc:
             raise ArtifactError(p, f"bad state layout: {exc}") from None
         for name in ("states", "alphas", "scores"):

@@ -47,7 +47,7 @@ from mocap.errors import ConfigError
 from .planner import Navigator
 from .reward import RewardTerms, RewardWeights, combine, reward_terms
 from .sight import nearest_seen_enemy
-from .state import StateSpec, current_state, decision_states, predicted_state
+from .state import STANDING_SPEED, StateSpec, current_state, decision_states, predicted_state
 from .value import goodness, greedy_choice, stochastic_choice
 
 
@@ -60,6 +60,8 @@ class SimGraph:
     frame_node (N,) the node the frame's edge arrives at; alt_edge (V, K) out-edges padded with -1;
     alt_start (V, K) their first store frame; alt_offset (V, K, 3) root one second along each
     (edge_offset_1s); n_alts (V,); branch_nodes (B,); checksum of the source graph.
+    alt_still (V, K): the alternative stands one second ahead (travels under STANDING_SPEED x 1 s);
+    frame_speed (N,) root speed m/s from each frame to the next (both derived, not checksummed).
     """
 
     fps: float
@@ -72,6 +74,16 @@ class SimGraph:
     n_alts: np.ndarray
     branch_nodes: np.ndarray
     checksum: str
+
+    def __post_init__(self):
+        travel = np.hypot(self.alt_offset[..., 0], self.alt_offset[..., 1])
+        object.__setattr__(self, "alt_still", travel < STANDING_SPEED)
+        speed = np.hypot(self.frame_delta[:, 0], self.frame_delta[:, 1]) * self.fps
+        object.__setattr__(self, "frame_speed", speed)
+
+    def standing_at(self, nodes: np.ndarray) -> np.ndarray:
+        """(...) bool: an agent waiting at nodes (...) stands (its first alternative does)."""
+        return self.alt_still[nodes, 0]
 
     @property
     def n_nodes(self) -> int:
@@ -277,6 +289,7 @@ class Simulation:
         self.frame = np.full(a, -1, dtype=np.int64)
         self.memory = np.full(a, -1, dtype=np.int64)
         self.edge = np.full(a, -1, dtype=np.int64)  # edge being played (for recording decisions)
+        self.standing = sim.standing_at(self.node)  # (A,) the agent's standing bit now
         self.j = 0
         self.navigator = _Navigator(world, self.target, replan_every=replan_every)
         self.snapshot = None
@@ -324,7 +337,7 @@ class Simulation:
     def current_state(self, idx: np.ndarray) -> np.ndarray:
         """s_t (m, D) of agents idx (m,) now."""
         r = self.root[idx]
-        return current_state(self.spec, self.snapshot, r[:, :2], r[:, 2])
+        return current_state(self.spec, self.snapshot, r[:, :2], r[:, 2], self.standing[idx])
 
     def alternatives(self, idx: np.ndarray) -> Alternatives:
         """Predictions for the alternatives of agents idx (m,) waiting at branch nodes."""
@@ -356,14 +369,18 @@ class Simulation:
             rows, cols = np.nonzero(valid)
         p = pred[rows, cols]  # (n, 3) distinct real alternatives
         memory = self.memory[idx[rows]]
+        still = self.sim.alt_still[nodes[rows], cols]  # the alternative stands one second ahead
         if now:
             now_at = (root[:, :2], root[:, 2])
             s_now, s_pairs = decision_states(
-                self.spec, self.snapshot, self.ahead, *now_at, p[:, :2], p[:, 2], memory
+                self.spec, self.snapshot, self.ahead, *now_at, p[:, :2], p[:, 2], memory,
+                standing=(self.standing[idx], still),
             )
         else:
             s_now = None
-            s_pairs = predicted_state(self.spec, self.ahead, p[:, :2], p[:, 2], memory)
+            s_pairs = predicted_state(
+                self.spec, self.ahead, p[:, :2], p[:, 2], memory, standing=still
+            )
         s_next = np.zeros(valid.shape + (self.spec.dim,))
         s_next[rows, cols] = s_pairs
         if inv is not None:  # agents of one place share its predictions
@@ -387,7 +404,7 @@ class Simulation:
         """Append agents copying agents `parents` (k,) (same place, memory, waypoint);
         returns their indices. Used by grouped rollouts, where an "agent" is a group."""
         n = self.n_agents
-        for name in ("root", "node", "frame", "memory", "edge", "waypoints"):
+        for name in ("root", "node", "frame", "memory", "edge", "waypoints", "standing"):
             a = getattr(self, name)
             setattr(self, name, np.concatenate([a, a[parents]]))
         self.navigator.extend(parents)
@@ -401,6 +418,7 @@ class Simulation:
         r = combine(terms, self.weights)
         f = self.frame
         self.root = _move(self.root, self.sim.frame_delta[f])
+        self.standing = self.sim.frame_speed[f] < STANDING_SPEED
         nxt = self.sim.frame_next[f]
         done = nxt < 0
         self.node = np.where(done, self.sim.frame_node[f], -1)

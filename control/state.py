@@ -8,9 +8,14 @@ annulus' mid radius, lies inside a crate. The enemy bit is 1 when some enemy see
 (control.sight.enemy_sees, so the bit predicts the reward's F term).
 
 The state vector (float64 zeros and ones, for the interpolator) is laid out as
-`[bins ring-major (ring 0 sectors 0..S-1, ring 1 ...) | enemy bit]`; the reduced modes of the
-paper's comparison drop a part: "full" (R*S + 1), "no-obstacles" (1: enemy bit only),
-"no-enemies" (R*S).
+`[bins ring-major (ring 0 sectors 0..S-1, ring 1 ...) | enemy bit | standing bit]`; the reduced
+modes of the paper's comparison drop a part: "full" (R*S + 1), "no-obstacles" (1: enemy bit only),
+"no-enemies" (R*S). The standing bit (`StateSpec.standing`, in every mode when on) is our addition:
+the agent's own motion, 1 when it stands (root slower than STANDING_SPEED). The paper's graph could
+turn on the spot and walk backwards; ours (Bandai Namco) can only stop and start forward, so an
+agent that stopped facing away from its waypoint sees every start predict a larger distance one
+second ahead and would stand for ever. With the bit, alpha(s) can price standing still by state:
+worth it while an enemy would see the agent, a loss otherwise.
 
     spec = StateSpec()                                      # 3 rings x 8 sectors, full
     s_t = current_state(spec, snap, positions, headings)    # (A, D)
@@ -39,15 +44,18 @@ from .geometry import box_frame, joined_boxes, point_box_distance
 from .sight import enemy_sees, enemy_sees_one, one_enemy_sees
 
 MODES = ("full", "no-obstacles", "no-enemies")
+STANDING_SPEED = 0.3  # m/s: slower than this the agent stands (walks dip to ~0.4 m/s mid-stride)
 
 
 @dataclass(frozen=True)
 class StateSpec:
-    """Layout of the state vector: ring edges (R+1,) m, sectors S, mode (see MODES)."""
+    """Layout of the state vector: ring edges (R+1,) m, sectors S, mode (see MODES), and whether
+    the standing bit ends it."""
 
     mode: str = "full"
     ring_edges: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
     sectors: int = 8
+    standing: bool = False
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -63,6 +71,7 @@ class StateSpec:
             raise ConfigError(f"state sectors must be >= 1, got {self.sectors}")
         object.__setattr__(self, "ring_edges", edges)
         object.__setattr__(self, "sectors", int(self.sectors))
+        object.__setattr__(self, "standing", bool(self.standing))
 
     @classmethod
     def log_polar(
@@ -81,7 +90,7 @@ class StateSpec:
         return cls(mode, tuple(np.geomspace(inner, outer, rings + 1)), sectors)
 
     def with_mode(self, mode: str) -> StateSpec:
-        return StateSpec(mode, self.ring_edges, self.sectors)
+        return StateSpec(mode, self.ring_edges, self.sectors, self.standing)
 
     @property
     def rings(self) -> int:
@@ -103,7 +112,12 @@ class StateSpec:
     @property
     def dim(self) -> int:
         """Length D of the state vector in this mode."""
-        return self.n_bins * self.uses_bins + int(self.uses_enemy)
+        return self.n_bins * self.uses_bins + int(self.uses_enemy) + int(self.standing)
+
+    @property
+    def enemy_index(self) -> int:
+        """Index of the enemy bit in the state vector (layouts that use it)."""
+        return self.n_bins * self.uses_bins
 
     @property
     def names(self) -> list[str]:
@@ -113,6 +127,8 @@ class StateSpec:
             out += [f"bin r{r}s{s}" for r in range(self.rings) for s in range(self.sectors)]
         if self.uses_enemy:
             out.append("enemy")
+        if self.standing:
+            out.append("standing")
         return out
 
     @property
@@ -192,23 +208,36 @@ def occupancy(spec: StateSpec, snapshot, positions: np.ndarray, headings: np.nda
     return out
 
 
-def _assemble(spec: StateSpec, snapshot, positions, headings, enemy_bit) -> np.ndarray:
-    """The state vectors (..., D): occupancy bins then the enemy bit, written into one array."""
+def _assemble(spec: StateSpec, snapshot, positions, headings, enemy_bit, standing) -> np.ndarray:
+    """The state vectors (..., D): occupancy bins, the enemy bit, the standing bit, in one array."""
     out = np.zeros(np.shape(positions)[:-1] + (spec.dim,))
     if spec.uses_bins:
         out[..., : spec.n_bins] = occupancy(spec, snapshot, positions, headings)
     if spec.uses_enemy:
-        out[..., -1] = enemy_bit
+        out[..., spec.enemy_index] = enemy_bit
+    _set_standing(spec, out, standing)
     return out
 
 
+def _set_standing(spec: StateSpec, out: np.ndarray, standing) -> None:
+    if spec.standing:
+        if standing is None:
+            raise ConfigError("this state layout has a standing bit: pass standing=")
+        out[..., -1] = standing
+
+
 def current_state(
-    spec: StateSpec, snapshot, positions: np.ndarray, headings: np.ndarray
+    spec: StateSpec,
+    snapshot,
+    positions: np.ndarray,
+    headings: np.ndarray,
+    standing: np.ndarray | bool | None = None,
 ) -> np.ndarray:
-    """s_t (..., D): bins around agents at positions (..., 2), headings (...), and the enemy bit."""
+    """s_t (..., D): bins around agents at positions (..., 2), headings (...), the enemy bit, and
+    (when the layout has it) the standing bit `standing` (...) bool."""
     positions = np.asarray(positions, dtype=float)
     bit = enemy_sees(snapshot, positions).any(axis=-1) if spec.uses_enemy else None
-    return _assemble(spec, snapshot, positions, headings, bit)
+    return _assemble(spec, snapshot, positions, headings, bit, standing)
 
 
 def predicted_state(
@@ -219,8 +248,10 @@ def predicted_state(
     last_seen: np.ndarray | int = -1,
     *,
     enemies: str = "last-seen",
+    standing: np.ndarray | bool | None = None,
 ) -> np.ndarray:
-    """s_{t+1} (..., D) of agents predicted at positions (..., 2) with headings (...).
+    """s_{t+1} (..., D) of agents predicted at positions (..., 2) with headings (...); `standing`
+    (...) bool: the alternative stands one second ahead (layouts with the standing bit).
 
     `ahead` is the current snapshot extrapolated (`snapshot.extrapolate(1.0)`). The enemy bit tests
     sight from the agent's remembered enemy `last_seen` ((...) int, -1 = none) at its predicted
@@ -237,7 +268,7 @@ def predicted_state(
             raise ConfigError(
                 f"predicted_state: enemies must be 'last-seen' or 'all', got {enemies!r}"
             )
-    return _assemble(spec, ahead, positions, headings, bit)
+    return _assemble(spec, ahead, positions, headings, bit, standing)
 
 
 def decision_states(
@@ -249,19 +280,24 @@ def decision_states(
     future_positions: np.ndarray,
     future_headings: np.ndarray,
     last_seen: np.ndarray,
+    standing: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The states of one decision: s_t (m, D) of agents at positions (m, 2), headings (m,) in
     `snapshot`, and s_{t+1} (n, D) of predicted places future_positions (n, 2), future_headings
-    (n,) in `ahead` (`snapshot.extrapolate(1.0)`) with remembered enemies last_seen (n,).
+    (n,) in `ahead` (`snapshot.extrapolate(1.0)`) with remembered enemies last_seen (n,);
+    standing: the standing bits (m,) now and (n,) ahead, for layouts with the standing bit.
 
     The same numbers as `current_state` and `predicted_state` (last-seen enemies); for the few
     agents of a run-time decision the bins of both are tested in one pass over the crates of both
     snapshots side by side, which halves the numpy calls of the largest part of a decision."""
     m, n, c = len(positions), len(future_positions), snapshot.crates.n
     if not spec.uses_bins or c == 0 or (m + n) * c > _DENSE_PAIRS:
+        now, ahead_bits = (None, None) if standing is None else standing
         return (
-            current_state(spec, snapshot, positions, headings),
-            predicted_state(spec, ahead, future_positions, future_headings, last_seen),
+            current_state(spec, snapshot, positions, headings, now),
+            predicted_state(
+                spec, ahead, future_positions, future_headings, last_seen, standing=ahead_bits
+            ),
         )
     s_now, s_next = np.zeros((m, spec.dim)), np.zeros((n, spec.dim))
     bx, bz = spec.bin_xz(
@@ -274,6 +310,9 @@ def decision_states(
         bit = np.zeros(m, dtype=bool)
         for e in range(snapshot.n_enemies):  # as enemy_sees(...).any(axis=-1), an enemy at a time
             bit |= one_enemy_sees(snapshot, e, positions)
-        s_now[:, -1] = bit
-        s_next[:, -1] = enemy_sees_one(ahead, future_positions, last_seen)
+        s_now[:, spec.enemy_index] = bit
+        s_next[:, spec.enemy_index] = enemy_sees_one(ahead, future_positions, last_seen)
+    if spec.standing:
+        _set_standing(spec, s_now, None if standing is None else standing[0])
+        _set_standing(spec, s_next, None if standing is None else standing[1])
     return s_now, s_next

@@ -19,6 +19,10 @@ Choices (why):
   because most components are irrelevant in most sample states. Measured on held-out random
   scenarios (Bandai graph, 100 x 600): symmetric U(-1, 1)-style priors learned alphas no better
   than greedy path following (-392 vs -400 reward/frame); this prior -361.
+- Standing bit (control.state): on by default (`standing`); its weight ~ U(-2, 1) meters of
+  detour, centred on "standing costs half a meter" so an agent leaves a standing loop unless the
+  predicted state (an enemy) makes waiting pay. Measured (3 seeds, 154-clip Bandai graph, default
+  budget): patrol reached 3/3 vs 1/3 without the bit, hide 2/3 vs 0/3, crate-push 3/3 both.
 - Temperature T = 0.05 (units of f, i.e. 5 cm of predicted distance): near-greedy but smooth, as
   the paper asks of the stochastic choice (control.value: softmax(f / T), as f / sum f is not a
   distribution for negative f).
@@ -105,11 +109,13 @@ BUDGETS = {
 @dataclass(frozen=True)
 class AlphaPrior:
     """Distribution of random control parameters (see module docstring), uniform in ranges:
-    alpha_n ~ U(distance), each bin weight ~ U(bins), the enemy-bit weight ~ U(enemy)."""
+    alpha_n ~ U(distance), each bin weight ~ U(bins), the enemy-bit weight ~ U(enemy), the
+    standing-bit weight ~ U(standing)."""
 
     distance: tuple[float, float] = (-1.0, -1.0)
     bins: tuple[float, float] = (-3.0, 1.0)
     enemy: tuple[float, float] = (-8.0, 2.0)
+    standing: tuple[float, float] = (-2.0, 1.0)
 
     def sample(self, rng: np.random.Generator, n: int, spec: StateSpec) -> np.ndarray:
         """(n, D + 1) alphas for states laid out by `spec`."""
@@ -118,6 +124,8 @@ class AlphaPrior:
             cols.append(rng.uniform(self.bins[0], self.bins[1], (n, spec.n_bins)))
         if spec.uses_enemy:
             cols.append(rng.uniform(self.enemy[0], self.enemy[1], (n, 1)))
+        if spec.standing:
+            cols.append(rng.uniform(self.standing[0], self.standing[1], (n, 1)))
         cols.append(rng.uniform(self.distance[0], self.distance[1], (n, 1)))
         return np.concatenate(cols, axis=1)
 
@@ -130,6 +138,7 @@ class TrainSettings:
     state: str = "full"
     ring_edges: tuple[float, ...] = RING_EDGES
     sectors: int = StateSpec().sectors
+    standing: bool = True
     prior: AlphaPrior = AlphaPrior()
     temperature: float = 0.05
     elite: int = 1
@@ -154,7 +163,7 @@ class TrainSettings:
 
     @property
     def spec(self) -> StateSpec:
-        return StateSpec(self.state, self.ring_edges, self.sectors)
+        return StateSpec(self.state, self.ring_edges, self.sectors, self.standing)
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)
@@ -162,6 +171,7 @@ class TrainSettings:
     @classmethod
     def from_json(cls, text: str) -> TrainSettings:
         d = json.loads(text)
+        d.setdefault("standing", False)  # settings written before the standing bit existed
         sc = d.pop("scenario")
         return cls(
             budget=Budget(**d.pop("budget")),
@@ -240,7 +250,9 @@ def train_sample(sim: SimGraph, settings: TrainSettings, index: int) -> SampleRe
     b = settings.budget
     spec = settings.spec
     scene, root, node, t0 = make_sample(sim, settings, index)
-    s0 = current_state(spec, scene.world.at(t0), root[None, :2], root[None, 2])[0]
+    s0 = current_state(
+        spec, scene.world.at(t0), root[None, :2], root[None, 2], sim.standing_at(np.array([node]))
+    )[0]
     s, c = divmod(index, b.configurations)
     rng = _rng(settings.seed, s, 1 + c, 1)
     alphas = settings.prior.sample(rng, b.alphas, spec)

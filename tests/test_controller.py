@@ -95,7 +95,9 @@ def test_random_walk_uses_every_alternative(toy):
 def test_reduced_state_controller_layout(toy):
     r = train(toy[1], TrainSettings(budget=Budget(2, 2, 16, 1.0), state="no-obstacles"), workers=0)
     ctl = Controller.from_training(r)
-    assert ctl.spec == StateSpec("no-obstacles", RING_EDGES) and ctl.alphas.shape == (2, 2)
+    # Enemy bit, standing bit, alpha_n.
+    assert ctl.spec == StateSpec("no-obstacles", RING_EDGES, standing=True)
+    assert ctl.alphas.shape == (2, 3)
 
 
 def _cli(*args, **kw):
@@ -122,7 +124,7 @@ def test_pipeline_train_writes_a_loadable_controller(toy, tmp_path):
     )
     assert p.returncode == 0, p.stderr
     ctl = Controller.load(out, graph=toy[1])
-    assert len(ctl.states) == 3 and ctl.alphas.shape == (3, 34)
+    assert len(ctl.states) == 3 and ctl.alphas.shape == (3, 35)
     assert "states" in p.stderr or "state/s" in p.stderr or "3/3" in p.stderr
 
 
