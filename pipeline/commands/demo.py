@@ -28,7 +28,7 @@ EXAMPLE = (
     "  pipeline demo ../shared/mocap/bandai-namco -o demo-bandai/ --workers 2\n"
     "  pipeline demo -o /tmp/demo --quick          (a minute: small training, short runs)"
 )
-DEFAULT_EXCLUDE = ("*wave*",)
+DEFAULT_EXCLUDE: tuple[str, ...] = ()
 # The evaluate command's table without the decision count, which a demo reader does not need.
 COLUMNS = [c for c in TABLE_COLUMNS if c != "decisions"]
 
@@ -61,9 +61,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         metavar="GLOB",
         default=None,
-        help="leave out clips whose name matches (repeatable; default: '*wave*': gestures are not "
-        "locomotion and a greedy one-second look-ahead cannot leave a loop of them); "
-        "--exclude '' keeps every clip",
+        help="leave out clips whose name matches (repeatable; default: keep every clip, standing "
+        "gestures included: they are where the agent waits)",
     )
     parser.add_argument("--no-animation", action="store_true", help="skip the GIFs (faster)")
 
