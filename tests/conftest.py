@@ -27,3 +27,34 @@ def bandai_dir() -> Path:
     if not BANDAI_DIR.is_dir():
         pytest.fail(f"real Bandai Namco clips expected at {BANDAI_DIR}")
     return BANDAI_DIR
+
+
+# Walks and turns (3 + 2 + 2 real clips): a small graph the play and record tests share.
+PLAY_CLIPS = [f"dataset-2_walk_normal_{i:03d}.bvh" for i in range(1, 4)] + [
+    f"dataset-2_walk-turn-{side}_normal_{i:03d}.bvh" for side in ("left", "right") for i in (1, 2)
+]
+
+
+@pytest.fixture(scope="session")
+def play_trained(tmp_path_factory, bandai_dir):
+    """(graph, SimGraph, controller, graph path, controller path) on PLAY_CLIPS, the controller
+    trained by `pipeline train --budget small`."""
+    from control.controller import Controller
+    from control.simulate import SimGraph
+    from graph.build import build_graph
+    from graph.io import save_graph
+    from mocap.motions import load_folder
+    from pipeline.cli import main
+
+    root = tmp_path_factory.mktemp("play")
+    clips_dir = root / "clips"
+    clips_dir.mkdir()
+    for name in PLAY_CLIPS:  # links, not copies, of the shared data
+        (clips_dir / name).symlink_to(bandai_dir / name)
+    clips, _ = load_folder(clips_dir)
+    g = build_graph(clips).graph
+    gpath = save_graph(root / "graph.npz", g)
+    cpath = root / "controller.npz"
+    assert main(["train", str(gpath), "-o", str(cpath), "--budget", "small", "--workers", "0"]) == 0
+    sim = SimGraph.from_graph(g)
+    return g, sim, Controller.load(cpath, graph=sim), gpath, cpath

@@ -26,22 +26,18 @@ def cmu(cmu_dir):
     return build_graph(clips).graph
 
 
+def _links_both_ways(table, pairs) -> None:
+    """Transitions counted in `table` (rows: from, columns: to) go both ways for every pair."""
+    for a, b in pairs:
+        assert table.loc[a, b] > 0 and table.loc[b, a] > 0, (a, b)
+
+
 def test_bandai_keeps_most_data_and_links_every_kind(bandai):
     s = summary_table(bandai).iloc[0]
     assert s.kept_fraction >= 0.65
     assert s.cross_clip > 10 * s.self_clip
     t = kind_table(bandai)
-    for a, b in [
-        ("standing", "walk"),
-        ("walk", "standing"),
-        ("walk", "run"),
-        ("run", "walk"),
-        ("walk", "turn"),
-        ("turn", "walk"),
-        ("turn", "run"),
-        ("run", "turn"),
-    ]:
-        assert t.loc[a, b] > 0, (a, b)
+    _links_both_ways(t, [("standing", "walk"), ("walk", "run"), ("walk", "turn"), ("turn", "run")])
     # Standing is reachable and leavable: most standing clip frames are in the graph, many
     # transitions stop the agent (standing is where it waits behind a crate) and some restart it.
     ct = clip_table(bandai)
@@ -77,17 +73,8 @@ def test_cmu_graph_keeps_most_data_and_links_standing_walking_turning_running(cm
     assert s.cross_clip > s.self_clip
     # CMU's standing is inside clips (starts and stops): count by local motion, not clip kind.
     m = motion_table(cmu)
-    for a, b in [
-        ("standing", "walk"),
-        ("walk", "standing"),
-        ("walk", "run"),
-        ("run", "walk"),
-        ("walk", "turn"),
-        ("turn", "walk"),
-        ("turn", "standing"),
-        ("standing", "turn"),
-    ]:
-        assert m.loc[a, b] > 0, (a, b)
+    pairs = [("standing", "walk"), ("walk", "run"), ("walk", "turn"), ("turn", "standing")]
+    _links_both_ways(m, pairs)
 
 
 def test_cmu_graph_is_smooth_and_a_ten_minute_walk_never_dead_ends(cmu):

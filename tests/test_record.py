@@ -12,39 +12,20 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
-from control.controller import Controller
 from control.evaluation import start_node
 from control.live import LiveSession
-from control.simulate import SimGraph
-from graph.build import build_graph
-from graph.io import save_graph
-from mocap.motions import load_folder
 from pipeline.cli import main
 from pipeline.plots.live import EXTRA_COLORS, Recorder, movie_format, run_offscreen
 from pipeline.plots.world import COLORS
 
-CLIPS = [f"dataset-2_walk_normal_{i:03d}.bvh" for i in range(1, 4)] + [
-    f"dataset-2_walk-turn-{side}_normal_{i:03d}.bvh" for side in ("left", "right") for i in (1, 2)
-]
 FRAMES = 30  # one second of play
 W, H = 960, 600
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory, bandai_dir):
-    """(graph, SimGraph, controller, graph path, controller path) on 7 real clips."""
-    root = tmp_path_factory.mktemp("record")
-    clips_dir = root / "clips"
-    clips_dir.mkdir()
-    for name in CLIPS:
-        (clips_dir / name).symlink_to(bandai_dir / name)
-    clips, _ = load_folder(clips_dir)
-    g = build_graph(clips).graph
-    gpath = save_graph(root / "graph.npz", g)
-    cpath = root / "controller.npz"
-    assert main(["train", str(gpath), "-o", str(cpath), "--budget", "small", "--workers", "0"]) == 0
-    sim = SimGraph.from_graph(g)
-    return g, sim, Controller.load(cpath, graph=sim), gpath, cpath
+def trained(play_trained):
+    """(graph, SimGraph, controller, graph path, controller path) on 7 real clips (conftest)."""
+    return play_trained
 
 
 def _play(trained, tmp_path, *extra) -> list[str]:
