@@ -19,7 +19,8 @@
 Data: the Bandai Namco locomotion clips in ../shared/mocap/ (walk, run and turns, 20 of them when
 no --graph is given: decision cost depends on the alternatives per branch point, not the graph's
 size). The controller: --controller, else one with 200 random sample states (the default training
-budget's count; interpolation cost depends on the number of samples and state size only).
+budget's count, in its state layout; interpolation cost depends on the number of samples and state
+size only).
 Times are medians of this process's CPU time (time.process_time: on a machine shared with other
 jobs, wall time measures their load too); the wall-clock medians are printed beside them.
 """
@@ -56,11 +57,11 @@ def _graph(path: str | None):
 
 def _controller(path: str | None, sim):
     from control.controller import Controller
-    from control.state import StateSpec
+    from control.training import TrainSettings
 
     if path:
         return Controller.load(path, graph=sim)
-    spec = StateSpec()
+    spec = TrainSettings().spec  # the layout `pipeline train` gives: 4 rings, enemy, standing
     rng = np.random.default_rng(0)
     m = 200
     states = (rng.random((m, spec.dim)) < 0.1).astype(float)
