@@ -21,8 +21,9 @@ Choices (why):
   than greedy path following (-392 vs -400 reward/frame); this prior -361.
 - Standing bit (control.state): on by default (`standing`); its weight ~ U(-2, 1) meters of
   detour, centred on "standing costs half a meter" so an agent leaves a standing loop unless the
-  predicted state (an enemy) makes waiting pay. Measured (3 seeds, 154-clip Bandai graph, default
-  budget): patrol reached 3/3 vs 1/3 without the bit, hide 2/3 vs 0/3, crate-push 3/3 both.
+  predicted state (an enemy) makes waiting pay. Measured (3 seeds, 154-clip Bandai graph with
+  half-second cells, default budget): patrol reached 3/3 vs 1/3 without the bit, hide 2/3 vs 0/3,
+  crate-push 3/3 both.
 - Temperature T = 0.05 (units of f, i.e. 5 cm of predicted distance): near-greedy but smooth, as
   the paper asks of the stochastic choice (control.value: softmax(f / T), as f / sum f is not a
   distribution for negative f).

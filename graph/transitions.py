@@ -23,7 +23,12 @@ THRESHOLD_FACTOR = 3.0
 # difference disappear in a 1/3 s blend.
 THRESHOLD_FLOOR = 0.05
 PER_CELL = 4  # transitions kept per source cell (see select_transitions)
-CELL_SECONDS = 0.5
+# Source cells of a quarter second: a branch point's alternatives differ little one second ahead
+# (median 8 degrees of heading), so how fast an agent can steer is set by how often it decides.
+# Measured (Bandai, full controllers of 5 training seeds x 3 scenes x 2 start nodes): 0.5 s cells,
+# 3770 branch points, collision frames 2.0% on average; 0.25 s, 7035 branch points, 1.0%; blends
+# as good (jump 1.2x / slide 1.1x the natural on Bandai, 0.65x / 1.9x on CMU).
+CELL_SECONDS = 0.25
 
 
 @dataclass

@@ -302,3 +302,19 @@ def test_pipeline_evaluate_bad_input(toy, tmp_path, capsys):
     assert len(err) == 1 and "different motion graph" in err[0]
     assert main(["evaluate", "greedy-path", "--graph", str(gp), "--scene", "nowhere"]) == 2
     assert "nowhere" in capsys.readouterr().err
+
+
+def test_figure4_legend_names_a_path_drawn_over_an_identical_one(toy):
+    from pipeline.plots.evaluation import path_twins
+
+    g, sim = toy
+    scene = load_scene("hide")
+    a = evaluate(greedy_path_following(), sim, scene, 90, node=start_node(g))
+    b = evaluate(greedy_path_following(), sim, scene, 90, node=start_node(g))
+    c = evaluate(random_walk(seed=3), sim, scene, 90, node=start_node(g), seed=3)
+    assert not np.allclose(a.positions, c.positions)
+    assert path_twins({"full": a, "walk": c, "no-enemies": b}) == {
+        "full": [],
+        "walk": [],
+        "no-enemies": ["full"],
+    }

@@ -325,9 +325,9 @@ def test_each_push_changes_the_planned_path_within_one_second(trained):
 
 @pytest.mark.xfail(
     reason="learned behaviour, not the live loop: the plan changes within a second of every push, "
-    "but controllers on this 18-clip graph collide or miss the target: of training seeds 0-4, "
-    "0 pass (on all 154 Bandai clips 1 of 5 arrives); the agent circles the target at 2-3 m or "
-    "walks off on a gently curving walk whose branch points offer no turn back (see the notes)",
+    "but of training seeds 0-4 none passes, on this 18-clip graph (2 arrive, all collide) or on "
+    "all 154 Bandai clips (3 never collide, none gets closer than 1.0 m): the agent circles the "
+    "target or stops short of it, as it steers at ~30 deg/s and cannot turn on the spot (notes)",
     strict=True,  # seeded: meeting the bar fails the suite until this mark is removed
 )
 def test_acceptance_three_pushes_no_collision_and_arrival(trained):

@@ -51,6 +51,21 @@ def _near(img, xy, rgb, radius=4, tol=40) -> bool:
     return bool((np.abs(patch.astype(int) - np.array(rgb)) <= tol).all(axis=-1).any())
 
 
+def _shade_near(img, xy, rgb, radius=4) -> bool:
+    """Some pixel within `radius` of display point xy is a shade of rgb: its colour points the
+    same way (cosine > 0.995) at 0.2-1.2x the brightness (a lit mesh turned from the light is
+    darker; a flat marker of a similar hue but brighter does not count)."""
+    h = img.shape[0]
+    x, y = int(round(xy[0])), int(round(h - 1 - xy[1]))
+    patch = img[max(0, y - radius) : y + radius + 1, max(0, x - radius) : x + radius + 1, :3]
+    c = patch.reshape(-1, 3).astype(float)
+    ref = np.asarray(rgb, dtype=float)
+    norm = np.linalg.norm(c, axis=1)
+    cos = c @ ref / np.maximum(norm * np.linalg.norm(ref), 1e-9)
+    scale = norm / np.linalg.norm(ref)
+    return bool(np.any((cos > 0.995) & (scale > 0.2) & (scale < 1.2)))
+
+
 def _rgb(hex_color: str) -> tuple[int, int, int]:
     return tuple(int(hex_color[i : i + 2], 16) for i in (1, 3, 5))
 
@@ -82,10 +97,12 @@ def test_frames_show_the_crate_the_agent_and_the_path(trained, tmp_path):
     assert len(path) >= 3
     probe = path[-2] + 0.5 * (path[-1] - path[-2])
     assert _near(last, display_point(ren, (probe[0], 0.04, probe[1])), _rgb(COLORS["path"]))
-    # The skeleton at the agent: its pelvis pixel is skeleton-blue.
+    # The skeleton at the agent: at its pelvis pixel a shade of skeleton blue (how lit depends
+    # on the pose), and not in frame 0, when the agent stood elsewhere.
     joints = s.joints(rec)
-    pelvis = joints[trained[0].skeleton.pelvis]
-    assert _near(last, display_point(ren, pelvis), _rgb(EXTRA_COLORS["skeleton"]), tol=60)
+    pelvis = display_point(ren, joints[trained[0].skeleton.pelvis])
+    assert _shade_near(last, pelvis, _rgb(EXTRA_COLORS["skeleton"]))
+    assert not _shade_near(first, pelvis, _rgb(EXTRA_COLORS["skeleton"]))
     view.close()
     assert len(out["frame_ms"]) == 40 and np.all(out["frame_ms"] > 0)
 

@@ -131,6 +131,21 @@ def _target_cross(target, y: float, size: float = 0.4) -> np.ndarray:
     )
 
 
+def path_twins(runs: Mapping[str, object]) -> dict[str, list[str]]:
+    """Per run, the earlier runs (in order) whose root path is the same (to 1 um): drawn later,
+    its line hides theirs, so Figure 4's legend names them."""
+    items = list(runs.items())
+    return {
+        name: [
+            other
+            for other, r in items[:k]
+            if r.positions.shape == run.positions.shape
+            and np.allclose(r.positions, run.positions, rtol=0.0, atol=1e-6)
+        ]
+        for k, (name, run) in enumerate(items)
+    }
+
+
 def plot_trajectories(
     scene,
     runs: Mapping[str, object],
@@ -205,30 +220,36 @@ def plot_trajectories(
         pv.Disc(center=xyz(start, 0.06), inner=0.25, outer=0.4, normal=(0, 1, 0)), color="black"
     )
     items.append(("start", "black"))
+    twins = path_twins(runs)
     for k, (name, run) in enumerate(runs.items()):
         col = RUN_COLORS[k % len(RUN_COLORS)]
         xy = run.positions
-        line = polyline(xy, 0.07 + 0.002 * k).clip_box((x0, x1, -1.0, 1.0, z0, z1), invert=False)
+        # The first run (the full controller) is drawn highest, so where another run follows the
+        # same way, the first run's colour shows.
+        lift = 0.07 + 0.03 * (len(runs) - 1 - k)  # m: apart enough for the depth buffer
+        line = polyline(xy, lift).clip_box((x0, x1, -1.0, 1.0, z0, z1), invert=False)
         if line.n_points:
             plotter.add_mesh(line, color=col, line_width=5, render_lines_as_tubes=True)
         if run.seen.any():
-            pts = pv.PolyData(xyz(xy[run.seen][::3], 0.08))
+            pts = pv.PolyData(xyz(xy[run.seen][::3], lift + 0.01))
             plotter.add_mesh(pts, color=col, point_size=9, render_points_as_spheres=True)
         if run.collide.any():
             c = xy[run.collide][::3]
             s = 0.12
             crosses = np.concatenate(
                 [
-                    np.stack([xyz(c + [-s, -s], 0.09), xyz(c + [s, s], 0.09)], axis=1),
-                    np.stack([xyz(c + [-s, s], 0.09), xyz(c + [s, -s], 0.09)], axis=1),
+                    np.stack([xyz(c + [-s, -s], lift + 0.02), xyz(c + [s, s], lift + 0.02)], 1),
+                    np.stack([xyz(c + [-s, s], lift + 0.02), xyz(c + [s, -s], lift + 0.02)], 1),
                 ]
             )
             plotter.add_mesh(segments(crosses), color=col, line_width=3)
         m = run.metrics()
+        same = twins[name]
         items.append(
             (
                 f"{name}: {m['mean_reward']:.1f}/frame, seen {m['seen_frames']}, "
-                f"hit {m['collision_frames']}",
+                f"hit {m['collision_frames']}"
+                + (f" (the path of {', '.join(same)})" if same else ""),
                 col,
             )
         )
