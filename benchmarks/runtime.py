@@ -56,18 +56,13 @@ def _graph(path: str | None):
 
 
 def _controller(path: str | None, sim):
-    from control.controller import Controller
+    from control.controller import Controller, random_samples_controller
     from control.training import TrainSettings
 
     if path:
         return Controller.load(path, graph=sim)
-    spec = TrainSettings().spec  # the layout `pipeline train` gives: 4 rings, enemy, standing
-    rng = np.random.default_rng(0)
-    m = 200
-    states = (rng.random((m, spec.dim)) < 0.1).astype(float)
-    alphas = rng.uniform(-2, 2, (m, spec.dim + 1))
-    alphas[:, -1] = -rng.uniform(0, 1, m)
-    return Controller(spec, states, alphas, np.zeros(m), graph_checksum=sim.checksum)
+    # The layout `pipeline train` gives (4 rings, enemy, standing), 200 samples as its budget.
+    return random_samples_controller(TrainSettings().spec, 200, 0, graph_checksum=sim.checksum)
 
 
 def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float, int, float]:

@@ -281,3 +281,22 @@ def random_walk(spec: StateSpec | None = None, seed: int = 0) -> Controller:
         kind="random",
         seed=seed,
     )
+
+
+def random_samples_controller(
+    spec: StateSpec,
+    m: int,
+    seed: int = 0,
+    *,
+    occupied: float = 0.1,
+    distance: tuple[float, float] = (0.0, 1.0),
+    graph_checksum: str = "",
+) -> Controller:
+    """A "learned" controller of m random sample states (each component 1 with probability
+    `occupied`) and alphas ~ U(-2, 2), alpha_n ~ -U(distance): Eq. 3-4 at run time without
+    training, for benchmarks and tests of the run-time cost and paths."""
+    rng = np.random.default_rng(seed)
+    states = (rng.random((m, spec.dim)) < occupied).astype(float)
+    alphas = rng.uniform(-2, 2, (m, spec.dim + 1))
+    alphas[:, -1] = -rng.uniform(distance[0], distance[1], m)
+    return Controller(spec, states, alphas, np.zeros(m), graph_checksum=graph_checksum)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.controller import Controller, greedy_path_following
+from control.controller import greedy_path_following, random_samples_controller
 from control.evaluation import decide
 from control.geometry import _blocked_floats, box_corners, make_boxes, segments_hit_boxes
 from control.scenes import list_scenes, load_scene
@@ -33,11 +33,7 @@ def bandai_sim(bandai_dir):
 
 def _learned(sim, seed=0, m=200):
     """A controller with m random sample states (as the benchmark's): Eq. 3-4 at run time."""
-    rng = np.random.default_rng(seed)
-    states = (rng.random((m, SPEC.dim)) < 0.1).astype(float)
-    alphas = rng.uniform(-2, 2, (m, SPEC.dim + 1))
-    alphas[:, -1] = -rng.uniform(0, 1, m)
-    return Controller(SPEC, states, alphas, np.zeros(m), graph_checksum=sim.checksum)
+    return random_samples_controller(SPEC, m, seed, graph_checksum=sim.checksum)
 
 
 def _crowd(sim, scene, rng, n: int, t: float) -> Simulation:

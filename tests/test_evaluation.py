@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 import shapely
 
-from control.controller import Controller, greedy_path_following, random_walk
+from control.controller import (
+    Controller,
+    greedy_path_following,
+    random_samples_controller,
+    random_walk,
+)
 from control.evaluation import (
     Run,
     batch,
@@ -38,11 +43,9 @@ def toy():
 
 def _learned(sim, seed=0, m=6):
     """A small 'learned' controller with random samples (exercises Eq. 3-4 at run time)."""
-    rng = np.random.default_rng(seed)
-    states = (rng.random((m, SPEC.dim)) < 0.2).astype(float)
-    alphas = rng.uniform(-2, 2, (m, SPEC.dim + 1))
-    alphas[:, -1] = -rng.uniform(0.2, 1.0, m)
-    return Controller(SPEC, states, alphas, np.zeros(m), graph_checksum=sim.checksum)
+    return random_samples_controller(
+        SPEC, m, seed, occupied=0.2, distance=(0.2, 1.0), graph_checksum=sim.checksum
+    )
 
 
 def test_run_equals_the_controllers_own_rollout(toy):
