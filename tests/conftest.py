@@ -35,10 +35,10 @@ PLAY_CLIPS = [f"dataset-2_walk_normal_{i:03d}.bvh" for i in range(1, 4)] + [
 ]
 
 
-@pytest.fixture(scope="session")
-def play_trained(tmp_path_factory, bandai_dir):
-    """(graph, SimGraph, controller, graph path, controller path) on PLAY_CLIPS, the controller
-    trained by `pipeline train --budget small`."""
+def train_on_clips(root: Path, bandai_dir: Path, names, *train_args: str):
+    """(graph, SimGraph, controller, graph path, controller path): the Bandai clips `names`
+    linked into root/clips, their graph, and a controller from `pipeline train ... *train_args`
+    (no Dask)."""
     from control.controller import Controller
     from control.simulate import SimGraph
     from graph.build import build_graph
@@ -46,15 +46,22 @@ def play_trained(tmp_path_factory, bandai_dir):
     from mocap.motions import load_folder
     from pipeline.cli import main
 
-    root = tmp_path_factory.mktemp("play")
     clips_dir = root / "clips"
     clips_dir.mkdir()
-    for name in PLAY_CLIPS:  # links, not copies, of the shared data
+    for name in names:  # links, not copies, of the shared data
         (clips_dir / name).symlink_to(bandai_dir / name)
-    clips, _ = load_folder(clips_dir)
+    clips, skipped = load_folder(clips_dir)
+    assert not skipped
     g = build_graph(clips).graph
     gpath = save_graph(root / "graph.npz", g)
     cpath = root / "controller.npz"
-    assert main(["train", str(gpath), "-o", str(cpath), "--budget", "small", "--workers", "0"]) == 0
+    assert main(["train", str(gpath), "-o", str(cpath), *train_args, "--workers", "0"]) == 0
     sim = SimGraph.from_graph(g)
     return g, sim, Controller.load(cpath, graph=sim), gpath, cpath
+
+
+@pytest.fixture(scope="session")
+def play_trained(tmp_path_factory, bandai_dir):
+    """train_on_clips of PLAY_CLIPS with `--budget small`."""
+    root = tmp_path_factory.mktemp("play")
+    return train_on_clips(root, bandai_dir, PLAY_CLIPS, "--budget", "small")

@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 import pytest
+from conftest import train_on_clips
 
-from control.controller import Controller
 from control.evaluation import evaluate, start_node
 from control.geometry import segments_hit_boxes
 from control.live import (
@@ -23,13 +23,8 @@ from control.live import (
     point_along,
 )
 from control.scenes import list_scenes, load_scene
-from control.simulate import SimGraph
-from graph.build import build_graph
-from graph.io import save_graph
 from mocap import quat
 from mocap.errors import ConfigError
-from mocap.motions import load_folder
-from pipeline.cli import main
 
 # Walking and both kinds of turn (runs left out: a graph with a few runs lets the agent run off
 # in a straight line it has no transition out of).
@@ -47,23 +42,8 @@ FRAMES = 1200  # 40 s
 def trained(tmp_path_factory, bandai_dir):
     """(graph, SimGraph, controller, graph path, controller path): a graph of 18 real clips and
     a controller trained on it by `pipeline train` (60 states x 200 alphas, no Dask)."""
-    root = tmp_path_factory.mktemp("live")
-    clips_dir = root / "clips"
-    clips_dir.mkdir()
-    for name in CLIPS:  # links, not copies, of the shared data
-        (clips_dir / name).symlink_to(bandai_dir / name)
-    clips, skipped = load_folder(clips_dir)
-    assert not skipped
-    g = build_graph(clips).graph
-    gpath = save_graph(root / "graph.npz", g)
-    cpath = root / "controller.npz"
-    code = main(
-        ["train", str(gpath), "-o", str(cpath), "--states", "60", "--alphas", "200"]
-        + ["--workers", "0", "--seed", "0"]
-    )
-    assert code == 0
-    sim = SimGraph.from_graph(g)
-    return g, sim, Controller.load(cpath, graph=sim), gpath, cpath
+    args = ("--states", "60", "--alphas", "200", "--seed", "0")
+    return train_on_clips(tmp_path_factory.mktemp("live"), bandai_dir, CLIPS, *args)
 
 
 def _session(trained, events=(), **kw):
