@@ -59,8 +59,10 @@ class SimGraph:
     frame_next (N,) next store frame of the same edge, -1 after an edge's last frame;
     frame_node (N,) the node the frame's edge arrives at; alt_edge (V, K) out-edges padded with -1;
     alt_start (V, K) their first store frame; alt_offset (V, K, 3) root one second along each
-    (edge_offset_1s); n_alts (V,); branch_nodes (B,); checksum of the source graph.
-    alt_still (V, K): the alternative stands one second ahead (travels under STANDING_SPEED x 1 s);
+    (edge_offset_1s); n_alts (V,); branch_nodes (B,); checksum of the source graph; horizon: the
+    seconds those offsets look ahead (the graph's annotation, 1 s as in the paper), over which
+    crates and enemies are extrapolated too.
+    alt_still (V, K): the alternative stands (travels under STANDING_SPEED x horizon);
     frame_speed (N,) root speed m/s from each frame to the next (both derived, not checksummed).
     """
 
@@ -74,10 +76,11 @@ class SimGraph:
     n_alts: np.ndarray
     branch_nodes: np.ndarray
     checksum: str
+    horizon: float = 1.0
 
     def __post_init__(self):
         travel = np.hypot(self.alt_offset[..., 0], self.alt_offset[..., 1])
-        object.__setattr__(self, "alt_still", travel < STANDING_SPEED)
+        object.__setattr__(self, "alt_still", travel < STANDING_SPEED * self.horizon)
         speed = np.hypot(self.frame_delta[:, 0], self.frame_delta[:, 1]) * self.fps
         object.__setattr__(self, "frame_speed", speed)
 
@@ -109,6 +112,7 @@ class SimGraph:
         node_out_ptr: np.ndarray,
         node_out_edges: np.ndarray,
         checksum: str | None = None,
+        horizon: float = 1.0,
     ) -> SimGraph:
         """From the MotionGraph layout (graph.motion_graph); checksum defaults to these arrays."""
         frame_delta = np.asarray(frame_delta, dtype=float)
@@ -152,6 +156,7 @@ class SimGraph:
             n_alts,
             np.flatnonzero(n_alts >= 2),
             checksum,
+            float(horizon),
         )
 
     @classmethod
@@ -167,6 +172,7 @@ class SimGraph:
             g.node_out_ptr,
             g.node_out_edges,
             checksum=graph_checksum(g),
+            horizon=float(g.info.get("annotation_seconds", 1.0)),
         )
 
 
@@ -329,9 +335,10 @@ class Simulation:
 
     @property
     def ahead(self):
-        """The current snapshot extrapolated one second (shared by every decision this frame)."""
+        """The current snapshot extrapolated over the graph's look-ahead (1 s unless annotated
+        otherwise), shared by every decision this frame."""
         if self._ahead is None:
-            self._ahead = self.snapshot.extrapolate(1.0)
+            self._ahead = self.snapshot.extrapolate(self.sim.horizon)
         return self._ahead
 
     def current_state(self, idx: np.ndarray) -> np.ndarray:

@@ -43,4 +43,5 @@ def annotate(g: MotionGraph, seconds: float = 1.0) -> MotionGraph:
     g.node_default_edge = default_edges(g)
     g.edge_offset_1s = offsets_after(g, seconds)
     g.branch_nodes = np.flatnonzero(np.diff(g.node_out_ptr) >= 2).astype(np.int64)
+    g.info["annotation_seconds"] = float(seconds)  # the look-ahead a controller predicts over
     return g

@@ -204,3 +204,25 @@ def test_grouped_rollout_equals_the_agent_by_agent_batch(toy, common):
     assert 1 < grouped.extra["groups"] < 60
     if common:
         np.testing.assert_array_equal(grouped.score[:30], grouped.score[30:])
+
+
+def test_a_longer_annotation_is_the_horizon_of_every_prediction():
+    from graph.branches import annotate
+
+    g1 = toy_graph()
+    g2 = annotate(toy_graph(), 2.0)
+    s1, s2 = SimGraph.from_graph(g1), SimGraph.from_graph(g2)
+    assert s1.horizon == 1.0 and s2.horizon == 2.0 and s1.checksum != s2.checksum
+    # The walk alternative at the walk node (1.4 m/s, walking on by default) travels 1.4 m in the
+    # one-second annotation and 2.8 m in the two-second one.
+    walk = 1
+    np.testing.assert_allclose(np.hypot(*s1.alt_offset[walk, walk, :2]), 1.4, rtol=1e-6)
+    np.testing.assert_allclose(np.hypot(*s2.alt_offset[walk, walk, :2]), 2.8, rtol=1e-6)
+    # Crates are extrapolated over the same horizon as the agent.
+    world = _world()
+    for sim, h in ((s1, 1.0), (s2, 2.0)):
+        s = Simulation(sim, world, SPEC, (0, 20), (0.0, 0.0, 0.0), walk, n_agents=1, t0=0.5)
+        s.observe()
+        want = world.at(0.5).extrapolate(h).crates.centers
+        np.testing.assert_allclose(s.ahead.crates.centers, want)
+        assert not np.allclose(s.ahead.crates.centers, world.at(0.5).crates.centers)
