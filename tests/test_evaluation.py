@@ -321,3 +321,32 @@ def test_figure4_legend_names_a_path_drawn_over_an_identical_one(toy):
         "walk": [],
         "no-enemies": ["full"],
     }
+
+
+@pytest.fixture(scope="module")
+def bandai_2s(bandai_dir):
+    """All 154 Bandai clips (standing included) with the default build, annotated two seconds
+    ahead (`pipeline annotate --seconds 2`), and a default-budget controller (seed 0) trained on
+    it, run on every scene: the configuration of docs/results/table1-lookahead2.md."""
+    from control.training import TrainSettings, train
+    from graph.branches import annotate
+    from graph.build import build_graph
+    from graph.sources import load_clips
+
+    g = annotate(build_graph(load_clips(bandai_dir)[0]).graph, 2.0)
+    sim = SimGraph.from_graph(g)
+    ctl = Controller.from_training(train(sim, TrainSettings(), workers=0))
+    runs = {s: evaluate(ctl, g, load_scene(s)) for s in list_scenes()}
+    return g, sim, ctl, runs
+
+
+@pytest.mark.parametrize("scene", ["crate-push", "hide", "patrol"])
+def test_two_second_look_ahead_collides_in_under_one_percent(bandai_2s, scene):
+    assert bandai_2s[1].horizon == 2.0
+    assert bandai_2s[3][scene].metrics()["collision_pct"] < 1.0
+
+
+def test_two_second_look_ahead_reaches_the_crate_push_target_after_the_pushes(bandai_2s):
+    run = bandai_2s[3]["crate-push"]
+    last_push = load_scene("crate-push").world.crates[0].track.times[-1]
+    assert run.arrival_frame is not None and run.arrival_frame / run.fps > last_push
