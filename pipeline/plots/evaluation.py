@@ -437,30 +437,23 @@ def animate_run(
     window: tuple[int, int] = (640, 400),
 ) -> Path:
     """A GIF or MP4 (by suffix) of the run at real time: every `stride`-th frame, at fps / stride
-    frames per second; `max_frames` caps the number of run frames shown (default: all)."""
-    import imageio.v2 as iio2
+    frames per second; `max_frames` caps the number of run frames shown (default: all). Written
+    by the live demo's Recorder (H.264 for .mp4, atomic)."""
+    from pipeline.plots.live import Recorder
 
-    path = Path(path)
     n = run.n_frames if max_frames is None else min(run.n_frames, int(max_frames))
-    fps = run.fps / stride
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    recorder = Recorder(record=path, fps=run.fps / stride, gif_every=1)
     painter = ScenePainter(graph, run, scene, window=window, ghosts=0)
+    keep = False
     try:
-        if path.suffix.lower() == ".gif":
-            writer = iio2.get_writer(tmp, mode="I", duration=1.0 / fps, loop=0)
-        else:
-            writer = iio2.get_writer(tmp, fps=fps, macro_block_size=8)
-        with writer:
-            for j in range(0, n, stride):
-                painter.show(j)
-                writer.append_data(painter.image())
-        os.replace(tmp, path)
+        for j in range(0, n, stride):
+            painter.show(j)
+            recorder.add(painter.image(), png=False)
+        keep = True
     finally:
         painter.close()
-        if tmp.exists():
-            tmp.unlink()
-    return path
+        written = recorder.close(keep=keep)
+    return written
 
 
 def plot_reward_over_time(
