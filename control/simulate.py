@@ -42,12 +42,13 @@ from typing import Protocol
 
 import numpy as np
 
+from graph.motion_graph import STANDING_SPEED
 from mocap.errors import ConfigError
 
 from .planner import Navigator
 from .reward import RewardTerms, RewardWeights, combine, reward_terms
 from .sight import nearest_seen_enemy
-from .state import STANDING_SPEED, StateSpec, current_state, decision_states, predicted_state
+from .state import StateSpec, current_state, decision_states, predicted_state
 from .value import goodness, greedy_choice, stochastic_choice
 
 

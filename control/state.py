@@ -7,13 +7,13 @@ ahead, angles turning like headings, +Z toward +X). A bin is occupied (1) when i
 annulus' mid radius, lies inside a crate. The enemy bit is 1 when some enemy sees the agent here
 (control.sight.enemy_sees, so the bit predicts the reward's F term).
 
-The state vector (float64 zeros and ones, for the interpolator) is laid out as
-`[bins ring-major (ring 0 sectors 0..S-1, ring 1 ...) | enemy bit | standing bit]`; the reduced
-modes of the paper's comparison drop a part: "full" (R*S + 1), "no-obstacles" (1: enemy bit only),
-"no-enemies" (R*S). The standing bit (`StateSpec.standing`, in every mode when on) is our addition:
-the agent's own motion, 1 when it stands (root slower than STANDING_SPEED). The paper's graph could
-turn on the spot and walk backwards; ours (Bandai Namco) can only stop and start forward, so an
-agent that stopped facing away from its waypoint sees every start predict a larger distance one
+The state vector (float64 zeros and ones, for the interpolator) is laid out as `[bins ring-major
+(ring 0 sectors 0..S-1, ring 1 ...) | enemy bit | standing bit]`; the reduced modes of the paper's
+comparison drop a part: "full" (R*S + 1), "no-obstacles" (1: enemy bit only), "no-enemies" (R*S).
+The standing bit (`StateSpec.standing`, in every mode when on) is our addition: the agent's own
+motion, 1 when it stands (root slower than graph.motion_graph.STANDING_SPEED). The paper's graph
+could turn on the spot and walk backwards; ours (Bandai Namco) can only stop and start forward, so
+an agent that stopped facing away from its waypoint sees every start predict a larger distance one
 second ahead and would stand for ever. With the bit, alpha(s) can price standing still by state:
 worth it while an enemy would see the agent, a loss otherwise.
 
@@ -44,7 +44,6 @@ from .geometry import box_frame, joined_boxes, point_box_distance
 from .sight import enemy_sees, enemy_sees_one, one_enemy_sees
 
 MODES = ("full", "no-obstacles", "no-enemies")
-STANDING_SPEED = 0.3  # m/s: slower than this the agent stands (walks dip to ~0.4 m/s mid-stride)
 
 
 @dataclass(frozen=True)

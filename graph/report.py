@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .motion_graph import SEGMENT, TRANSITION, MotionGraph
+from .motion_graph import SEGMENT, STANDING_SPEED, TRANSITION, MotionGraph
 
 KIND_ORDER = ["standing", "walk", "turn", "run", "other"]
 # Local motion where a transition leaves and arrives (`motion_table`): clip kinds say nothing about
@@ -13,7 +13,6 @@ KIND_ORDER = ["standing", "walk", "turn", "run", "other"]
 # last END_SECONDS of the blend, where the ease weight is near 1 (source) or 0 (target).
 MOTION_ORDER = ["standing", "walk", "turn", "run"]
 END_SECONDS = 0.1
-STANDING_SPEED = 0.3  # m/s
 RUN_SPEED = 2.0  # m/s
 TURN_RATE = np.radians(30.0)  # rad/s
 

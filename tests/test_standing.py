@@ -10,7 +10,6 @@ import pytest
 from control.controller import Controller
 from control.simulate import SimGraph, Simulation, toy_graph
 from control.state import (
-    STANDING_SPEED,
     StateSpec,
     current_state,
     decision_states,
@@ -18,6 +17,7 @@ from control.state import (
 )
 from control.training import AlphaPrior, TrainSettings
 from control.world import Crate, Enemy, Track, World
+from graph.motion_graph import STANDING_SPEED
 from mocap.errors import ConfigError
 
 SPEC = StateSpec(standing=True)
