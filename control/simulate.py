@@ -377,7 +377,8 @@ class Simulation:
             rows, cols = np.nonzero(valid)
         p = pred[rows, cols]  # (n, 3) distinct real alternatives
         memory = self.memory[idx[rows]]
-        still = self.sim.alt_still[nodes[rows], cols]  # the alternative stands one second ahead
+        # Whether each alternative stands at the horizon (layouts with the standing bit only).
+        still = self.sim.alt_still[nodes[rows], cols] if self.spec.standing else None
         if now:
             now_at = (root[:, :2], root[:, 2])
             s_now, s_pairs = decision_states(
