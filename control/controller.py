@@ -8,7 +8,7 @@
 
 Kinds: "learned" (sample states and their best alphas in an Eq. 3-4 interpolator),
 "greedy-path" (greedy path following: alpha = 0 except alpha_n = -1, i.e. take the alternative
-whose predicted position one second ahead is closest to the waypoint), "random" (a random walk).
+whose predicted position at the look-ahead is closest to the waypoint), "random" (a random walk).
 The artifact stores plain arrays (no pickle): states (M, D), alphas (M, P), scores (M,), the state
 layout (mode, ring edges, sectors), the interpolator's k (-1 = all) and eps, the training settings
 as JSON, and the sha256 checksum of the motion graph it was trained on; `load(..., graph=...)`

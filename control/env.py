@@ -6,7 +6,7 @@ episode is truncated after `max_frames`); the reward is the sum of Eq. 1 over th
 
 Observation (dict of arrays, K = the graph's largest out-degree, D = state components):
     "state"        (D,)    s_t, the agent's current state (control.state)
-    "alternatives" (K, D)  s_{t+1} predicted one second along each alternative (zeros: padding)
+    "alternatives" (K, D)  s_{t+1} predicted at the look-ahead of each alternative (0: padding)
     "distance"     (K,)    m from each predicted position to the current waypoint
     "valid"        (K,)    bool, which alternatives exist
     "frame"        ()      frames played so far

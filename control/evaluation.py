@@ -44,7 +44,7 @@ DEFAULT_ARRIVE_RADIUS = 0.5  # m: the target counts as reached within this dista
 def start_node(graph, kinds: tuple[str, ...] = ("walk", "standing")) -> int:
     """A deterministic start node: the first branch node of a clip of the first kind in `kinds`
     the graph has (walking, then standing), else the first branch node, else node 0. Walking
-    first: standing stretches of a motion graph are often loops a one-second look-ahead cannot
+    first: standing stretches of a motion graph are often loops a short look-ahead cannot
     leave (every alternative predicts the root staying put).
 
     graph: a MotionGraph (clip kinds known) or a SimGraph (first branch node)."""
@@ -72,7 +72,7 @@ def _alpha_source(controller):
 def decide(controller, simulation: Simulation, idx: np.ndarray, alpha_of=None, rng=None):
     """The run-time decision for agents idx (m,) at branch points of `simulation`.
 
-    State s_t, prediction of every alternative one second ahead, alpha(s_t) (Eq. 3-4), goodness
+    State s_t, prediction of every alternative at the look-ahead, alpha(s_t) (Eq. 3-4), goodness
     (Eq. 2) and the largest f. Returns (alternatives, f (m, K), choice (m,)); not yet applied.
     A random-walk controller chooses uniformly with `rng` (f all 0)."""
     if controller.kind == "random":

@@ -13,8 +13,9 @@ so choosing edge e sets frame = edge_start[e] without moving. Per frame j (time 
 1. `observe()`: snapshot, waypoints (replanned every `replan_every` s), enemy memory; agents at a
    node with one out-edge take it;
 2. the agents still at a node (branch points) choose: `alternatives(idx)` predicts for each
-   alternative the root one second ahead (edge_offset_1s), the state s_{t+1} there in the world
-   extrapolated one second (control.state.predicted_state), and ||y - p|| to the current waypoint;
+   alternative the root at the graph's look-ahead (edge_offset_1s; 2 s by default, the paper's
+   1 s with `pipeline annotate --seconds 1`), the state s_{t+1} there in the world extrapolated as
+   far (control.state.predicted_state), and ||y - p|| to the current waypoint;
    a chooser picks one, `choose(idx, k)` applies it (`decision(idx)`: the alternatives and the
    current states s_t together, for the run-time rule);
 3. `advance()`: the reward of Eq. 1 at the current roots, then every root moves by its frame's
@@ -59,10 +60,10 @@ class SimGraph:
     frame_delta (N, 3) (dx, dz, dyaw) to the next frame played, in the frame's heading frame;
     frame_next (N,) next store frame of the same edge, -1 after an edge's last frame;
     frame_node (N,) the node the frame's edge arrives at; alt_edge (V, K) out-edges padded with -1;
-    alt_start (V, K) their first store frame; alt_offset (V, K, 3) root one second along each
+    alt_start (V, K) their first store frame; alt_offset (V, K, 3) root at the look-ahead along each
     (edge_offset_1s); n_alts (V,); branch_nodes (B,); checksum of the source graph; horizon: the
-    seconds those offsets look ahead (the graph's annotation, 1 s as in the paper), over which
-    crates and enemies are extrapolated too.
+    seconds those offsets look ahead (the graph's annotation: graph.branches.LOOK_AHEAD = 2 s by
+    default, 1 s in the paper), over which crates and enemies are extrapolated too.
     alt_still (V, K): the alternative stands (travels under STANDING_SPEED x horizon);
     frame_speed (N,) root speed m/s from each frame to the next (both derived, not checksummed).
     """
@@ -205,7 +206,7 @@ def graph_checksum(g) -> str:
 class Alternatives:
     """The choice facing agents `idx` (m,) at their branch points, K padded alternatives each.
 
-    edges (m, K) edge ids (-1 padding), valid (m, K), predicted (m, K, 3) root one second ahead,
+    edges (m, K) edge ids (-1 padding), valid (m, K), predicted (m, K, 3) root at the look-ahead,
     s_next (m, K, D) predicted states, distance (m, K) m from predicted position to the waypoint.
     """
 
@@ -336,8 +337,8 @@ class Simulation:
 
     @property
     def ahead(self):
-        """The current snapshot extrapolated over the graph's look-ahead (1 s unless annotated
-        otherwise), shared by every decision this frame."""
+        """The current snapshot extrapolated over the graph's look-ahead (`horizon`), shared by
+        every decision this frame."""
         if self._ahead is None:
             self._ahead = self.snapshot.extrapolate(self.sim.horizon)
         return self._ahead
@@ -353,7 +354,7 @@ class Simulation:
 
     def decision(self, idx: np.ndarray) -> tuple[Alternatives, np.ndarray]:
         """`alternatives(idx)` and `current_state(idx)` (m, D) together: what a decision needs,
-        with the states now and one second ahead computed side by side (decision_states)."""
+        with the states now and at the look-ahead computed side by side (decision_states)."""
         return self._alternatives(idx, True)
 
     def _alternatives(self, idx: np.ndarray, now: bool) -> tuple[Alternatives, np.ndarray | None]:

@@ -250,7 +250,7 @@ def predicted_state(
     standing: np.ndarray | bool | None = None,
 ) -> np.ndarray:
     """s_{t+1} (..., D) of agents predicted at positions (..., 2) with headings (...); `standing`
-    (...) bool: the alternative stands one second ahead (layouts with the standing bit).
+    (...) bool: the alternative stands at the look-ahead (layouts with the standing bit).
 
     `ahead` is the current snapshot extrapolated (`snapshot.extrapolate(1.0)`). The enemy bit tests
     sight from the agent's remembered enemy `last_seen` ((...) int, -1 = none) at its predicted

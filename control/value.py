@@ -3,7 +3,7 @@
 Control parameters alpha have P = D + 1 components for a D-component state: alpha_i (i < D)
 weights K(c_i, s_{t+1}), which for the paper's unit-vector kernel states c_i is simply the i-th
 component of the predicted state, and alpha_n = alpha[D] weights ||y - p||, the distance in meters
-from the agent's predicted position (one second ahead) to its current waypoint:
+from the agent's predicted position (at the look-ahead, 2 s by default) to its current waypoint:
 
     f = sum_i alpha_i s_{t+1}[i] + alpha_n ||y - p||          # Eq. 2
 

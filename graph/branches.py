@@ -1,10 +1,21 @@
-"""Branch points: where each alternative takes the root one second later (local frame)."""
+"""Branch points: where each alternative takes the root LOOK_AHEAD seconds later (local frame).
+
+The paper looks one second ahead. Its graph could turn sharply within that second; ours (Bandai
+Namco's walks and turns) steers at about 30 degrees a second, so one second ahead the alternatives
+of a branch point differ by a median 8.8 degrees and an agent cannot turn away from a crate or a
+line of sight it only sees 1.3 m ahead. Measured on the paper's scenes (154-clip graph): at one
+second 1 of 5 learned controllers and none of 32 constant alphas reach the crate-push target;
+at two seconds 5 of 5 learned ones do, without touching a crate (docs/results).
+`pipeline annotate --seconds 1` gives the paper's setting.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from .motion_graph import SEGMENT, MotionGraph, apply_delta
+
+LOOK_AHEAD = 2.0  # seconds; see the module docstring
 
 
 def default_edges(g: MotionGraph) -> np.ndarray:
@@ -26,7 +37,7 @@ def next_default_frame(g: MotionGraph) -> np.ndarray:
     return nxt
 
 
-def offsets_after(g: MotionGraph, seconds: float = 1.0) -> np.ndarray:
+def offsets_after(g: MotionGraph, seconds: float = LOOK_AHEAD) -> np.ndarray:
     """(E, 3) (dx, dz, dyaw) after `seconds` from each edge's first frame, in its local frame."""
     steps = int(round(seconds * g.fps))
     nxt = next_default_frame(g)
@@ -38,7 +49,7 @@ def offsets_after(g: MotionGraph, seconds: float = 1.0) -> np.ndarray:
     return state
 
 
-def annotate(g: MotionGraph, seconds: float = 1.0) -> MotionGraph:
+def annotate(g: MotionGraph, seconds: float = LOOK_AHEAD) -> MotionGraph:
     """Fill node_default_edge, edge_offset_1s and branch_nodes of `g` (in place; returns g)."""
     g.node_default_edge = default_edges(g)
     g.edge_offset_1s = offsets_after(g, seconds)

@@ -22,9 +22,11 @@ Data layout (numpy arrays; N frames, J joints, V nodes, E edges, C source clips)
   is the character's left in this right-handed Y-up frame; dyaw in radians. Heading (guide.md):
   0 faces +Z, positive turns +Z toward +X, forward = (sin h, cos h).
   Compose with `apply_delta`; doing so along any walk reproduces the FK root path.
-- Branch annotations: `edge_offset_1s (E, 3)` is (dx, dz, dyaw) of the root one second after the
-  first frame of edge e (following e, then default successors), in the local frame of e's first
-  frame; all alternatives at a node share that frame. `branch_nodes`: nodes with 2+ out-edges.
+- Branch annotations: `edge_offset_1s (E, 3)` is (dx, dz, dyaw) of the root
+  `info["annotation_seconds"]` (graph.branches.LOOK_AHEAD, 2 s by default; the name is from the
+  paper's one second) after the first frame of edge e (following e, then default successors),
+  in the local frame of e's first frame; all alternatives at a node share that frame.
+  `branch_nodes`: nodes with 2+ out-edges.
 - `edge_align (E, 3)`: (theta, x0, z0) of each transition's target alignment (0 for segments).
 - Per frame: `frame_edge`, `frame_clip`, `frame_clip_frame` (-1 for blended frames).
 - Per clip: `clip_names`, `clip_kinds` (standing, walk, turn, run, other), `clip_frames`.

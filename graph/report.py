@@ -120,7 +120,7 @@ def motion_table(g: MotionGraph) -> pd.DataFrame:
 
 
 def branch_table(g: MotionGraph) -> pd.DataFrame:
-    """One row per alternative at every branch node: where it takes the root in one second."""
+    """One row per alternative at every branch node: where it takes the root at the look-ahead."""
     rows = []
     ptr = g.node_out_ptr
     for v in g.branch_nodes:

@@ -3,8 +3,6 @@ of issue 6 on the real Bandai Namco graph (collisions, arrival in crate-push, hi
 
 from __future__ import annotations
 
-import fnmatch
-
 import numpy as np
 import pytest
 import shapely
@@ -29,6 +27,7 @@ from control.reward import RewardWeights
 from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph, toy_graph
 from control.state import StateSpec
+from graph.branches import LOOK_AHEAD
 from graph.motion_graph import apply_delta, wrap_angle
 from mocap.errors import ConfigError
 
@@ -194,55 +193,39 @@ def test_batch_agents_match_single_runs_of_the_same_start(toy):
 
 # --- acceptance on the real Bandai Namco graph -------------------------------------------------
 
-LOCOMOTION_EXCLUDE = ("*wave*",)
-
-
 @pytest.fixture(scope="module")
 def bandai(bandai_dir):
-    """A motion graph of half the Bandai locomotion clips (walk, run, turns: gestures would trap
-    a one-second look-ahead) and a full controller trained on it with a test budget (40 sample
-    states x 200 alphas), run on every scene: one per session of this module."""
-    from dataclasses import replace
-
-    from control.training import BUDGETS, TrainSettings, train
+    """All 154 Bandai clips with the default build (two-second look-ahead, graph.branches) and a
+    default-budget controller (seed 0) trained on it, run on every scene from the default start
+    node: the configuration of docs/results/table1.md (its full controller of seed 0)."""
+    from control.training import TrainSettings, train
     from graph.build import build_graph
-    from mocap.motions import load_folder
+    from graph.sources import load_clips
 
-    clips, _ = load_folder(bandai_dir)
-    clips = [c for c in clips if not any(fnmatch.fnmatch(c.name, p) for p in LOCOMOTION_EXCLUDE)]
-    g = build_graph(clips[::2]).graph  # every other clip: all gaits, half the build time
+    g = build_graph(load_clips(bandai_dir)[0]).graph
     sim = SimGraph.from_graph(g)
-    budget = replace(BUDGETS["default"], states=40, alphas=200)
-    ctl = Controller.from_training(train(sim, TrainSettings(budget=budget), workers=0))
-    runs = {s: evaluate(ctl, sim, load_scene(s), node=start_node(g)) for s in list_scenes()}
+    ctl = Controller.from_training(train(sim, TrainSettings(), workers=0))
+    runs = {s: evaluate(ctl, g, load_scene(s)) for s in list_scenes()}
     return g, sim, ctl, runs
 
 
-# The acceptance bars of issue 6, not met by the learned controller yet (docs/results/notes.md).
-# Strict: runs are seeded, so a change that meets a bar turns the test into an unexpected pass,
-# which fails the suite until the mark is removed and the bar guards the result.
-KNOWN = pytest.mark.xfail(reason="learned behaviour: see docs/results/notes.md", strict=True)
-
-
-@pytest.mark.parametrize(
-    "scene", [pytest.param("crate-push", marks=KNOWN), "hide", pytest.param("patrol", marks=KNOWN)]
-)
+@pytest.mark.parametrize("scene", ["crate-push", "hide", "patrol"])
 def test_full_controller_collides_in_under_one_percent_of_frames(bandai, scene):
-    run = bandai[3][scene]
-    assert run.metrics()["collision_pct"] < 1.0
+    assert bandai[1].horizon == LOOK_AHEAD == 2.0
+    assert bandai[3][scene].metrics()["collision_pct"] < 1.0
 
 
-@KNOWN
 def test_full_controller_reaches_the_target_in_crate_push(bandai):
     run = bandai[3]["crate-push"]
-    scene = load_scene("crate-push")
-    assert run.arrival_frame is not None
     # ... after the crate was pushed into its way: the last push has landed before arrival.
-    last_push = scene.world.crates[0].track.times[-1]
-    assert run.arrival_frame / scene.fps > last_push
+    last_push = load_scene("crate-push").world.crates[0].track.times[-1]
+    assert run.arrival_frame is not None and run.arrival_frame / run.fps > last_push
 
 
-@KNOWN
+# The hide bar of issue 6 is not met by the learned controller (docs/results/notes.md). Strict:
+# runs are seeded, so meeting the bar turns the test into an unexpected pass, which fails the
+# suite until the mark is removed and the bar guards the result.
+@pytest.mark.xfail(reason="learned behaviour: see docs/results/notes.md", strict=True)
 def test_full_controller_hides_until_the_enemy_leaves_then_arrives(bandai):
     run = bandai[3]["hide"]
     scene = load_scene("hide")
@@ -321,32 +304,3 @@ def test_figure4_legend_names_a_path_drawn_over_an_identical_one(toy):
         "walk": [],
         "no-enemies": ["full"],
     }
-
-
-@pytest.fixture(scope="module")
-def bandai_2s(bandai_dir):
-    """All 154 Bandai clips (standing included) with the default build, annotated two seconds
-    ahead (`pipeline annotate --seconds 2`), and a default-budget controller (seed 0) trained on
-    it, run on every scene: the configuration of docs/results/table1-lookahead2.md."""
-    from control.training import TrainSettings, train
-    from graph.branches import annotate
-    from graph.build import build_graph
-    from graph.sources import load_clips
-
-    g = annotate(build_graph(load_clips(bandai_dir)[0]).graph, 2.0)
-    sim = SimGraph.from_graph(g)
-    ctl = Controller.from_training(train(sim, TrainSettings(), workers=0))
-    runs = {s: evaluate(ctl, g, load_scene(s)) for s in list_scenes()}
-    return g, sim, ctl, runs
-
-
-@pytest.mark.parametrize("scene", ["crate-push", "hide", "patrol"])
-def test_two_second_look_ahead_collides_in_under_one_percent(bandai_2s, scene):
-    assert bandai_2s[1].horizon == 2.0
-    assert bandai_2s[3][scene].metrics()["collision_pct"] < 1.0
-
-
-def test_two_second_look_ahead_reaches_the_crate_push_target_after_the_pushes(bandai_2s):
-    run = bandai_2s[3]["crate-push"]
-    last_push = load_scene("crate-push").world.crates[0].track.times[-1]
-    assert run.arrival_frame is not None and run.arrival_frame / run.fps > last_push

@@ -110,9 +110,10 @@ def test_frame_delta_composition_reproduces_the_fk_root_path(g):
     np.testing.assert_allclose(relative_delta(np.array([0.0, 0.0, 0.5]), s), [0, 1, 0], atol=1e-12)
 
 
-def test_branch_offsets_match_an_fk_playback_of_one_second(g):
+def test_branch_offsets_match_an_fk_playback_of_the_look_ahead(g):
     nxt = next_default_frame(g)
-    steps = int(round(g.fps))
+    assert g.info["annotation_seconds"] == 2.0  # graph.branches.LOOK_AHEAD
+    steps = int(round(2.0 * g.fps))
     p = g.skeleton.pelvis
     for v in g.branch_nodes[:: max(1, len(g.branch_nodes) // 6)]:
         for e in g.out_edges(v):

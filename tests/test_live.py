@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 from conftest import train_on_clips
 
-from control.controller import Controller
 from control.evaluation import evaluate, start_node
 from control.geometry import segments_hit_boxes
 from control.live import (
@@ -24,10 +23,9 @@ from control.live import (
     point_along,
 )
 from control.scenes import list_scenes, load_scene
-from control.simulate import SimGraph
+from graph.branches import LOOK_AHEAD
 from mocap import quat
 from mocap.errors import ConfigError
-from pipeline.cli import main
 
 # Walking and both kinds of turn (runs left out: a graph with a few runs lets the agent run off
 # in a straight line it has no transition out of).
@@ -306,19 +304,13 @@ def test_each_push_changes_the_planned_path_within_one_second(trained):
         assert all(recs[k].replanned for k in range(j, j + 9))  # every frame of the slide
 
 
-@pytest.mark.xfail(
-    reason="learned behaviour, not the live loop: the plan changes within a second of every push, "
-    "but of training seeds 0-4 none passes, on this 18-clip graph (2 arrive, all collide) or on "
-    "all 154 Bandai clips (3 never collide, none gets closer than 1.0 m): the agent circles the "
-    "target or stops short of it, as it steers at ~30 deg/s and cannot turn on the spot (notes); "
-    "looking two seconds ahead, 4 of 5 pass (the next test)",
-    strict=True,  # seeded: meeting the bar fails the suite until this mark is removed
-)
 def test_acceptance_three_pushes_no_collision_and_arrival(trained):
     """Issue 7: the crate pushed onto the agent's current path three times (4.5 m ahead, a 0.3 s
     shove each): the planned path changes within one second of each push, the agent never
-    touches a crate, and it reaches the target (within 0.5 m) in 40 s."""
+    touches a crate, and it reaches the target (within 0.5 m) after the last push, in 40 s
+    (training seed 0; seeds 1-4 on this graph: 3 of them pass too)."""
     s = _session(trained, _pushes())
+    assert trained[1].horizon == LOOK_AHEAD == 2.0  # the default look-ahead (graph.branches)
     recs = s.run(FRAMES)
     for t in PUSH_TIMES:
         j = int(round(t * s.fps))
@@ -329,36 +321,4 @@ def test_acceptance_three_pushes_no_collision_and_arrival(trained):
     assert s.reached_at is not None, (
         f"never reached: closest {min(np.hypot(*(r.root[:2] - s.target)) for r in recs):.2f} m"
     )
-
-
-
-@pytest.fixture(scope="module")
-def trained_2s(tmp_path_factory, trained):
-    """The same 18 clips annotated two seconds ahead (`pipeline annotate --seconds 2`) and a
-    controller trained on that graph the same way."""
-    from graph.branches import annotate
-    from graph.io import load_graph, save_graph
-
-    root = tmp_path_factory.mktemp("live2s")
-    g = annotate(load_graph(trained[3]), 2.0)  # a copy: the module's graph stays at one second
-    gpath = save_graph(root / "graph2s.npz", g)
-    cpath = root / "controller.npz"
-    args = ["--states", "60", "--alphas", "200", "--seed", "0", "--workers", "0"]
-    assert main(["train", str(gpath), "-o", str(cpath), *args]) == 0
-    sim = SimGraph.from_graph(g)
-    return g, sim, Controller.load(cpath, graph=sim), gpath, cpath
-
-
-def test_acceptance_three_pushes_with_a_two_second_look_ahead(trained_2s):
-    """Issue 7's scripted session on the graph annotated two seconds ahead (crates extrapolated
-    as far): no crate touched, the plan moves within a second of each push, the target reached
-    after the last push (4 of training seeds 0-4 pass; this is seed 0)."""
-    s = _session(trained_2s, _pushes())
-    recs = s.run(FRAMES)
-    assert trained_2s[1].horizon == 2.0
-    for t in PUSH_TIMES:
-        j = int(round(t * s.fps))
-        change = max(path_distance(recs[j - 1].path, recs[k].path) for k in range(j, j + 31))
-        assert change > 0.5, f"push at {t} s: the plan moved only {change:.2f} m"
-    assert not any(r.collide for r in recs)
-    assert s.reached_at is not None and s.reached_at > PUSH_TIMES[-1]
+    assert s.reached_at > PUSH_TIMES[-1]

@@ -121,16 +121,22 @@ def test_prediction_is_where_the_default_path_goes(toy):
 
     s.choose(idx, np.array([5]))  # switch to gait 5 (turn left on the spot) ...
     s.advance()
-    for _ in range(29):
+    assert sim.horizon == 2.0  # the default look-ahead
+    for _ in range(59):
         i = s.observe()
         if len(i):
             s.choose(i, stay(s, s.alternatives(i)))
         s.advance()
-    np.testing.assert_allclose(s.root[0], alts.predicted[0, 5], atol=1e-9)  # ... 1 s later
+    np.testing.assert_allclose(s.root[0], alts.predicted[0, 5], atol=1e-9)  # ... 2 s later
 
 
-def test_greedy_path_following_reaches_the_target_in_an_empty_world(toy):
-    _, sim = toy
+@pytest.mark.parametrize("look_ahead, within", [(1.0, 0.8), (2.0, 1.4)])
+def test_greedy_path_following_reaches_the_target_in_an_empty_world(look_ahead, within):
+    """Closest predicted position to the waypoint: it walks up and stops near the target, within
+    about the distance its look-ahead can resolve (two seconds: a second of walking, 1.4 m)."""
+    from graph.branches import annotate
+
+    sim = SimGraph.from_graph(annotate(toy_graph(), look_ahead))
     a = np.zeros(P)
     a[-1] = -1.0
     out = rollout(
@@ -145,7 +151,7 @@ def test_greedy_path_following_reaches_the_target_in_an_empty_world(toy):
         n_frames=300,
         record=True,
     )
-    assert np.hypot(*(out.roots[-1, 0, :2] - [6.0, 8.0])) < 0.8
+    assert np.hypot(*(out.roots[-1, 0, :2] - [6.0, 8.0])) < within
 
 
 def test_stochastic_choices_are_seeded(toy):
@@ -209,8 +215,8 @@ def test_grouped_rollout_equals_the_agent_by_agent_batch(toy, common):
 def test_a_longer_annotation_is_the_horizon_of_every_prediction():
     from graph.branches import annotate
 
-    g1 = toy_graph()
-    g2 = annotate(toy_graph(), 2.0)
+    g1 = annotate(toy_graph(), 1.0)  # the paper's look-ahead
+    g2 = toy_graph()  # the default, graph.branches.LOOK_AHEAD
     s1, s2 = SimGraph.from_graph(g1), SimGraph.from_graph(g2)
     assert s1.horizon == 1.0 and s2.horizon == 2.0 and s1.checksum != s2.checksum
     # The walk alternative at the walk node (1.4 m/s, walking on by default) travels 1.4 m in the

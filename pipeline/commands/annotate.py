@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from graph.branches import annotate
+from graph.branches import LOOK_AHEAD, annotate
 from graph.io import load_graph, save_graph
 from graph.report import branch_table
 from mocap.errors import ConfigError
@@ -20,7 +20,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("graph", metavar="graph.npz", help="graph artifact to read")
     parser.add_argument("-o", "--output", help="graph artifact to write (default: overwrite)")
     parser.add_argument(
-        "--seconds", type=float, default=1.0, help="look-ahead of the annotation (default 1 s)"
+        "--seconds",
+        type=float,
+        default=LOOK_AHEAD,
+        help=f"look-ahead of the annotation (default {LOOK_AHEAD:g} s; the paper's is 1 s)",
     )
     parser.add_argument("--rows", type=int, default=12, help="branch alternatives to print")
 
@@ -30,7 +33,6 @@ def run(args) -> int:
         raise ConfigError(f"--seconds must be positive, got {args.seconds}")
     g = load_graph(args.graph)
     annotate(g, args.seconds)
-    g.info["annotation_seconds"] = float(args.seconds)
     out = args.output or args.graph
     save_graph(out, g)
     table = branch_table(g)
