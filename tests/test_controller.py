@@ -143,7 +143,9 @@ def test_pipeline_train_bad_inputs_exit_2_with_one_line(toy, tmp_path):
 def test_ctrl_c_leaves_a_checkpoint_that_resumes_to_the_same_controller(toy, tmp_path):
     from control.training import TrainResult
 
-    args = ["train", toy[2], "--budget", "small", "--states", 40, "--alphas", 48]
+    # 200 states (about 7 s on 2 workers), so that the signal lands while the states are being
+    # worked through: with 40 (1-3 s) two full-suite runs under load saw the run finish first.
+    args = ["train", toy[2], "--budget", "small", "--states", 200, "--alphas", 48]
     ck = tmp_path / "c.ckpt.npz"
     # Ctrl-C at a terminal: SIGINT to the whole process group, Dask workers included.
     proc = subprocess.Popen(
@@ -156,16 +158,19 @@ def test_ctrl_c_leaves_a_checkpoint_that_resumes_to_the_same_controller(toy, tmp
     deadline = time.time() + 90
     while not ck.exists() and time.time() < deadline:
         time.sleep(0.05)
+    time.sleep(0.3)  # well inside the loop over finished states
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and err.rstrip().endswith("pipeline train: interrupted")
     assert not (tmp_path / "c.npz").exists()
-    part = TrainResult.load_checkpoint(ck, TrainSettings(budget=Budget(40, 2, 48)), toy[1].checksum)
-    assert 0 < part.done.sum() < 40
-    p = _cli(*args, "--workers", 0, "-o", tmp_path / "c.npz", "--resume")
+    part = TrainResult.load_checkpoint(
+        ck, TrainSettings(budget=Budget(200, 2, 48)), toy[1].checksum
+    )
+    assert 0 < part.done.sum() < 200
+    p = _cli(*args, "--workers", 2, "-o", tmp_path / "c.npz", "--resume")
     assert p.returncode == 0, p.stderr
-    p2 = _cli(*args, "--workers", 0, "-o", tmp_path / "d.npz")
+    p2 = _cli(*args, "--workers", 2, "-o", tmp_path / "d.npz")
     assert p2.returncode == 0, p2.stderr
     a, b = Controller.load(tmp_path / "c.npz"), Controller.load(tmp_path / "d.npz")
     np.testing.assert_array_equal(a.alphas, b.alphas)
