@@ -5,12 +5,12 @@
 
 1. Decision: the median cost for ONE agent at a branch point of everything the run-time rule does
    (control.evaluation.decide): the current state s_t (shape-context bins + enemy bit), the
-   prediction of every alternative one second ahead (root from the branch annotation, crates and
+   prediction of every alternative at the look-ahead (root from the branch annotation, crates and
    the last seen enemy extrapolated, the predicted state), alpha(s_t) from the Eq. 3-4
    interpolator, Eq. 2 for every alternative and the argmax. Reference: the goal of 200 us.
    Also printed: the median of the first decision at each point, cold (after the frame's
    planning), which pays as well for what a frame computes once for all its decisions: the
-   snapshot extrapolated one second and the crate constants (control.geometry.box_frame).
+   snapshot extrapolated over the look-ahead and the crate constants (control.geometry.box_frame).
 2. Crowd: the mean time of one frame of a batched evaluation (control.evaluation.batch:
    A agents of one controller in the scene "patrol", with world sampling, the shared planner,
    decisions and Eq. 1 reward) for several A; an A keeps real time at 30 fps when a frame takes
@@ -69,7 +69,8 @@ def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float
     """Median CPU and wall microseconds of one decision for one agent, over the branch points met
     on a greedy run in `scene` (each timed `repeats` / points times); number of timings; and the
     median CPU microseconds of the first decision at each point, which also pays for what a frame
-    computes once for all its decisions (the snapshot extrapolated one second, crate constants)."""
+    computes once for all its decisions (the snapshot extrapolated over the look-ahead, crate
+    constants)."""
     from control.evaluation import decide, evaluate, start_node
     from control.simulate import Simulation
 
@@ -143,8 +144,8 @@ def main() -> None:
         f"({'meets' if med < DECISION_GOAL_US else 'misses'} it)"
     )
     print(
-        f"first decision at a branch point, cold (with the frame's one-second extrapolation and "
-        f"crate constants): median {cold:.0f} us CPU"
+        f"first decision at a branch point, cold (with the frame's extrapolation over the "
+        f"look-ahead and crate constants): median {cold:.0f} us CPU"
     )
     scene = load_scene(args.scene)
     budget = 1.0 / scene.fps

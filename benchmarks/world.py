@@ -7,7 +7,7 @@ the batched version calls, once for all agents: world.at(t), reward_terms + comb
 current_state (bins + enemy bit), the last-seen-enemy memory, and Navigator.update (a fresh shared
 plan twice a second, plus replans when a crate blocks an agent's way). The reference runs the same
 functions for one agent at a time (each agent with its own Navigator, as a per-rollout simulator
-would); it is timed on a subset of agents and reported per agent-frame. Also timed: the one-second
+would); it is timed on a subset of agents and reported per agent-frame. Also timed: the
 predicted state of 4 alternatives per agent (training evaluates these at branch points).
 """
 

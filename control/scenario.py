@@ -8,7 +8,7 @@ Training rolls out for four seconds (about 5-12 m of walking or running), so the
 about half of the crates near the straight way from start to target, where the agent's bins will
 see them, and aims enemies at that way; the rest are scattered over the square. Some crates move
 (slide back and forth, or are pushed once across the way) and some enemies patrol, appear or leave
-within the first seconds, so the one-second prediction sees moving things. The start and the target
+within the first seconds, so the prediction sees moving things. The start and the target
 are always clear of every crate at t = 0.
 """
 

@@ -121,7 +121,7 @@ def nearest_seen_enemy(
 ) -> np.ndarray:
     """(...) int: the nearest enemy the agent at point (..., 2) sees now, else `last_seen` (or -1).
 
-    This is the agent's memory of its last visible enemy, used by the one-second prediction.
+    This is the agent's memory of its last visible enemy, used by the prediction at the look-ahead.
     """
     points = np.asarray(points, dtype=float)
     shape = points.shape[:-1]

@@ -21,7 +21,7 @@ The world's API, module by module (all batched over agents: positions (..., 2), 
 - control.sight: enemy_sees, agent_sees, enemy_sees_one, seen (F), nearest_seen_enemy (memory);
 - control.reward: RewardWeights, reward_terms, combine, reward (Eq. 1);
 - control.state: StateSpec (modes "full", "no-obstacles", "no-enemies"), current_state,
-  predicted_state (the one-second prediction), occupancy;
+  predicted_state (the prediction at the look-ahead), occupancy;
 - control.planner: plan -> Plan.query / Plan.path (one visibility graph per scenario and time),
   Navigator (replans twice a second and when blocked, advances waypoints);
 - control.scenes: Scene, load_scene, list_scenes (TOML files); control.scenario: random_scenario.
@@ -294,7 +294,7 @@ class Snapshot:
         return int(self.enemy_position.shape[0])
 
     def extrapolate(self, dt: float) -> Snapshot:
-        """Everything moved on `dt` s at its current velocity (the paper's one-second prediction).
+        """Everything moved on `dt` s at its current velocity (the prediction at the look-ahead).
 
         Presence does not change: the predictor knows nothing about the future schedule.
         """

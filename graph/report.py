@@ -169,7 +169,7 @@ def node_table(g: MotionGraph) -> pd.DataFrame:
 
 
 def edge_table(g: MotionGraph) -> pd.DataFrame:
-    """One row per edge: ends, kind, frames, seconds, cost, one-second offset."""
+    """One row per edge: ends, kind, frames, seconds, cost, offset at the look-ahead."""
     return pd.DataFrame(
         {
             "src": g.edge_src,

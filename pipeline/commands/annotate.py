@@ -44,9 +44,9 @@ def run(args) -> int:
         print(table.head(args.rows).to_string(index=False))
         reach = np.hypot(table.dx_m, table.dz_m)
         print(
-            f"\none-second reach (m): min {reach.min():.2f} median {np.median(reach):.2f} max "
-            f"{reach.max():.2f}; |heading change| (deg) median {np.median(abs(table.dyaw_deg)):.1f}"
-            f" max {abs(table.dyaw_deg).max():.1f}"
+            f"\n{args.seconds:g}-second reach (m): min {reach.min():.2f} "
+            f"median {np.median(reach):.2f} max {reach.max():.2f}; |heading change| (deg) "
+            f"median {np.median(abs(table.dyaw_deg)):.1f} max {abs(table.dyaw_deg).max():.1f}"
         )
     print(f"wrote {out}", file=sys.stderr)
     return 0

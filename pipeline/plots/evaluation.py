@@ -7,7 +7,7 @@
   times: the world at that time (crates, enemies and what they see), the path walked so far, the
   skeleton, and faint poses every second of the 12 s before it.
 - `plot_reward_over_time(runs, path)`, `plot_decisions(graph, run, scene, path)`: Eq. 1 against
-  time; the alternatives at branch points and where each leads in one second.
+  time; the alternatives at branch points and where each leads at the look-ahead.
 - `animate_run(graph, run, scene, path)`: a GIF (or MP4 by the file's suffix) of the skeleton
   moving through the scene with its crates and enemies, at real time (every `stride`-th frame).
 
@@ -492,7 +492,7 @@ def plot_decisions(
 ) -> Path:
     """The decisions at branch points between run frames `first` and `last`, seen from above:
     the root path, and at every decision a line from the root to where each alternative would
-    take it in one second (the branch annotation), the chosen one bold, colored by goodness
+    take it at the look-ahead (the branch annotation), the chosen one bold, colored by goodness
     rank (best: green, worst: red); crates and sight at the time of the first decision."""
     import pyvista as pv
 
