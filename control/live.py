@@ -9,7 +9,8 @@ replans every `replan_every` s. On top of that the user acts between frames:
   (0: it jumps). Its track is overridden from that moment on (`LiveWorld`): whatever the scene had
   scripted for it is dropped, and it stays where the user left it.
 - `block(i, ahead)`: the adversarial user's move: crate i lands on the agent's current planned
-  path, `ahead` m along it from the agent.
+  path, `ahead` m along it from the agent, but neither on the target nor on the agent (when the
+  agent is too near the target to leave room for both, the crate stays where it is).
 - `set_target((x, z))`, `pause()` / `resume()`, `restart()`, `load(scene)`.
 
 Every user change to the world or the target replans at once (the next frame's waypoints come from
@@ -67,6 +68,7 @@ from .world import Track, World
 
 ACTIONS = ("move", "block", "target", "pause", "resume", "toggle-pause", "restart", "scene")
 DEFAULT_AHEAD = 3.0  # m along the path where a `block` lands a crate
+BLOCK_ROOM = 1.0  # m of free way a `block` leaves the agent, beyond the crate and agent radii
 PATH_CHANGE = 0.25  # m: a plan whose polyline moves by more than this counts as a new path
 
 
@@ -455,14 +457,19 @@ class LiveSession:
         self._replan_now = True
 
     def block(self, crate: int | str, ahead: float = DEFAULT_AHEAD, duration: float = 0.0):
-        """Move the crate onto the agent's current path, `ahead` m along it, but never over the
-        target: at most the crate's half diagonal + the agent's radius + 0.3 m short of the
-        path's end (an adversary, not a cheat). Returns the crate's new centre (x, z)."""
+        """Move the crate onto the agent's current path, `ahead` m along it, as an adversary, not
+        a cheat: never over the target (at most the crate's half diagonal + the agent's radius +
+        0.3 m short of the path's end) and never onto the agent (at least that + BLOCK_ROOM from
+        it). Returns the crate's new centre (x, z), or None when the agent is too near the target
+        to leave room for both (the crate stays where it is)."""
         i = self.crate_index(crate)
         path = self.current_path()
         length = float(np.hypot(*np.diff(path, axis=0).T).sum()) if len(path) > 1 else 0.0
         clear = 0.5 * math.hypot(*self.world.crates[i].size) + self.world.agent_radius + 0.3
-        to = point_along(path, max(0.0, min(ahead, length - clear)))
+        near, far = clear + BLOCK_ROOM, length - clear
+        if far < near:
+            return None
+        to = point_along(path, min(max(ahead, near), far))
         self.move_crate(i, to, duration)
         return to
 

@@ -14,6 +14,7 @@ from conftest import train_on_clips
 from control.evaluation import evaluate, start_node
 from control.geometry import segments_hit_boxes
 from control.live import (
+    BLOCK_ROOM,
     Event,
     LiveSession,
     LiveWorld,
@@ -205,18 +206,33 @@ def test_a_crate_moved_while_paused_shows_the_new_plan_at_once(trained):
     assert not segments_hit_boxes(rec.path[:-1], rec.path[1:], grown).any()
 
 
-def test_a_block_never_covers_the_target(trained):
+def test_a_block_covers_neither_the_target_nor_the_agent(trained):
     s = _session(trained)
     s.run(30)
-    target = point_along(s.current_path(), 3.0)
+    size = np.array(s.world.crates[0].size)
+    clear = 0.5 * math.hypot(*size) + s.world.agent_radius + 0.3  # 1.73 m for this crate
+    target = point_along(s.current_path(), 5.0)
     s.set_target(target)
     s.step()
-    to = s.block("pushed", ahead=4.5)  # beyond the path's end
+    to = s.block("pushed", ahead=4.5)  # beyond the path's end, less the clearance
     rec = s.step()
-    size = np.array(s.world.crates[0].size)
-    clear = 0.5 * math.hypot(*size) + s.world.agent_radius + 0.3
     assert np.hypot(*(to - target)) == pytest.approx(clear, abs=0.02)
     assert s.plan.target_free and np.allclose(rec.path[-1], target)
+    # Asked to land right in front of the agent, it lands the clearance + BLOCK_ROOM ahead.
+    s = _session(trained)
+    s.run(30)
+    path = s.current_path()
+    to = s.block("pushed", ahead=0.2)
+    np.testing.assert_allclose(to, point_along(path, clear + BLOCK_ROOM), atol=1e-9)
+    # No room between an agent 3 m from the target and the target: the crate stays.
+    s = _session(trained)
+    s.run(30)
+    s.set_target(point_along(s.current_path(), 3.0))
+    s.step()
+    before = s.world.at(s.t).crates.centers[0].copy()
+    assert s.block("pushed", ahead=4.5) is None
+    s.step()
+    np.testing.assert_allclose(s.world.at(s.t).crates.centers[0], before)
 
 
 def test_pause_resume_restart_and_scene_switch_by_script(trained):
