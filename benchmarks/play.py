@@ -172,7 +172,11 @@ def main() -> None:
         print(_row(f"decision ({len(plain['decide'])} of them)", plain["decide"]))
         d = plain["decide"]
         if len(d):
-            print(f"  decision median / 200 us goal = {np.median(d) * 1e3 / 200:4.2f}")
+            print(
+                f"  decision median {np.median(d) * 1e3:.0f} us = {np.median(d) * 1e3 / 200:4.2f}"
+                " x issue 6's 200 us goal (a decision between renders, caches cold: "
+                "benchmarks/runtime.py times the warm cost against the goal)"
+            )
         frames_dir = tmp / "frames"
         cap = measure(
             session(g, sim, ctl, args.scene), args.frames, window, args.warmup, frames_dir
