@@ -107,6 +107,22 @@ def test_frames_show_the_crate_the_agent_and_the_path(trained, tmp_path):
     assert len(out["frame_ms"]) == 40 and np.all(out["frame_ms"] > 0)
 
 
+def test_the_title_fits_a_narrow_window(trained, tmp_path):
+    """The scene's title is scaled to the window: at 800 px wide no text is cut at either edge
+    (at the fixed font size of a 1280 px window it ran past both)."""
+    from pipeline.plots.live import title_font_size
+
+    s = _session(trained)
+    out = run_offscreen(s, 1, frames_dir=tmp_path, window=(800, 500))
+    img = iio.imread(out["frames"][0]).astype(float)
+    band = img[:30].mean(axis=2)  # the title's rows
+    dark = band < 100  # black text on the light background
+    cols = np.flatnonzero(dark.any(axis=0))
+    assert len(cols) > 100  # the title is drawn ...
+    assert cols.min() > 10 and cols.max() < 790  # ... and whole
+    assert title_font_size("x" * 92, 1280) == 11 and title_font_size("x" * 92, 800) < 11
+
+
 def test_ground_picking_inverts_the_projection(trained):
     view = LiveView(_session(trained), window=WINDOW)
     view.render()

@@ -252,10 +252,11 @@ class LiveView:
         legend.append(("skeleton", EXTRA_COLORS["skeleton"]))
         # Texts: title, counter, help.
         sc = s.scene
+        title = f"{sc.name}: {sc.description}"
         p.add_text(
-            f"{sc.name}: {sc.description}",
+            title,
             position="upper_edge",
-            font_size=11,
+            font_size=title_font_size(title, self.window[0]),
             color="black",
             name="title",
         )
@@ -458,6 +459,12 @@ def _runs_mesh(seen: np.ndarray, nz: int, nx: int, x0: float, z0: float, step: f
     idx = np.arange(4 * len(rows)).reshape(-1, 4)
     faces = np.column_stack([np.full(len(rows), 4), idx]).ravel()
     return pv.PolyData(pts, faces=faces)
+
+
+def title_font_size(text: str, width: int, largest: int = 11) -> int:
+    """The font size at which `text` fits in 90% of a window `width` px wide (VTK's default font
+    is about 1.07 x size px per character; measured on these titles), at most `largest`."""
+    return int(max(6, min(largest, 0.9 * width / (1.07 * max(len(text), 1)))))
 
 
 def _bone_pairs(parents: np.ndarray, pelvis: int) -> np.ndarray:
