@@ -46,7 +46,7 @@ def plot_distances(
         scalar_bar_args={
             "title": "RMS distance (m)",
             "vertical": True,
-            "position_x": 0.86,
+            "position_x": 0.9,  # clear of the matrix: the title is wider than the bar
             "position_y": 0.2,
             "width": 0.06,
             "height": 0.6,
