@@ -160,10 +160,11 @@ def choose_transitions(
     )
 
 
-def jumpy_transitions(g: MotionGraph, cand: Transitions) -> np.ndarray:
+def jumpy_transitions(g: MotionGraph, cand: Transitions, quality: dict | None = None) -> np.ndarray:
     """(len(cand),) bool: candidates whose blend in `g` jumps more than JUMP_LIMIT x natural
-    (graph.quality.transition_quality's jump_ratio); candidates pruned away are False."""
-    q = transition_quality(g)
+    (graph.quality.transition_quality's jump_ratio, `quality` if already measured); candidates
+    pruned away are False."""
+    q = transition_quality(g) if quality is None else quality
     bad = q["edges"][q["jump_ratio"] > JUMP_LIMIT]
     span = int(max(g.clip_frames.max(), 1)) + 1
 
@@ -363,6 +364,7 @@ class BuildResult:
     distances: Distances
     candidates: Transitions  # all transitions under the threshold, before pruning
     threshold: float | np.ndarray  # as used: a number, or (C, C) per clip pair
+    quality: dict | None = None  # transition_quality(graph) when the build measured it already
 
 
 def prepare(clips: list[Clip]) -> tuple[list[Clip], np.ndarray]:
@@ -391,10 +393,12 @@ def build_graph(
     groups = np.unique([motion_group(c, forward) for c in baked], return_inverse=True)[1]
     cand = choose_transitions(d, thr, clip_frames, baked[0].fps, groups)
     g = assemble(baked, cand, k, forward, d.weights, float(np.max(thr)))
-    jumpy = jumpy_transitions(g, cand)
+    quality = transition_quality(g)
+    jumpy = jumpy_transitions(g, cand, quality)
     if jumpy.any():
         cand = cand.take(~jumpy)
         g = assemble(baked, cand, k, forward, d.weights, float(np.max(thr)))
+        quality = None  # another graph: measured again only if someone asks
     g.info.update(
         threshold_min=float(np.min(thr)),
         threshold_median=float(np.median(thr)),
@@ -403,4 +407,4 @@ def build_graph(
         dropped_jumpy=float(jumpy.sum()),
         minima=float(len(d.minima.src)),
     )
-    return BuildResult(g, d, cand, thr)
+    return BuildResult(g, d, cand, thr, quality)

@@ -240,3 +240,14 @@ def test_motion_table_counts_each_transition_by_its_played_root_speed(g):
     assert t.values.sum() == len(tr) == np.sum(g.edge_kind == TRANSITION)
     assert t.loc["walk"].sum() == np.sum(src == "walk")
     assert t["walk"].sum() == np.sum(dst == "walk")
+
+
+def test_the_build_hands_on_the_quality_it_measured(built):
+    """No blend of these clips is dropped, so the quality the build measured for its jump limit
+    is the graph's own, and `build-graph` prints it without measuring again."""
+    r = built[1]
+    assert r.graph.info["dropped_jumpy"] == 0 and r.quality is not None
+    fresh = transition_quality(r.graph)
+    assert fresh.keys() == r.quality.keys()
+    for k, v in fresh.items():
+        np.testing.assert_array_equal(r.quality[k], v, err_msg=k)

@@ -38,8 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--clips-table", action="store_true", help="print the per-clip table")
 
 
-def quality_table(g) -> pd.DataFrame:
-    q = transition_quality(g)
+def quality_table(g, quality: dict | None = None) -> pd.DataFrame:
+    """Transition quality of `g` (graph.quality.transition_quality, or `quality` if measured)."""
+    q = transition_quality(g) if quality is None else quality
     row = {
         "transition_jump_max_m": round(q["transition_jump_max"], 4),
         "natural_jump_max_m": round(q["natural_jump_max"], 4),
@@ -84,7 +85,7 @@ def run(args) -> int:
     )
     print(motion_table(g).to_string())
     print("\nquality")
-    print(quality_table(g).to_string(index=False))
+    print(quality_table(g, r.quality).to_string(index=False))
     ct = clip_table(g)
     by_kind = ct.groupby("kind")[["frames", "kept_frames"]].sum()
     by_kind["kept_fraction"] = (by_kind.kept_frames / by_kind.frames).round(3)
