@@ -13,14 +13,14 @@ comparison drop a part: "full" (R*S + 1), "no-obstacles" (1: enemy bit only), "n
 The standing bit (`StateSpec.standing`, in every mode when on) is our addition: the agent's own
 motion, 1 when it stands (root slower than graph.motion_graph.STANDING_SPEED). The paper's graph
 could turn on the spot and walk backwards; ours (Bandai Namco) can only stop and start forward, so
-an agent that stopped facing away from its waypoint sees every start predict a larger distance one
-second ahead and would stand for ever. With the bit, alpha(s) can price standing still by state:
-worth it while an enemy would see the agent, a loss otherwise.
+an agent that stopped facing away from its waypoint sees every start predict a larger distance
+at the look-ahead and would stand for ever. With the bit, alpha(s) can price standing still by
+state: worth it while an enemy would see the agent, a loss otherwise.
 
     spec = StateSpec()                                      # 3 rings x 8 sectors, full
     s_t = current_state(spec, snap, positions, headings)    # (A, D)
     memory = nearest_seen_enemy(snap, positions, memory)    # last seen enemy per agent (A,)
-    ahead = snap.extrapolate(1.0)                           # share between all alternatives
+    ahead = snap.extrapolate(horizon)                       # share between all alternatives
     s_next = predicted_state(spec, ahead, future_pos, future_head, memory)  # (A, K, D)
     s_t, s_n = decision_states(spec, snap, ahead, positions, headings, p, h, mem)  # (A, D), (n, D)
 
@@ -252,9 +252,10 @@ def predicted_state(
     """s_{t+1} (..., D) of agents predicted at positions (..., 2) with headings (...); `standing`
     (...) bool: the alternative stands at the look-ahead (layouts with the standing bit).
 
-    `ahead` is the current snapshot extrapolated (`snapshot.extrapolate(1.0)`). The enemy bit tests
-    sight from the agent's remembered enemy `last_seen` ((...) int, -1 = none) at its predicted
-    place, as in the paper; enemies="all" tests every present enemy instead.
+    `ahead` is the current snapshot extrapolated over the look-ahead
+    (`snapshot.extrapolate(horizon)`). The enemy bit tests sight from the agent's remembered
+    enemy `last_seen` ((...) int, -1 = none) at its predicted place, as in the paper;
+    enemies="all" tests every present enemy instead.
     """
     positions = np.asarray(positions, dtype=float)
     bit = None
@@ -283,7 +284,7 @@ def decision_states(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The states of one decision: s_t (m, D) of agents at positions (m, 2), headings (m,) in
     `snapshot`, and s_{t+1} (n, D) of predicted places future_positions (n, 2), future_headings
-    (n,) in `ahead` (`snapshot.extrapolate(1.0)`) with remembered enemies last_seen (n,);
+    (n,) in `ahead` (`snapshot.extrapolate(horizon)`) with remembered enemies last_seen (n,);
     standing: the standing bits (m,) now and (n,) ahead, for layouts with the standing bit.
 
     The same numbers as `current_state` and `predicted_state` (last-seen enemies); for the few
