@@ -47,15 +47,18 @@ def start_node(graph, kinds: tuple[str, ...] = ("walk", "standing")) -> int:
     first: standing stretches of a motion graph are often loops a short look-ahead cannot
     leave (every alternative predicts the root staying put).
 
-    graph: a MotionGraph (clip kinds known) or a SimGraph (first branch node)."""
+    graph: a MotionGraph, or a SimGraph (the same node when made by SimGraph.from_graph; the first
+    branch node when it knows no clip kinds)."""
     branch = np.asarray(graph.branch_nodes, dtype=np.int64)
     if len(branch) == 0:
         return 0
-    clip_kinds = getattr(graph, "clip_kinds", None)
-    if clip_kinds is not None:
-        node_kind = np.asarray(clip_kinds)[np.asarray(graph.node_clip)[branch]]
+    node_kind = getattr(graph, "node_kind", None)
+    if node_kind is None and getattr(graph, "clip_kinds", None) is not None:
+        node_kind = np.asarray(graph.clip_kinds)[np.asarray(graph.node_clip)]
+    if node_kind is not None:
+        branch_kind = np.asarray(node_kind)[branch]
         for kind in kinds:
-            hit = np.flatnonzero(node_kind == kind)
+            hit = np.flatnonzero(branch_kind == kind)
             if len(hit):
                 return int(branch[hit[0]])
     return int(branch[0])

@@ -66,6 +66,8 @@ class SimGraph:
     default, 1 s in the paper), over which crates and enemies are extrapolated too.
     alt_still (V, K): the alternative stands (travels under STANDING_SPEED x horizon);
     frame_speed (N,) root speed m/s from each frame to the next (both derived, not checksummed).
+    node_kind (V,) str: the kind of each node's clip ("walk", "standing", ...), when known, so that
+    control.evaluation.start_node picks the same start node as on the MotionGraph.
     """
 
     fps: float
@@ -79,6 +81,7 @@ class SimGraph:
     branch_nodes: np.ndarray
     checksum: str
     horizon: float = 1.0
+    node_kind: np.ndarray | None = None
 
     def __post_init__(self):
         travel = np.hypot(self.alt_offset[..., 0], self.alt_offset[..., 1])
@@ -115,6 +118,7 @@ class SimGraph:
         node_out_edges: np.ndarray,
         checksum: str | None = None,
         horizon: float = 1.0,
+        node_kind: np.ndarray | None = None,
     ) -> SimGraph:
         """From the MotionGraph layout (graph.motion_graph); checksum defaults to these arrays."""
         frame_delta = np.asarray(frame_delta, dtype=float)
@@ -159,6 +163,7 @@ class SimGraph:
             np.flatnonzero(n_alts >= 2),
             checksum,
             float(horizon),
+            None if node_kind is None else np.asarray(node_kind),
         )
 
     @classmethod
@@ -175,6 +180,7 @@ class SimGraph:
             g.node_out_edges,
             checksum=graph_checksum(g),
             horizon=float(g.info.get("annotation_seconds", 1.0)),
+            node_kind=np.asarray(g.clip_kinds)[np.asarray(g.node_clip)],
         )
 
 

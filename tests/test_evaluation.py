@@ -60,6 +60,21 @@ def test_run_equals_the_controllers_own_rollout(toy):
         assert r.metrics()["decisions"] == int(ref.decisions[0])
 
 
+def test_start_node_is_the_same_on_the_graph_and_its_simgraph(toy):
+    g, sim = toy
+    kinds = np.asarray(g.clip_kinds)[np.asarray(g.node_clip)]
+    first = int(sim.branch_nodes[0])
+    assert kinds[first] == "standing"  # so walking first must skip it
+    walk = next(int(v) for v in sim.branch_nodes if kinds[v] == "walk")
+    assert start_node(g) == start_node(sim) == walk != first
+    assert start_node(g, ("standing",)) == start_node(sim, ("standing",)) == first
+    bare = SimGraph.from_arrays(
+        g.fps, g.frame_delta, g.edge_start, g.edge_len, g.edge_dst, g.edge_offset_1s,
+        g.node_out_ptr, g.node_out_edges,
+    )
+    assert start_node(bare) == first  # no clip kinds known
+
+
 def test_roots_compose_the_frame_deltas(toy):
     g, sim = toy
     r = evaluate(_learned(sim, 1), sim, load_scene("hide"), 200, node=1)
