@@ -23,12 +23,12 @@ def default_input() -> Path:
 
 
 def load_clips(
-    source: str | os.PathLike | None, fps: float = FPS
+    source: str | os.PathLike | None, fps: float = FPS, scale: float | None = None
 ) -> tuple[list[Clip], list[tuple[str, str]]]:
     """Clips at `fps` on one skeleton and (path, reason) of skipped files.
 
     source: a folder of .bvh files (recursive), a .bvh file, a motions .npz artifact, or None for
-    the synthetic clips.
+    the synthetic clips. scale: meters per BVH file unit (None: detected from the skeleton).
     """
     path = default_input() if source is None else Path(source)
     if not path.exists():
@@ -38,15 +38,17 @@ def load_clips(
     if path.is_dir():
         from mocap.motions import load_folder
 
-        clips, skipped = load_folder(path, fps=fps)
+        clips, skipped = load_folder(path, fps=fps, scale=scale)
     elif path.suffix.lower() == ".npz":
         from mocap.motions import load_motions
 
+        if scale is not None:
+            raise ConfigError(f"{path}: --scale is for BVH clips; a motions artifact is in meters")
         clips, skipped = [resample(c, fps) for c in load_motions(path)], []
     elif path.suffix.lower() == ".bvh":
         from mocap.bvh import read_bvh
 
-        clips, skipped = [resample(read_bvh(path), fps)], []
+        clips, skipped = [resample(read_bvh(path, scale), fps)], []
     else:
         raise ConfigError(f"{path}: expected a folder of .bvh files, a .bvh file or a motions .npz")
     if not clips:

@@ -66,3 +66,15 @@ def test_demo_bad_folder(tmp_path, capsys):
     assert main(["demo", str(tmp_path / "nothing-here"), "-o", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nothing-here" in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    "flag, message", [(["--fps", "0"], "--fps 0"), (["--scale", "furlong"], "--scale 'furlong'")]
+)
+def test_demo_bad_units_flags(flag, message, tmp_path, capsys):
+    (tmp_path / "clips").mkdir()
+    assert main(["demo", str(tmp_path / "clips"), "-o", str(tmp_path / "o"), *flag]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert not (tmp_path / "o").exists()

@@ -287,6 +287,21 @@ def test_pipeline_evaluate_writes_tables_motion_and_pictures(toy, tmp_path, caps
         assert (out / name).stat().st_size > 10_000
 
 
+def test_pipeline_evaluate_writes_into_evaluation_by_default(toy, tmp_path, monkeypatch):
+    import pandas as pd
+
+    from graph.io import save_graph
+    from pipeline.cli import main
+
+    g, _ = toy
+    gp = save_graph(tmp_path / "toy.npz", g)
+    monkeypatch.chdir(tmp_path)
+    assert main(["evaluate", "greedy-path", "--graph", str(gp), "--frames", "60", "--bvh"]) == 0
+    table = pd.read_csv(tmp_path / "evaluation" / "evaluation.csv")
+    assert list(table.controller) == ["greedy path"] and table.frames.iloc[0] == 60
+    assert (tmp_path / "evaluation" / "hide-greedy-path.bvh").is_file()
+
+
 def test_pipeline_evaluate_bad_input(toy, tmp_path, capsys):
     from graph.io import save_graph
     from pipeline.cli import main

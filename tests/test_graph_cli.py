@@ -58,6 +58,23 @@ def test_build_annotate_walk_and_distances(clips_dir, tmp_path, capsys):
     assert d["small"].shape[0] <= 800 and d["threshold"].shape == (len(SUBSET),) * 2
 
 
+def test_build_graph_scale_overrides_the_detected_unit(clips_dir, tmp_path, capsys):
+    """--scale cm is what detection finds for Bandai's files; --scale mm makes the clips a tenth
+    the size (the graph itself differs a little: the transition threshold has a floor in m)."""
+    paths = {s: tmp_path / f"{s}.npz" for s in ("auto", "cm", "mm")}
+    assert main(["build-graph", str(clips_dir), "-o", str(paths["auto"])]) == 0
+    for s in ("cm", "mm"):
+        assert main(["build-graph", str(clips_dir), "-o", str(paths[s]), "--scale", s]) == 0
+    auto, cm, mm = (load_graph(paths[s]) for s in ("auto", "cm", "mm"))
+    np.testing.assert_array_equal(cm.positions, auto.positions)
+    # The same unblended clip frame, stored in both: every joint's local offset in proportion.
+    f = int(np.intersect1d(auto.frame_clip_frame[auto.frame_clip == 0],
+                           mm.frame_clip_frame[mm.frame_clip == 0]).max())
+    a, m = (g.positions[(g.frame_clip == 0) & (g.frame_clip_frame == f)][0] for g in (auto, mm))
+    np.testing.assert_allclose(m[:, 1], 0.1 * a[:, 1], rtol=1e-4, atol=1e-5)
+    assert 0.7 < a[:, 1].max() < 1.2  # the hip's height above the ground, in meters, when detected
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -68,6 +85,8 @@ def test_build_annotate_walk_and_distances(clips_dir, tmp_path, capsys):
         (["walk", "{tmp}/notgraph.npz", "-o", "{tmp}/w.bvh"], "expected a graph artifact"),
         (["annotate", "{tmp}/garbage.npz"], "not a readable"),
         (["distances", "{tmp}/garbage.txt", "-o", "{tmp}/d.npz"], "expected a folder"),
+        (["build-graph", "{clips}", "-o", "{tmp}/g.npz", "--scale", "furlong"], "--scale"),
+        (["distances", "{tmp}/notgraph.npz", "--scale", "cm"], "in meters"),
     ],
 )
 def test_bad_inputs_exit_2_with_one_line(argv, message, clips_dir, tmp_path, capsys):

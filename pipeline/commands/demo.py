@@ -14,12 +14,16 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from control.controller import Controller, greedy_path_following, random_walk
 from control.evaluation import compare, markdown_table, start_node
 from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings, train
 from mocap.errors import ConfigError
+from mocap.units import parse_scale
+from pipeline.commands.distances import add_scale_argument
 from pipeline.commands.evaluate import TABLE_COLUMNS
 
 HELP = "ingest, build the graph, train, evaluate on every scene; pictures and tables + index.md"
@@ -41,6 +45,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="folder of BVH clips (default: the built-in synthetic clips, written on first use)",
     )
     parser.add_argument("-o", "--out-dir", type=Path, default=Path("demo"), help="output folder")
+    parser.add_argument(
+        "--fps", type=float, default=30.0, help="frame rate to resample to (default: 30)"
+    )
+    add_scale_argument(parser)
     parser.add_argument(
         "--quick",
         action="store_true",
@@ -78,7 +86,10 @@ def _clips(args, t0):
     folder = Path(args.clips_dir) if args.clips_dir else default_clips_dir()
     if not folder.exists():
         raise ConfigError(f"{folder}: no such clips folder")
-    clips, skipped = load_folder(folder)
+    if not (np.isfinite(args.fps) and args.fps > 0):
+        raise ConfigError(f"--fps {args.fps:g}: must be a positive number of frames per second")
+    scale = parse_scale(args.scale) if args.scale is not None else None
+    clips, skipped = load_folder(folder, fps=args.fps, scale=scale)
     patterns = [p for p in (args.exclude if args.exclude is not None else DEFAULT_EXCLUDE) if p]
     kept = [c for c in clips if not any(fnmatch.fnmatch(c.name, p) for p in patterns)]
     if not kept:
@@ -98,10 +109,11 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     out = args.out_dir
+    # Read the clips first: bad input leaves no output folder behind.
+    folder, clips, skipped, excluded = _clips(args, t0)
     out.mkdir(parents=True, exist_ok=True)
     art = out / "artifacts"
     art.mkdir(exist_ok=True)
-    folder, clips, skipped, excluded = _clips(args, t0)
     save_motions(art / "motions.npz", clips)
     g = build_graph(clips).graph
     if g.n_edges == 0 or len(g.branch_nodes) == 0:

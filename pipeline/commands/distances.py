@@ -13,9 +13,18 @@ from graph.build import compute_distances, prepare, window_frames
 from graph.io import save_distances
 from graph.sources import load_clips
 from mocap.errors import ConfigError
+from mocap.units import parse_scale
 
 HELP = "window pose distances with optimal 2D alignment: candidate transitions and a matrix picture"
 EXAMPLE = "pipeline distances ../shared/mocap/bandai-namco -o distances.npz --plot distances.png"
+
+
+def add_scale_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--scale",
+        help="meters per BVH file unit, a number (0.01) or a unit name (m, cm, mm, in, ft, dm); "
+        "default: detected from the skeleton's size (see mocap.units)",
+    )
 
 
 def add_input_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,6 +35,7 @@ def add_input_arguments(parser: argparse.ArgumentParser) -> None:
         help="folder of .bvh clips, one .bvh, or an ingest artifact (default: synthetic clips)",
     )
     parser.add_argument("--fps", type=float, default=30.0, help="frame rate to resample to")
+    add_scale_argument(parser)
     parser.add_argument(
         "--window",
         type=float,
@@ -54,7 +64,8 @@ def load(args) -> list:
         raise ConfigError(f"--fps must be positive, got {args.fps}")
     if not (np.isfinite(args.window) and args.window > 0):
         raise ConfigError(f"--window must be positive seconds, got {args.window}")
-    clips, skipped = load_clips(args.input, args.fps)
+    scale = parse_scale(args.scale) if args.scale is not None else None
+    clips, skipped = load_clips(args.input, args.fps, scale)
     for path, reason in skipped:
         print(f"skipped {path}: {reason}", file=sys.stderr)
     return clips

@@ -54,7 +54,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--frames", type=positive_int, default=None, help="frames to run (default: the scene's own)"
     )
     parser.add_argument(
-        "--out-dir", type=Path, default=None, help="write evaluation.csv / .md (and pictures) here"
+        "--out-dir",
+        type=Path,
+        default=Path("evaluation"),
+        help="write evaluation.csv / .md and the BVH, pictures and GIFs here (default evaluation/)",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the random walk (default 0)")
     parser.add_argument("--bvh", action="store_true", help="write each run's motion as BVH")
@@ -104,29 +107,28 @@ def run(args: argparse.Namespace) -> int:
     shown = table[TABLE_COLUMNS]
     print(f"scene {scene.name}, {runs[0].n_frames} frames\n")
     print(markdown_table(shown))
-    if args.out_dir is not None:
-        out = args.out_dir
-        out.mkdir(parents=True, exist_ok=True)
-        table.to_csv(out / "evaluation.csv", index=False)
-        (out / "evaluation.md").write_text(
-            f"# {scene.name}: {runs[0].n_frames} frames\n\n" + markdown_table(shown) + "\n"
-        )
-        stems = [n.replace(" ", "-").replace("(", "").replace(")", "") for n in names]
-        if args.bvh:
-            from control.export import write_run_bvh
+    out = args.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    table.to_csv(out / "evaluation.csv", index=False)
+    (out / "evaluation.md").write_text(
+        f"# {scene.name}: {runs[0].n_frames} frames\n\n" + markdown_table(shown) + "\n"
+    )
+    stems = [n.replace(" ", "-").replace("(", "").replace(")", "") for n in names]
+    if args.bvh:
+        from control.export import write_run_bvh
 
-            for stem, r in zip(stems, runs, strict=True):
-                write_run_bvh(graph, r, out / f"{scene.name}-{stem}.bvh")
-        if args.plot:
-            from pipeline.plots.evaluation import plot_pose_strip, plot_trajectories
+        for stem, r in zip(stems, runs, strict=True):
+            write_run_bvh(graph, r, out / f"{scene.name}-{stem}.bvh")
+    if args.plot:
+        from pipeline.plots.evaluation import plot_pose_strip, plot_trajectories
 
-            plot_trajectories(scene, dict(zip(names, runs, strict=True)), out / "trajectories.png")
-            for stem, r in zip(stems, runs, strict=True):
-                plot_pose_strip(graph, r, scene, out / f"{scene.name}-{stem}-strip.png")
-        if args.animate:
-            from pipeline.plots.evaluation import animate_run
+        plot_trajectories(scene, dict(zip(names, runs, strict=True)), out / "trajectories.png")
+        for stem, r in zip(stems, runs, strict=True):
+            plot_pose_strip(graph, r, scene, out / f"{scene.name}-{stem}-strip.png")
+    if args.animate:
+        from pipeline.plots.evaluation import animate_run
 
-            for stem, r in zip(stems, runs, strict=True):
-                animate_run(graph, r, scene, out / f"{scene.name}-{stem}.gif")
-        print(f"\nwrote {out}/evaluation.csv and evaluation.md", file=sys.stderr)
+        for stem, r in zip(stems, runs, strict=True):
+            animate_run(graph, r, scene, out / f"{scene.name}-{stem}.gif")
+    print(f"\nwrote {out}/evaluation.csv and evaluation.md", file=sys.stderr)
     return 0
