@@ -6,14 +6,16 @@ episode is truncated after `max_frames`); the reward is the sum of Eq. 1 over th
 
 Observation (dict of arrays, K = the graph's largest out-degree, D = state components):
     "state"        (D,)    s_t, the agent's current state (control.state)
-    "alternatives" (K, D)  s_{t+1} predicted at the look-ahead of each alternative (0: padding)
+    "alternatives" (K, D)  s_{t+1} predicted at the look-ahead of each alternative
     "distance"     (K,)    m from each predicted position to the current waypoint
-    "valid"        (K,)    bool, which alternatives exist
+    "valid"        (K,)    bool, which alternatives exist (the action mask; the other slots of
+                           "alternatives" and "distance" are 0)
     "frame"        ()      frames played so far
 
     env = HostileWorldEnv(sim, scene_factory)          # scene_factory(seed) -> control.scenes.Scene
     obs, info = env.reset(seed=0)
-    obs, r, terminated, truncated, info = env.step(int(np.argmin(obs["distance"])))
+    nearest = np.where(obs["valid"], obs["distance"], np.inf).argmin()  # greedy path following
+    obs, r, terminated, truncated, info = env.step(int(nearest))
 
 `VectorHostileWorldEnv(sim, scene, n)` keeps n agents in one world in lock step (one batched
 simulation, as in training). Agents reach branch points at different frames, so a vector `step`
@@ -34,6 +36,7 @@ from mocap.errors import ConfigError
 from .reward import RewardWeights
 from .simulate import SimGraph, Simulation
 from .state import StateSpec
+from .training import TrainSettings
 
 
 class Discrete:
@@ -68,7 +71,7 @@ class VectorHostileWorldEnv:
         self.sim = sim
         self.scene_factory = scene_factory if callable(scene_factory) else (lambda s: scene_factory)
         self.num_envs = int(n_envs)
-        self.spec = spec or StateSpec()
+        self.spec = spec or TrainSettings().spec  # the layout trained controllers use
         self.max_frames = max_frames
         self.weights = weights
         self.replan_every = replan_every
@@ -120,9 +123,10 @@ class VectorHostileWorldEnv:
         }
         if len(self._waiting):
             alts = s.alternatives(self._waiting)
-            obs["alternatives"][self._waiting] = alts.s_next
-            obs["distance"][self._waiting] = alts.distance
-            obs["valid"][self._waiting] = alts.valid
+            ok = alts.valid
+            obs["alternatives"][self._waiting] = np.where(ok[..., None], alts.s_next, 0.0)
+            obs["distance"][self._waiting] = np.where(ok, alts.distance, 0.0)
+            obs["valid"][self._waiting] = ok
         return obs
 
     def step(self, actions):

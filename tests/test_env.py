@@ -9,6 +9,7 @@ from control.env import HostileWorldEnv, VectorHostileWorldEnv
 from control.reward import reward
 from control.scenario import random_scenario
 from control.simulate import SimGraph, toy_graph
+from control.training import TrainSettings
 from control.world import Crate, Enemy, Track, World
 from mocap.errors import ConfigError
 
@@ -22,7 +23,8 @@ def test_reset_and_step_follow_the_gymnasium_signatures(sim):
     env = HostileWorldEnv(sim, random_scenario, max_frames=90)
     obs, info = env.reset(seed=3)
     assert set(obs) == {"state", "alternatives", "distance", "valid", "frame"}
-    assert obs["state"].shape == (25,) and obs["alternatives"].shape == (8, 25)
+    d = TrainSettings().spec.dim  # by default the layout trained controllers use
+    assert d == 34 and obs["state"].shape == (d,) and obs["alternatives"].shape == (8, d)
     assert obs["valid"].all() and obs["frame"] == 0
     total, steps, truncated = 0.0, 0, False
     while not truncated:
@@ -62,10 +64,32 @@ def test_step_reward_is_eq1_summed_over_the_frames_played(sim):
 def test_vector_env_lock_step(sim):
     env = VectorHostileWorldEnv(sim, random_scenario, n_envs=5, max_frames=45)
     obs, info = env.reset(seed=1)
-    assert obs["state"].shape == (5, 25) and info["waiting"].all()
+    assert obs["state"].shape == (5, TrainSettings().spec.dim) and info["waiting"].all()
     obs, r, term, trunc, info = env.step(np.array([0, 1, 2, 3, 4]))
     assert r.shape == (5,) and not trunc.any() and info["waiting"].any()
     # Different gaits, different places.
     assert len({tuple(np.round(p, 6)) for p in env.simulation.root[:, :2]}) == 5
     with pytest.raises(ConfigError):
         VectorHostileWorldEnv(sim, random_scenario).step(0)
+
+
+def test_padding_slots_are_zero_and_the_valid_mask_picks_actions(bandai_dir):
+    """On a real graph nodes have different out-degrees: slots past a node's alternatives read 0,
+    and the docstring's masked greedy choice runs a whole episode."""
+    from graph.build import build_graph
+    from graph.sources import load_clips
+
+    names = [f"dataset-2_{k}_normal_001.bvh" for k in ("walk", "walk-turn-left", "run")]
+    clips = [load_clips(bandai_dir / n)[0][0] for n in names]
+    sim = SimGraph.from_graph(build_graph(clips).graph)
+    env = HostileWorldEnv(sim, random_scenario, max_frames=600)
+    obs, _ = env.reset(seed=1)
+    padded, truncated = 0, False
+    while not truncated:
+        off = ~obs["valid"]
+        assert obs["valid"].sum() >= 1
+        assert not obs["distance"][off].any() and not obs["alternatives"][off].any()
+        padded += int(off.any())
+        nearest = np.where(obs["valid"], obs["distance"], np.inf).argmin()
+        obs, _, _, truncated, _ = env.step(int(nearest))
+    assert padded > 0 and env.simulation.j == 600

@@ -278,7 +278,10 @@ def test_pipeline_scene_renders_each_shipped_scene(tmp_path, capsys):
     r = _pipeline("--list")
     assert r.returncode == 0 and r.stdout.split()[0] == "crate-push" and "hide" in r.stdout
     r = _pipeline("hide", "--agent", "2,0", "--t", "3")
-    assert r.returncode == 0 and "F = 1" in r.stdout and "state (full, 25)" in r.stdout
+    assert r.returncode == 0 and "F = 1" in r.stdout and "state (full, 34)" in r.stdout
+    # Ring 2 (1-2 m), sector 5 (225 deg from the heading, east): its centre at 1.5 m lies in the
+    # corner crate; then the enemy bit (seen) and the standing bit (walking).
+    assert r.stdout.strip().endswith("0" * 21 + "1" + "0" * 10 + "10")
     r = _pipeline("random-4", "--frame", "15")
     assert r.returncode == 0 and "scene random-4: t = 0.50 s" in r.stdout
 

@@ -15,7 +15,8 @@ from control.reward import reward_terms
 from control.scenario import random_scenario
 from control.scenes import list_scenes, load_scene
 from control.sight import enemy_sees
-from control.state import StateSpec, current_state
+from control.state import current_state
+from control.training import TrainSettings
 from mocap.errors import ConfigError
 
 HELP = "show a scene (crates, enemies' sight, planner path, the agent's state) at a time"
@@ -122,13 +123,13 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--t must be a time in seconds >= 0, got {args.t}")
     agent = _agent(args.agent, scene.start)
     heading = scene.start_heading if args.heading is None else math.radians(args.heading)
-    spec = StateSpec(args.state)
+    spec = TrainSettings(state=args.state).spec  # the layout trained controllers use
 
     snap = scene.world.at(t)
     p = plan(snap, scene.target, scene.world.agent_radius)
     wp = p.query(agent[None])
     terms = reward_terms(snap, agent[None], wp.point)
-    state = current_state(spec, snap, agent, heading)
+    state = current_state(spec, snap, agent, heading, False)  # a walking agent: standing bit 0
     print(f"scene {scene.name}: t = {t:.2f} s (frame {round(t * scene.fps)}), {scene.description}")
     table = scene_table(scene, t)
     if len(table):
