@@ -12,14 +12,14 @@ The state vector (float64 zeros and ones, for the interpolator) is laid out as `
 comparison drop a part: "full" (R*S + 1), "no-obstacles" (1: enemy bit only), "no-enemies" (R*S).
 The standing bit (`StateSpec.standing`, in every mode when on) is our addition: the agent's own
 motion, 1 when it stands (root slower than graph.motion_graph.STANDING_SPEED). The paper's graph
-could turn on the spot and walk backwards; ours (Bandai Namco) can only stop and start forward, so
+could walk backwards (its Figure 3); ours (Bandai Namco) can only stop and start forward, so
 an agent that stopped facing away from its waypoint sees every start predict a larger distance
 at the look-ahead and would stand for ever. With the bit, alpha(s) can price standing still by
 state: worth it while an enemy would see the agent, a loss otherwise.
 
     spec = StateSpec()                                      # 3 rings x 8 sectors, full
     s_t = current_state(spec, snap, positions, headings)    # (A, D)
-    memory = nearest_seen_enemy(snap, positions, memory)    # last seen enemy per agent (A,)
+    memory = nearest_seen_enemy(snap, positions, memory)    # control.sight: last seen (A,)
     ahead = snap.extrapolate(horizon)                       # share between all alternatives
     s_next = predicted_state(spec, ahead, future_pos, future_head, memory)  # (A, K, D)
     s_t, s_n = decision_states(spec, snap, ahead, positions, headings, p, h, mem)  # (A, D), (n, D)

@@ -36,8 +36,8 @@ Choices (why):
 - gamma = 0.98 per frame (half-life 1.1 s): the score is about what happens soon after s_0,
   which is what alpha(s_0) controls, while the 4-s horizon still shows the cost of a dead end.
 - State layout: control.state's bins with an extra inner ring at 0.25 m (`RING_EDGES`; 4 rings
-  x 8 sectors + enemy bit = 33 components): measured on held-out random scenarios -460 vs -471
-  reward/frame, crate-push collisions 2.2% vs 2.9% of frames.
+  x 8 sectors + enemy bit + standing bit = 34 components): measured on held-out random scenarios
+  -460 vs -471 reward/frame, crate-push collisions 2.2% vs 2.9% of frames.
 - Sample states: scenarios of control.scenario (crates near the way, enemies aimed at it, moving
   things); the start is, in equal parts, the scenario's own start, a point 0.35-2.5 m from a
   crate (bins occupied) or a point an enemy sees (enemy bit 1), so both kinds of state are

@@ -19,7 +19,7 @@ Data layout (numpy arrays; N frames, J joints, V nodes, E edges, C source clips)
   from frame f to the next frame played (the next frame of the edge; after an edge's last frame,
   the first frame of any out-edge of `edge_dst`), in the local heading frame of frame f: dz along
   the facing direction, dx along the heading-rotated +X axis, (cos h, -sin h) in (x, z), which
-  is the character's left in this right-handed Y-up frame; dyaw in radians. Heading (guide.md):
+  is the character's left in this right-handed Y-up frame; dyaw in radians. Heading:
   0 faces +Z, positive turns +Z toward +X, forward = (sin h, cos h).
   Compose with `apply_delta`; doing so along any walk reproduces the FK root path.
 - Branch annotations: `edge_offset_1s (E, 3)` is (dx, dz, dyaw) of the root
@@ -137,6 +137,14 @@ class MotionGraph:
     @property
     def n_edges(self) -> int:
         return int(self.edge_src.shape[0])
+
+    def motion_summary(self) -> str:
+        """How much source motion the graph holds, for reports: e.g. "654 s of clip motion (83% of
+        the clips' 788 s)". The frame store is longer: it also holds every blended transition."""
+        kept = float((self.edge_kind[self.frame_edge] == SEGMENT).sum()) / self.fps
+        total = float(np.sum(self.clip_frames)) / self.fps
+        share = f" ({100.0 * kept / total:.0f}% of the clips' {total:.0f} s)" if total > 0 else ""
+        return f"{kept:.0f} s of clip motion{share}"
 
     def out_edges(self, v: int) -> np.ndarray:
         """Edge ids leaving node v."""

@@ -251,3 +251,13 @@ def test_the_build_hands_on_the_quality_it_measured(built):
     assert fresh.keys() == r.quality.keys()
     for k, v in fresh.items():
         np.testing.assert_array_equal(r.quality[k], v, err_msg=k)
+
+
+def test_motion_summary_counts_clip_segments_not_blends():
+    from control.simulate import toy_graph
+
+    g = toy_graph()  # 8 gaits: 8 self-loop segments and 56 transitions of 15 frames at 30 fps
+    assert g.n_frames == 64 * 15
+    assert g.motion_summary() == "4 s of clip motion (100% of the clips' 4 s)"
+    g.clip_frames = g.clip_frames * 2  # as if half of each clip had been pruned away
+    assert g.motion_summary() == "4 s of clip motion (50% of the clips' 8 s)"

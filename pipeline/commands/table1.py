@@ -147,7 +147,7 @@ def _graph_note(graph, sim, args) -> str:
         cmd += f" --frames-scale {args.frames_scale:g}"
     return (
         f"\n\nMotion graph `{args.graph.name}`: {graph.n_nodes} nodes, {graph.n_edges} edges, "
-        f"{len(graph.branch_nodes)} branch points, {graph.n_frames / graph.fps:.0f} s of motion "
+        f"{len(graph.branch_nodes)} branch points, {graph.motion_summary()} "
         f"from {len(graph.clip_names)} clips (checksum {sim.checksum[:12]}). Made by `{cmd}`."
     )
 

@@ -45,8 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--budget",
         choices=sorted(BUDGETS),
         default="default",
-        help="sampling budget: paper = 750 states x 3000 alphas (about 3 min on 2 cores), "
-        "default = 150 x 600 (under a minute), small = 12 x 64 (a smoke test)",
+        help="sampling budget: paper = 750 states x 3000 alphas (1-1.5 min on 2 cores, "
+        "benchmarks/train.py), default = 150 x 600 (under a minute), small = 12 x 64 (smoke test)",
     )
     parser.add_argument(
         "--states",
