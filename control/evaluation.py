@@ -41,6 +41,14 @@ from .value import goodness, greedy_choice
 DEFAULT_ARRIVE_RADIUS = 0.5  # m: the target counts as reached within this distance of the root
 
 
+def _node_kinds(graph) -> np.ndarray | None:
+    """(V,) str clip kind of every node, or None when the graph does not know them."""
+    kinds = getattr(graph, "node_kind", None)  # a SimGraph
+    if kinds is None and getattr(graph, "clip_kinds", None) is not None:  # a MotionGraph
+        kinds = np.asarray(graph.clip_kinds)[np.asarray(graph.node_clip)]
+    return None if kinds is None else np.asarray(kinds)
+
+
 def start_node(graph, kinds: tuple[str, ...] = ("walk", "standing")) -> int:
     """A deterministic start node: the first branch node of a clip of the first kind in `kinds`
     the graph has (walking, then standing), else the first branch node, else node 0. Walking
@@ -52,16 +60,33 @@ def start_node(graph, kinds: tuple[str, ...] = ("walk", "standing")) -> int:
     branch = np.asarray(graph.branch_nodes, dtype=np.int64)
     if len(branch) == 0:
         return 0
-    node_kind = getattr(graph, "node_kind", None)
-    if node_kind is None and getattr(graph, "clip_kinds", None) is not None:
-        node_kind = np.asarray(graph.clip_kinds)[np.asarray(graph.node_clip)]
+    node_kind = _node_kinds(graph)
     if node_kind is not None:
-        branch_kind = np.asarray(node_kind)[branch]
         for kind in kinds:
-            hit = np.flatnonzero(branch_kind == kind)
+            hit = np.flatnonzero(node_kind[branch] == kind)
             if len(hit):
                 return int(branch[hit[0]])
     return int(branch[0])
+
+
+def start_nodes(graph, n: int = 1, kinds: tuple[str, ...] = ("walk", "standing")) -> list[int]:
+    """n deterministic start nodes (start poses): `start_node(graph, kinds)` first, then n - 1
+    other branch nodes of its clip kind, evenly spaced over them in node order (so over the
+    clips). For how much a result owes to the one start pose a single run uses."""
+    if n < 1:
+        raise ConfigError(f"need at least one start node, got {n}")
+    first = start_node(graph, kinds)
+    if n == 1:
+        return [first]
+    pool = np.asarray(graph.branch_nodes, dtype=np.int64)
+    node_kind = _node_kinds(graph)
+    if node_kind is not None:
+        pool = pool[node_kind[pool] == node_kind[first]]
+    pool = pool[pool != first]
+    if len(pool) < n - 1:
+        raise ConfigError(f"the graph has only {len(pool) + 1} start nodes of that kind, not {n}")
+    pick = ((np.arange(n - 1) + 0.5) * len(pool) / (n - 1)).astype(np.int64)
+    return [first, *(int(v) for v in pool[pick])]
 
 
 def _alpha_source(controller):
@@ -390,15 +415,19 @@ def table1(
     workers: int | None = None,
     progress=None,
     node: int | None = None,
+    starts: int = 1,
 ):
     """Train (or reuse) the paper's three controllers over `seeds` seeds and evaluate them with
     the greedy-path and random-walk baselines on hide (2000 frames) and patrol (5000 frames).
+    Every run starts at `node` (default `start_node(graph)`); starts > 1 runs each controller
+    from that node and starts - 1 more (`start_nodes`) too.
 
     settings: a control.training.TrainSettings (its state and seed are replaced per controller;
     default TrainSettings()); cache_dir: where controllers are kept as `{mode}-seed{s}.npz`
     (default: no cache, train in memory). progress(message) is called before each training.
-    Returns (runs_table, summary, runs): one row per (scene, controller, seed) with Run.metrics;
-    the summary (see `summarize`); runs[(scene, controller, seed)] -> Run."""
+    Returns (runs_table, summary, runs): one row per (scene, controller, seed, start) with
+    Run.metrics and the start node; the summary (see `summarize`); runs[(scene, controller, seed)]
+    -> the Run from the first start node, runs[(scene, controller, seed, i)] from start i >= 1."""
     from dataclasses import replace
     from pathlib import Path
 
@@ -411,7 +440,9 @@ def table1(
     if seeds < 1:
         raise ConfigError(f"table1 needs at least one seed, got {seeds}")
     sim = _sim_graph(graph)
-    node = start_node(graph) if node is None else int(node)
+    nodes = start_nodes(graph, starts)
+    if node is not None:
+        nodes[0] = int(node)
     base = settings or TrainSettings()
     controllers: list[tuple[str, int, object]] = []
     for mode in modes:
@@ -434,17 +465,19 @@ def table1(
         for name, seed, ctl in controllers:
             if progress is not None:
                 progress(f"evaluate {name} seed {seed} on {scene_name}")
-            run = evaluate(ctl, sim, scene, frames, node=node, seed=seed, name=name)
-            runs[(scene_name, name, seed)] = run
-            rows.append({**run.metrics(), "seed": seed})
+            for i, v in enumerate(nodes):
+                run = evaluate(ctl, sim, scene, frames, node=v, seed=seed, name=name)
+                runs[(scene_name, name, seed) if i == 0 else (scene_name, name, seed, i)] = run
+                rows.append({**run.metrics(), "seed": seed, "start": v})
     table = pd.DataFrame(rows)
     return table, summarize(table), runs
 
 
 def summarize(table):
-    """Per (scene, controller): mean and standard deviation over seeds of the average reward per
-    frame, the paper's figure, how many times worse than the full controller (reduced / full,
-    rewards are negative), collision %, seen frames, arrivals and mean arrival frame."""
+    """Per (scene, controller): mean and standard deviation over runs (seeds, and start nodes when
+    the table has a "start" column) of the average reward per frame, the paper's figure, how many
+    times worse than the full controller (reduced / full, rewards are negative), collision % (mean,
+    and the share of runs at 1% or more), seen frames, arrivals and mean arrival frame."""
     import pandas as pd
 
     out = []
@@ -457,7 +490,8 @@ def summarize(table):
             {
                 "scene": scene,
                 "controller": name,
-                "seeds": len(grp),
+                "seeds": int(grp.seed.nunique()) if "seed" in grp else len(grp),
+                "starts": int(grp.start.nunique()) if "start" in grp else 1,
                 "reward_mean": mean,
                 "reward_std": grp.mean_reward.std(ddof=0),
                 "paper": PAPER_TABLE1.get(scene, {}).get(name, float("nan")),
@@ -468,6 +502,7 @@ def summarize(table):
                     else float("nan")
                 ),
                 "collision_pct": grp.collision_pct.mean(),
+                "runs_colliding_1pct": float((grp.collision_pct >= 1.0).mean()),
                 "seen_frames": grp.seen_frames.mean(),
                 "waypoint_m": grp.mean_waypoint_distance.mean(),
                 "arrived": f"{int(arrived.sum())}/{len(grp)}",
@@ -490,9 +525,13 @@ def table1_markdown(summary, note: str = "") -> str:
     def num(v, fmt):
         return "-" if v != v else format(v, fmt)  # NaN -> "-"
 
+    def runs(r) -> str:
+        starts = getattr(r, "starts", 1)
+        return str(r.seeds) if starts == 1 else f"{r.seeds} x {starts} starts"
+
     for r in summary.itertuples():
         lines.append(
-            f"| {r.scene} | {r.controller} | {r.seeds} | {r.reward_mean:.2f} +- {r.reward_std:.2f} "
+            f"| {r.scene} | {r.controller} | {runs(r)} | {r.reward_mean:.2f} +- {r.reward_std:.2f} "
             f"| {num(r.x_worse_than_full, '.1f')} | {num(r.paper, ',.2f')} "
             f"| {num(r.paper_x_worse, '.1f')} | {r.collision_pct:.2f} | {r.seen_frames:.1f} "
             f"| {r.waypoint_m:.2f} | {r.arrived} | {num(r.arrival_frame, '.0f')} |"

@@ -302,6 +302,34 @@ def test_pipeline_evaluate_writes_into_evaluation_by_default(toy, tmp_path, monk
     assert (tmp_path / "evaluation" / "hide-greedy-path.bvh").is_file()
 
 
+def test_pipeline_evaluate_from_several_start_nodes(toy, tmp_path, capsys):
+    import pandas as pd
+
+    from graph.io import save_graph
+    from pipeline.cli import main
+
+    g, sim = toy
+    gp = save_graph(tmp_path / "toy.npz", g)
+    out = tmp_path / "eval"
+    argv = ["evaluate", "greedy-path", "random", "--graph", str(gp), "--scene", "crate-push"]
+    assert main([*argv, "--frames", "90", "--starts", "3", "--out-dir", str(out)]) == 0
+    every = pd.read_csv(out / "evaluation-runs.csv")
+    assert list(every.start) == [1, 1, 3, 3, 7, 7]  # start_nodes(g, 3), each for both
+    mean = pd.read_csv(out / "evaluation.csv").set_index("controller")
+    for name in ("greedy path", "random walk"):
+        runs = every[every.controller == name]
+        want = [evaluate(greedy_path_following() if name == "greedy path" else random_walk(),
+                         sim, load_scene("crate-push"), 90, node=v).metrics()["mean_reward"]
+                for v in (1, 3, 7)]  # fmt: skip
+        np.testing.assert_allclose(runs.mean_reward, want)
+        assert mean.loc[name, "mean_reward"] == pytest.approx(np.mean(want))
+        assert mean.loc[name, "starts"] == 3
+        assert mean.loc[name, "runs_colliding_1pct"] == pytest.approx(
+            (runs.collision_pct >= 1).mean()
+        )
+    assert "mean over 3 start nodes" in capsys.readouterr().out
+
+
 def test_pipeline_evaluate_bad_input(toy, tmp_path, capsys):
     from graph.io import save_graph
     from pipeline.cli import main

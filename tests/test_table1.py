@@ -123,3 +123,37 @@ def test_pipeline_table1_bad_input(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["table1", str(bad), "--seeds", "0"])
     assert exc.value.code == 2
+
+
+def test_start_nodes_spread_over_the_walking_branch_nodes(toy):
+    from control.evaluation import start_node, start_nodes
+    from mocap.errors import ConfigError
+
+    g, sim = toy
+    kinds = np.asarray(g.clip_kinds)[np.asarray(g.node_clip)]
+    walking = [v for v in sim.branch_nodes if kinds[v] == "walk"]  # 1, 2, 3, 4 and 7
+    assert walking == [1, 2, 3, 4, 7]
+    assert start_nodes(g, 1) == [start_node(g)] == [1]
+    # Two more, at (i + 0.5) / 2 of the 4 remaining (2, 3, 4, 7): their 2nd and 4th.
+    assert start_nodes(g, 3) == start_nodes(sim, 3) == [1, 3, 7]
+    assert start_nodes(g, 5) == walking
+    with pytest.raises(ConfigError, match="only 5 start nodes"):
+        start_nodes(g, 6)
+
+
+def test_table1_from_several_start_nodes(toy):
+    _, sim = toy
+    table, summary, runs = table1(
+        sim, seeds=1, settings=TINY, scenes=(("hide", 60),), workers=0, starts=2
+    )
+    # 4: the middle of the other walking branch nodes (2, 3, 4, 7).
+    assert len(table) == 2 * (3 + 1 + 1) and sorted(set(table.start)) == [1, 4]
+    assert ("hide", "full", 0) in runs and ("hide", "full", 0, 1) in runs
+    a, b = runs[("hide", "full", 0)], runs[("hide", "full", 0, 1)]
+    assert a.roots[0].tolist() == b.roots[0].tolist() and a.frames[0] != b.frames[0]
+    full = summary.set_index("controller").loc["full"]
+    rows = table[table.controller == "full"]
+    assert full.seeds == 1 and full.starts == 2
+    assert full.reward_mean == pytest.approx(rows.mean_reward.mean())
+    assert full.runs_colliding_1pct == pytest.approx((rows.collision_pct >= 1).mean())
+    assert "| hide | full | 1 x 2 starts |" in table1_markdown(summary)

@@ -6,8 +6,10 @@ import argparse
 import sys
 from pathlib import Path
 
+import pandas as pd
+
 from control.controller import Controller, greedy_path_following, random_walk
-from control.evaluation import compare, markdown_table, start_node
+from control.evaluation import compare, markdown_table, start_nodes
 from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from graph.io import load_graph
@@ -59,10 +61,41 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=Path("evaluation"),
         help="write evaluation.csv / .md and the BVH, pictures and GIFs here (default evaluation/)",
     )
+    parser.add_argument(
+        "--starts",
+        type=positive_int,
+        default=1,
+        help="run from this many start poses and report the mean (default 1: the default start "
+        "node; more: control.evaluation.start_nodes). Motion and pictures show the first",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the random walk (default 0)")
     parser.add_argument("--bvh", action="store_true", help="write each run's motion as BVH")
     parser.add_argument("--plot", action="store_true", help="Figure-4 picture and pose strips")
     parser.add_argument("--animate", action="store_true", help="a GIF of each run")
+
+
+STARTS_COLUMNS = ["starts", "runs_colliding_1pct", "arrived"]
+
+
+def over_starts(every: pd.DataFrame) -> pd.DataFrame:
+    """One row per controller (in order): the mean of each metric over its runs from several
+    start nodes; starts, the share of runs in collision 1% of frames or more, arrivals "k/n",
+    and the arrival frame averaged over the runs that arrived."""
+    rows = []
+    for name, grp in every.groupby("controller", sort=False):
+        row = grp.mean(numeric_only=True).to_dict()
+        arrived = grp.arrival_frame.notna()
+        row.update(
+            controller=name,
+            scene=grp.scene.iloc[0],
+            starts=len(grp),
+            runs_colliding_1pct=float((grp.collision_pct >= 1.0).mean()),
+            arrived=f"{int(arrived.sum())}/{len(grp)}",
+            arrival_frame=grp.arrival_frame[arrived].mean() if arrived.any() else float("nan"),
+        )
+        row.pop("start", None)
+        rows.append(row)
+    return pd.DataFrame(rows)
 
 
 def load_controllers(names: list[str], graph) -> list[Controller]:
@@ -101,18 +134,27 @@ def run(args: argparse.Namespace) -> int:
     ctls = load_controllers(args.controllers, sim)
     names = unique_names(args.controllers, ctls)
     print(f"evaluating {len(ctls)} controller(s) on {scene.name}", file=sys.stderr)
-    table, runs = compare(
-        ctls, sim, scene, args.frames, names=names, node=start_node(graph), seed=args.seed
-    )
-    shown = table[TABLE_COLUMNS]
-    print(f"scene {scene.name}, {runs[0].n_frames} frames\n")
+    tables, runs = [], None
+    for node in start_nodes(graph, args.starts):
+        table, node_runs = compare(
+            ctls, sim, scene, args.frames, names=names, node=node, seed=args.seed
+        )
+        tables.append(table.assign(start=node))
+        runs = runs or node_runs  # motion and pictures: the first start's runs
+    every = pd.concat(tables, ignore_index=True)
+    table = every if args.starts == 1 else over_starts(every)
+    shown = table[TABLE_COLUMNS if args.starts == 1 else TABLE_COLUMNS + STARTS_COLUMNS]
+    head = f"{scene.name}, {runs[0].n_frames} frames"
+    if args.starts > 1:
+        head += f", mean over {args.starts} start nodes"
+    print(f"scene {head}\n")
     print(markdown_table(shown))
     out = args.out_dir
     out.mkdir(parents=True, exist_ok=True)
     table.to_csv(out / "evaluation.csv", index=False)
-    (out / "evaluation.md").write_text(
-        f"# {scene.name}: {runs[0].n_frames} frames\n\n" + markdown_table(shown) + "\n"
-    )
+    if args.starts > 1:
+        every.to_csv(out / "evaluation-runs.csv", index=False)
+    (out / "evaluation.md").write_text(f"# {head}\n\n" + markdown_table(shown) + "\n")
     stems = [n.replace(" ", "-").replace("(", "").replace(")", "") for n in names]
     if args.bvh:
         from control.export import write_run_bvh

@@ -77,6 +77,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="Dask workers for training (default: one per core; 0 = in this process)",
     )
     parser.add_argument(
+        "--starts",
+        type=positive_int,
+        default=1,
+        help="run every controller from this many start poses (default 1: the default start "
+        "node; more: start_nodes() adds walking branch nodes spread over the clips)",
+    )
+    parser.add_argument(
         "--frames-scale",
         type=_scale,
         default=1.0,
@@ -111,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         progress=progress,
         node=start_node(graph),
+        starts=args.starts,
     )
     out = args.out_dir
     out.mkdir(parents=True, exist_ok=True)
@@ -143,6 +151,8 @@ def _graph_note(graph, sim, args) -> str:
     for flag in ("states", "alphas"):
         if getattr(args, flag) is not None:
             cmd += f" --{flag} {getattr(args, flag)}"
+    if args.starts != 1:
+        cmd += f" --starts {args.starts}"
     if args.frames_scale != 1.0:
         cmd += f" --frames-scale {args.frames_scale:g}"
     return (
@@ -154,9 +164,15 @@ def _graph_note(graph, sim, args) -> str:
 
 def _note(summary, args, budget, scenes) -> str:
     frames = ", ".join(f"{s} {f} frames" for s, f in scenes)
+    over = f"{args.seeds} training seeds"
+    if args.starts > 1:
+        over += (
+            f" x {args.starts} start poses (the default start node and {args.starts - 1} walking "
+            "branch nodes spread over the clips: control.evaluation.start_nodes)"
+        )
     lines = [
-        f"Ours: mean +- standard deviation over {args.seeds} training seeds (greedy path "
-        f"following is deterministic: 1 run; the random walk: one run per seed), {frames}, "
+        f"Ours: mean +- standard deviation over {over} (greedy path "
+        f"following is deterministic: 1 run a start; the random walk: one run per seed), {frames}, "
         f"training budget `{args.budget}` ({budget.states} sample states x {budget.alphas} "
         f"alphas x {budget.horizon:g} s). Reward weights w_I = w_F = 1000 per frame, w_Y = 1 per "
         "meter (control/reward.py); the paper's figures use its own (unpublished) weights and "
