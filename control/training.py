@@ -434,6 +434,17 @@ def local_cluster(workers: int | None = None):
             signal.signal(signal.SIGINT, old)
 
 
+def _connect(address: str, timeout: float = 20.0):
+    """A dask Client of the scheduler at `address`; ConfigError when there is none to reach."""
+    from dask.distributed import Client
+
+    try:
+        return Client(address, timeout=timeout)
+    except (OSError, ValueError, TypeError, MemoryError) as exc:  # TimeoutError is an OSError
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ConfigError(f"--scheduler {address}: cannot connect ({reason})") from None
+
+
 def train(
     sim: SimGraph,
     settings: TrainSettings = TrainSettings(),
@@ -482,7 +493,7 @@ def train(
     from dask.distributed import Client, as_completed
 
     cluster = None if scheduler else local_cluster(workers)
-    client = Client(scheduler) if scheduler else Client(cluster)
+    client = _connect(scheduler) if scheduler else Client(cluster)
     try:
         sim_f = client.scatter(sim, broadcast=True)
         tag = fingerprint(settings, sim.checksum)[:12]

@@ -26,3 +26,34 @@ def count(text: str) -> int:
     if v < 0:
         raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {v}")
     return v
+
+
+SEED_MAX = 2**63 - 1  # numpy's generators take seeds in [0, 2**64); argparse ints are unbounded
+
+
+def seed(text: str) -> int:
+    """A random seed: a whole number in [0, 2**63)."""
+    v = _whole(text)
+    if not 0 <= v <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"expected a seed in [0, 2**63), got {v}")
+    return v
+
+
+def workers(text: str) -> int:
+    """Dask workers: 0 (in this process), -1 (one per core) or a positive count."""
+    v = _whole(text)
+    if v < -1:
+        raise argparse.ArgumentTypeError(f"expected -1, 0 or a positive count, got {v}")
+    return v
+
+
+def check_range(flag: str, value: float, lo: float, hi: float, unit: str = "") -> float:
+    """`value` of `flag` when it is a finite number in (lo, hi], else a one-line ConfigError."""
+    from mocap.errors import ConfigError
+
+    if not (lo < value <= hi):  # False for nan
+        raise ConfigError(f"{flag} {value:g}: expected a number in ({lo:g}, {hi:g}]{unit}")
+    return value
+
+
+MAX_FPS = 1000.0  # frames per second a clip may be resampled to

@@ -60,12 +60,22 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point: exit 0 on success, 1 when the work fails, 2 for bad input or usage."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (2, printed): a code, as for run errors
+        return int(exc.code or 0)
     try:
         return int(args._run(args) or 0)
     except SkulkError as exc:
         print(f"pipeline {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a path the checks up front could not foresee (e.g. a full disk)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"pipeline {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"pipeline {args.command}: error: out of memory", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"pipeline {args.command}: interrupted", file=sys.stderr)
         return 130

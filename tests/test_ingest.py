@@ -270,17 +270,21 @@ def test_cli_strict_leaves_nothing_and_keeps_an_old_output(tmp_path, capsys, mix
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--fps", "-5"], "--fps -5: must be a positive"),
+        (["--fps", "-5"], "--fps -5: expected a number in (0, 1000]"),
+        (["--fps", "1e6"], "--fps 1e+06: expected a number in (0, 1000]"),
+        (["--plot", "{tmp}/not-a-folder/m.png"], "not-a-folder is not a folder"),
         (["--scale", "furlongs"], "--scale 'furlongs'"),
         (["-o", "motions.txt"], "must be a .npz file"),
     ],
 )
 def test_cli_bad_options(tmp_path, capsys, bandai_dir, argv, message):
     args = ["ingest", str(bandai_dir / BANDAI_PICK[0]), "-o", str(tmp_path / "m.npz"), "--no-plot"]
-    code = main(args + argv)
+    (tmp_path / "not-a-folder").write_text("a file")
+    args = [a for a in args if a != "--no-plot"] if "--plot" in argv else args
+    code = main(args + [a.format(tmp=tmp_path) for a in argv])
     err = capsys.readouterr().err.strip()
     assert code == 2 and message in err and "\n" not in err
-    assert leftovers(tmp_path) == []
+    assert leftovers(tmp_path) == ["not-a-folder"]
 
 
 def test_cli_missing_or_empty_folder(tmp_path, capsys):
@@ -341,7 +345,7 @@ def test_cli_unwritable_output(tmp_path, capsys, bandai_dir):
     out = tmp_path / "a_file" / "m.npz"
     assert main(["ingest", str(bandai_dir / BANDAI_PICK[0]), "-o", str(out), "--no-plot"]) == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
-    assert err.startswith(f"pipeline ingest: error: -o {out}: cannot write")
+    assert err == f"pipeline ingest: error: {out}: {tmp_path / 'a_file'} is not a folder"
 
 
 def test_repeated_file_stems_get_folder_names_and_progress_sees_every_file(tmp_path, bandai_dir):

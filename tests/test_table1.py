@@ -120,9 +120,14 @@ def test_pipeline_table1_bad_input(tmp_path, capsys):
     bad.write_bytes(b"not a zip")
     assert main(["table1", str(bad)]) == 2
     assert "bad.npz" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as exc:
-        main(["table1", str(bad), "--seeds", "0"])
-    assert exc.value.code == 2
+    assert main(["table1", str(bad), "--seeds", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--seeds" in err[0]
+    (tmp_path / "a_file").write_text("x")
+    # Output paths are checked before any training: at once, and nothing is written.
+    assert main(["table1", str(bad), "-o", str(tmp_path / "a_file" / "out")]) == 2
+    assert "a_file is not a folder" in capsys.readouterr().err
+    assert main(["table1", str(bad), "--workers", "-1"]) == 2
 
 
 def test_start_nodes_spread_over_the_walking_branch_nodes(toy):

@@ -10,7 +10,8 @@ import numpy as np
 from graph.branches import LOOK_AHEAD, annotate
 from graph.io import load_graph, save_graph
 from graph.report import branch_table
-from mocap.errors import ConfigError
+from pipeline.argtypes import check_range
+from pipeline.outputs import output_file
 
 HELP = "recompute branch points and where each alternative takes the root after --seconds"
 EXAMPLE = "pipeline annotate graph.npz -o graph.npz"
@@ -29,11 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    if not (np.isfinite(args.seconds) and args.seconds > 0):
-        raise ConfigError(f"--seconds must be positive, got {args.seconds}")
+    check_range("--seconds", args.seconds, 0.0, 30.0, " s")
+    out = args.output or args.graph
+    output_file(out)
     g = load_graph(args.graph)
     annotate(g, args.seconds)
-    out = args.output or args.graph
     save_graph(out, g)
     table = branch_table(g)
     print(

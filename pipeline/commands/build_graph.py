@@ -14,7 +14,8 @@ from graph.build import build_graph
 from graph.io import save_graph
 from graph.quality import transition_quality
 from graph.report import clip_table, kind_table, motion_table, summary_table
-from mocap.errors import ConfigError
+from pipeline.argtypes import check_range
+from pipeline.outputs import output_file, output_folder
 
 from .distances import add_input_arguments, load, progress
 
@@ -57,8 +58,10 @@ def quality_table(g, quality: dict | None = None) -> pd.DataFrame:
 
 
 def run(args) -> int:
-    if args.threshold is not None and not (np.isfinite(args.threshold) and args.threshold > 0):
-        raise ConfigError(f"--threshold must be a positive number of meters, got {args.threshold}")
+    if args.threshold is not None:
+        check_range("--threshold", args.threshold, 0.0, 10.0, " m")
+    output_file(args.output)
+    output_folder(args.plot_dir)
     clips = load(args)
     t0 = time.perf_counter()
     r = build_graph(

@@ -14,8 +14,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from control.controller import Controller, greedy_path_following, random_walk
 from control.evaluation import compare, markdown_table, start_node
 from control.scenes import list_scenes, load_scene
@@ -23,8 +21,10 @@ from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings, train
 from mocap.errors import ConfigError
 from mocap.units import parse_scale
+from pipeline.argtypes import MAX_FPS, check_range, seed, workers
 from pipeline.commands.distances import add_scale_argument
 from pipeline.commands.evaluate import TABLE_COLUMNS
+from pipeline.outputs import output_folder
 
 HELP = "ingest, build the graph, train, evaluate on every scene; pictures and tables + index.md"
 EXAMPLE = (
@@ -59,11 +59,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--workers",
-        type=int,
+        type=workers,
         default=0,
         help="Dask workers for training (default 0: in this process; -1: one per core)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    parser.add_argument("--seed", type=seed, default=0, help="training seed (default 0)")
     parser.add_argument(
         "--exclude",
         action="append",
@@ -86,8 +86,7 @@ def _clips(args, t0):
     folder = Path(args.clips_dir) if args.clips_dir else default_clips_dir()
     if not folder.exists():
         raise ConfigError(f"{folder}: no such clips folder")
-    if not (np.isfinite(args.fps) and args.fps > 0):
-        raise ConfigError(f"--fps {args.fps:g}: must be a positive number of frames per second")
+    check_range("--fps", args.fps, 0.0, MAX_FPS)
     scale = parse_scale(args.scale) if args.scale is not None else None
     clips, skipped = load_folder(folder, fps=args.fps, scale=scale)
     patterns = [p for p in (args.exclude if args.exclude is not None else DEFAULT_EXCLUDE) if p]
@@ -109,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     out = args.out_dir
+    output_folder(out)
     # Read the clips first: bad input leaves no output folder behind.
     folder, clips, skipped, excluded = _clips(args, t0)
     out.mkdir(parents=True, exist_ok=True)

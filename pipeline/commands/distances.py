@@ -12,8 +12,9 @@ import pandas as pd
 from graph.build import compute_distances, prepare, window_frames
 from graph.io import save_distances
 from graph.sources import load_clips
-from mocap.errors import ConfigError
 from mocap.units import parse_scale
+from pipeline.argtypes import MAX_FPS, check_range
+from pipeline.outputs import output_file
 
 HELP = "window pose distances with optimal 2D alignment: candidate transitions and a matrix picture"
 EXAMPLE = "pipeline distances ../shared/mocap/bandai-namco -o distances.npz --plot distances.png"
@@ -60,10 +61,8 @@ def progress(desc: str):
 
 
 def load(args) -> list:
-    if not (np.isfinite(args.fps) and args.fps > 0):
-        raise ConfigError(f"--fps must be positive, got {args.fps}")
-    if not (np.isfinite(args.window) and args.window > 0):
-        raise ConfigError(f"--window must be positive seconds, got {args.window}")
+    check_range("--fps", args.fps, 0.0, MAX_FPS)
+    check_range("--window", args.window, 0.0, 5.0, " s")
     scale = parse_scale(args.scale) if args.scale is not None else None
     clips, skipped = load_clips(args.input, args.fps, scale)
     for path, reason in skipped:
@@ -72,8 +71,10 @@ def load(args) -> list:
 
 
 def run(args) -> int:
-    if args.threshold is not None and not (np.isfinite(args.threshold) and args.threshold > 0):
-        raise ConfigError(f"--threshold must be a positive number of meters, got {args.threshold}")
+    if args.threshold is not None:
+        check_range("--threshold", args.threshold, 0.0, 10.0, " m")
+    output_file(args.output)
+    output_file(args.plot)
     clips = load(args)
     t0 = time.perf_counter()
     baked, _ = prepare(clips)

@@ -14,7 +14,8 @@ from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from graph.io import load_graph
 from mocap.errors import ConfigError
-from pipeline.argtypes import positive_int
+from pipeline.argtypes import positive_int, seed
+from pipeline.outputs import output_folder
 
 HELP = "run controllers greedily in a scene; table of average reward per frame and its parts"
 EXAMPLE = (
@@ -68,7 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="run from this many start poses and report the mean (default 1: the default start "
         "node; more: control.evaluation.start_nodes). Motion and pictures show the first",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the random walk (default 0)")
+    parser.add_argument("--seed", type=seed, default=0, help="seed of the random walk (default 0)")
     parser.add_argument("--bvh", action="store_true", help="write each run's motion as BVH")
     parser.add_argument("--plot", action="store_true", help="Figure-4 picture and pose strips")
     parser.add_argument("--animate", action="store_true", help="a GIF of each run")
@@ -126,6 +127,7 @@ def unique_names(names: list[str], controllers: list[Controller]) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    output_folder(args.out_dir)
     scene = load_scene(args.scene)
     if not args.graph.is_file():
         raise ConfigError(f"{args.graph}: no such motion graph (give --graph graph.npz)")

@@ -13,6 +13,8 @@ from mocap.errors import ConfigError
 from mocap.motions import bvh_files, load_folder, save_motions
 from mocap.skeleton import Clip
 from mocap.units import figure_height, parse_scale
+from pipeline.argtypes import MAX_FPS, check_range
+from pipeline.outputs import output_file
 
 HELP = "read, check, resample and pool a folder of BVH clips into one motions artifact"
 EXAMPLE = "pipeline ingest ../shared/mocap/bandai-namco -o motions.npz --fps 30 --plot motions.png"
@@ -87,14 +89,16 @@ def _default_clips_dir() -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not (np.isfinite(args.fps) and args.fps > 0):
-        raise ConfigError(f"--fps {args.fps:g}: must be a positive number of frames per second")
+    check_range("--fps", args.fps, 0.0, MAX_FPS)
     scale = parse_scale(args.scale) if args.scale is not None else None
     output = Path(args.output)
     if output.suffix != ".npz":
         raise ConfigError(f"-o {output}: the motions artifact must be a .npz file")
     if output.is_dir():
         raise ConfigError(f"-o {output}: is a folder")
+    output_file(output)
+    if not args.no_plot:
+        output_file(Path(args.plot) if args.plot else output.with_suffix(".png"))
     folder = Path(args.clips_dir) if args.clips_dir else _default_clips_dir()
     n_files = len(bvh_files(folder))
     progress = None

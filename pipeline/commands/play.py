@@ -21,6 +21,7 @@ from pathlib import Path
 
 from mocap.errors import ConfigError
 from pipeline.argtypes import positive_int
+from pipeline.outputs import output_folder
 
 HELP = "live demo: drag crates into the agent's way while the controller replans in real time"
 EXAMPLE = (
@@ -148,6 +149,7 @@ def _check_outputs(args) -> Path | None:
             raise ConfigError(f"{movie}: cannot write in {folder} ({exc.strerror})") from None
     if args.frames_dir is not None and args.frames_dir.exists() and not args.frames_dir.is_dir():
         raise ConfigError(f"{args.frames_dir}: exists and is not a folder")
+    output_folder(args.frames_dir)
     return movie
 
 

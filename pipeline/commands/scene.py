@@ -18,6 +18,7 @@ from control.sight import enemy_sees
 from control.state import current_state
 from control.training import TrainSettings
 from mocap.errors import ConfigError
+from pipeline.outputs import output_file
 
 HELP = "show a scene (crates, enemies' sight, planner path, the agent's state) at a time"
 EXAMPLE = "pipeline scene crate-push --t 3.0 -o scene.png   (or: pipeline scene --list)"
@@ -112,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("give a scene name, random-SEED or a .toml path (see --list)")
     if args.output is not None and args.output.suffix.lower() != ".png":
         raise ConfigError(f"{args.output}: the picture must be a .png file")
+    output_file(args.output)
     scene = _scene(args.scene)
     if args.frame is not None:
         if args.frame < 0:
@@ -119,9 +121,11 @@ def run(args: argparse.Namespace) -> int:
         t = args.frame / scene.fps
     else:
         t = 0.0 if args.t is None else args.t
-        if not (math.isfinite(t) and t >= 0):
-            raise ConfigError(f"--t must be a time in seconds >= 0, got {args.t}")
+        if not (math.isfinite(t) and 0 <= t <= 86400):
+            raise ConfigError(f"--t must be a time in seconds in [0, 86400], got {args.t}")
     agent = _agent(args.agent, scene.start)
+    if args.heading is not None and not math.isfinite(args.heading):
+        raise ConfigError(f"--heading must be a finite number of degrees, got {args.heading}")
     heading = scene.start_heading if args.heading is None else math.radians(args.heading)
     spec = TrainSettings(state=args.state).spec  # the layout trained controllers use
 

@@ -15,6 +15,8 @@ from mocap.errors import ConfigError
 from mocap.skeleton import Clip
 from mocap.synth import SYNTH_UNIT, default_clips_dir, synth_clips, write_synthetic_clips
 from mocap.writer import WRITE_UNITS
+from pipeline.argtypes import seed
+from pipeline.outputs import output_folder
 
 HELP = "write procedural stand/walk/run/turn clips as BVH files (the default data of every stage)"
 EXAMPLE = "pipeline synth -o clips/ --seed 0"
@@ -29,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="folder to write the .bvh files into (default: the cache folder the other stages "
         "read when given no clips, written once for seed 0)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="random seed of the clip variations")
+    parser.add_argument("--seed", type=seed, default=0, help="random seed of the clip variations")
     parser.add_argument(
         "--unit",
         choices=sorted(WRITE_UNITS),
@@ -81,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         if args.output.exists() and not args.output.is_dir():
             raise ConfigError(f"{args.output}: exists and is not a folder")
+        output_folder(args.output)
         clips = synth_clips(seed=args.seed)
         paths = write_synthetic_clips(args.output, seed=args.seed, unit=args.unit)
         folder = args.output

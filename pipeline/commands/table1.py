@@ -21,7 +21,8 @@ from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings
 from graph.io import load_graph
 from mocap.errors import ConfigError
-from pipeline.argtypes import positive_int
+from pipeline.argtypes import count, positive_int
+from pipeline.outputs import output_folder
 
 HELP = "train full / no-obstacles / no-enemies controllers over seeds; Table 1 and Figure 4"
 EXAMPLE = (
@@ -72,7 +73,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--workers",
-        type=int,
+        type=count,
         default=None,
         help="Dask workers for training (default: one per core; 0 = in this process)",
     )
@@ -94,6 +95,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if not args.graph.is_file():
         raise ConfigError(f"{args.graph}: no such motion graph")
+    cache = args.cache_dir or args.graph.resolve().parent / "table1-controllers"
+    output_folder(args.out_dir)
+    output_folder(cache)
     graph = load_graph(args.graph)
     sim = SimGraph.from_graph(graph)
     budget = BUDGETS[args.budget]
@@ -102,7 +106,6 @@ def run(args: argparse.Namespace) -> int:
     if args.alphas is not None:
         budget = replace(budget, alphas=args.alphas)
     settings = TrainSettings(budget=budget)
-    cache = args.cache_dir or args.graph.resolve().parent / "table1-controllers"
     scenes = tuple((s, max(1, int(round(f * args.frames_scale)))) for s, f in TABLE1_SCENES)
     t0 = time.perf_counter()
 

@@ -14,7 +14,8 @@ from control.state import MODES
 from control.training import BUDGETS, TrainSettings, train
 from graph.io import load_graph
 from mocap.errors import ConfigError
-from pipeline.argtypes import count, positive_int
+from pipeline.argtypes import count, positive_int, seed
+from pipeline.outputs import output_file
 
 HELP = "learn a controller by sampling control parameters for random sample states (Dask)"
 EXAMPLE = (
@@ -77,7 +78,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="address of an existing Dask scheduler, e.g. tcp://host:8786",
     )
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--seed", type=seed, default=0, help="random seed (default 0)")
     parser.add_argument(
         "--checkpoint",
         type=Path,
@@ -106,16 +107,20 @@ def run(args: argparse.Namespace) -> int:
     if args.output.suffix != ".npz":
         raise ConfigError(f"{args.output}: the controller artifact must be a .npz file")
     checkpoint = args.checkpoint or args.output.with_suffix(".ckpt.npz")
+    output_file(args.output)
+    output_file(checkpoint)
     settings = settings_from_args(args)
     graph = load_graph(args.graph)
     sim = SimGraph.from_graph(graph)
     n = settings.budget.states
-    bar = tqdm(
-        total=n, desc=f"train {settings.state}", unit="state", file=sys.stderr, dynamic_ncols=True
-    )
+    bar = None  # made at the first finished state: an early error stays one line
     best = [-float("inf")]
 
     def progress(r, so_far):
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=n, desc=f"train {settings.state}", unit="state", file=sys.stderr,
+                       dynamic_ncols=True)  # fmt: skip
         best[0] = max(best[0], r.score)
         bar.n = int(so_far.done.sum())
         bar.set_postfix_str(f"best {best[0]:.0f}, last {r.score:.0f}", refresh=False)
@@ -133,7 +138,8 @@ def run(args: argparse.Namespace) -> int:
             progress=progress,
         )
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
     ctl = Controller.from_training(result)
     ctl.save(args.output)
     print(

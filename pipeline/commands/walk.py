@@ -12,6 +12,8 @@ from graph.io import load_graph
 from graph.quality import walk_quality
 from graph.walk import random_walk, walk_clip
 from mocap.errors import ConfigError
+from pipeline.argtypes import seed
+from pipeline.outputs import output_file
 
 HELP = "play a random walk through a motion graph and write it as a BVH file"
 EXAMPLE = "pipeline walk graph.npz --seconds 60 -o walk.bvh --seed 1"
@@ -21,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("graph", metavar="graph.npz", help="graph artifact to read")
     parser.add_argument("-o", "--output", default="walk.bvh", help="BVH file to write")
     parser.add_argument("--seconds", type=float, default=60.0, help="length of the walk")
-    parser.add_argument("--seed", type=int, default=0, help="random seed of the walk")
+    parser.add_argument("--seed", type=seed, default=0, help="random seed of the walk")
     parser.add_argument("--unit", default="m", help="length unit of the BVH file (m or cm)")
     parser.add_argument("--plot", metavar="PNG", help="picture of the walk's root path")
 
@@ -29,6 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     if not (np.isfinite(args.seconds) and 0 < args.seconds <= 24 * 3600):
         raise ConfigError(f"--seconds must be between 0 and 86400, got {args.seconds}")
+    output_file(args.output)
+    output_file(args.plot)
     g = load_graph(args.graph)
     edges = random_walk(g, args.seconds, args.seed)
     clip = walk_clip(g, edges, name=f"walk_seed{args.seed}")

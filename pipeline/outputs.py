@@ -1,0 +1,52 @@
+"""Checks of output paths before a command does its work: a bad -o fails at once, in one line,
+instead of after minutes of work or halfway through writing several files."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from mocap.errors import ConfigError
+
+
+def _existing_ancestor(path: Path) -> Path:
+    p = path.absolute().parent
+    while not p.exists():
+        p = p.parent
+    return p
+
+
+def _writable_folder(folder: Path, what: Path) -> None:
+    if not folder.is_dir():
+        raise ConfigError(f"{what}: {folder} is not a folder")
+    # Tried, not asked: permission bits do not tell for root, read-only mounts or /proc.
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".skulk-", suffix=".try"):
+            pass
+    except OSError as exc:
+        raise ConfigError(f"{what}: cannot write in {folder} ({exc.strerror or exc})") from None
+
+
+def output_file(path: str | os.PathLike | None) -> None:
+    """Raise ConfigError unless a file can be written at `path` (None: nothing to check); missing
+    parent folders are fine when they can be made."""
+    if path is None:
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"{p}: is a folder, expected a file name")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise ConfigError(f"{p}: cannot overwrite (permission denied)")
+    _writable_folder(_existing_ancestor(p), p)
+
+
+def output_folder(path: str | os.PathLike | None) -> None:
+    """Raise ConfigError unless `path` is, or can be made as, a folder we can write in."""
+    if path is None:
+        return
+    p = Path(path)
+    if p.exists():
+        _writable_folder(p, p)
+    else:
+        _writable_folder(_existing_ancestor(p), p)

@@ -1,0 +1,79 @@
+"""Bad output paths and out-of-range flags on every command: exit 2, one line naming the path or
+the flag, before any work is done, and nothing written."""
+
+from __future__ import annotations
+
+import pytest
+
+from control.simulate import toy_graph
+from graph.io import save_graph
+from pipeline.cli import main
+
+
+@pytest.fixture()
+def place(tmp_path, monkeypatch):
+    """A folder with a toy graph, a plain file `afile` and a folder `adir`; cwd is the folder."""
+    save_graph(tmp_path / "toy.npz", toy_graph())
+    (tmp_path / "afile").write_text("a file, not a folder")
+    (tmp_path / "adir").mkdir()
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+CASES = [
+    (["annotate", "toy.npz", "-o", "afile/x.npz"], "afile is not a folder"),
+    (["annotate", "toy.npz", "-o", "adir"], "adir: is a folder"),
+    (["annotate", "toy.npz", "--seconds", "1e9"], "--seconds 1e+09: expected a number in (0, 30]"),
+    (["walk", "toy.npz", "--plot", "afile/p.png"], "afile is not a folder"),
+    (["walk", "toy.npz", "--seed", "-1"], "argument --seed: expected a seed"),
+    (["train", "toy.npz", "-o", "afile/c.npz"], "afile is not a folder"),
+    (["train", "toy.npz", "--checkpoint", "adir"], "adir: is a folder"),
+    (["train", "toy.npz", "--seed", "18446744073709551616"], "argument --seed"),
+    (["train", "toy.npz", "--scheduler", "bogus"], "--scheduler bogus: cannot connect"),
+    (["evaluate", "greedy-path", "--graph", "toy.npz", "--out-dir", "afile"], "afile is not a"),
+    (["evaluate", "greedy-path", "--graph", "toy.npz", "--seed", "-1"], "argument --seed"),
+    (["table1", "toy.npz", "--cache-dir", "afile/c"], "afile is not a folder"),
+    (["table1", "toy.npz", "--workers", "-1"], "argument --workers"),
+    (["scene", "hide", "-o", "afile/s.png"], "afile is not a folder"),
+    (["scene", "hide", "--t=1e308"], "--t must be a time in seconds in [0, 86400]"),
+    (["scene", "hide", "--heading=nan"], "--heading must be a finite number"),
+    (["distances", "--fps=1e5"], "--fps 100000: expected a number in (0, 1000]"),
+    (["build-graph", "--threshold=1e300"], "--threshold 1e+300: expected a number in (0, 10] m"),
+    (["build-graph", "--plot-dir", "afile"], "afile: afile is not a folder"),
+    (["demo", "-o", "afile/d"], "afile is not a folder"),
+    (["demo", "--workers", "-5"], "argument --workers"),
+    (["synth", "-o", "afile/clips"], "afile is not a folder"),
+    (["play", "toy.npz", "--graph", "toy.npz", "--frames-dir", "afile/f"], "afile is not a"),
+]
+
+
+@pytest.mark.parametrize("argv, message", CASES, ids=[" ".join(c[0][:3]) for c in CASES])
+def test_bad_output_or_flag_exits_2_in_one_line_and_writes_nothing(argv, message, place, capsys):
+    before = sorted(p.name for p in place.iterdir())
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and err[0].startswith("pipeline ")
+    assert sorted(p.name for p in place.iterdir()) == before
+    assert [p.name for p in (place / "adir").iterdir()] == []
+
+
+def test_a_folder_that_refuses_files_is_found_by_trying(place, capsys):
+    """/proc accepts no new files, whatever its permission bits say (and root may write anywhere
+    else): the check tries to create a file."""
+    assert main(["walk", "toy.npz", "--seconds", "2", "-o", "/proc/skulk-walk.bvh"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pipeline walk: error: /proc/skulk-walk.bvh: ")
+    assert "cannot write in /proc" in err[0]
+
+
+def test_an_os_error_while_writing_is_one_line(place, capsys, monkeypatch):
+    """An OSError no check foresaw (say, a disk that fills up) is one line and exit 2 as well."""
+    import mocap.writer
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device", "walk.bvh")
+
+    monkeypatch.setattr(mocap.writer, "write_bvh", full_disk)
+    assert main(["walk", "toy.npz", "--seconds", "2", "-o", "walk.bvh"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["pipeline walk: error: walk.bvh: No space left on device"]
