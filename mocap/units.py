@@ -108,6 +108,9 @@ def unit_name(scale: float) -> str:
     return f"x{scale:g}"
 
 
+SCALE_MIN, SCALE_MAX = 1e-6, 100.0  # meters per file unit a --scale may give: micrometers to 100 m
+
+
 def parse_scale(text: str) -> float:
     """A --scale value: a unit name from UNITS ("cm") or a positive number of meters per unit."""
     key = text.strip().lower()
@@ -119,6 +122,8 @@ def parse_scale(text: str) -> float:
         raise ConfigError(
             f"--scale {text!r}: give meters per file unit (e.g. 0.01) or one of {', '.join(UNITS)}"
         ) from None
-    if not (np.isfinite(value) and value > 0):
-        raise ConfigError(f"--scale {text!r}: must be a positive number of meters per file unit")
+    if not (SCALE_MIN <= value <= SCALE_MAX):  # False for nan
+        raise ConfigError(
+            f"--scale {text!r}: expected meters per file unit in [{SCALE_MIN:g}, {SCALE_MAX:g}]"
+        )
     return value

@@ -224,6 +224,7 @@ def test_pipeline_play_checks_the_script_before_playing(trained, tmp_path, capsy
     assert main(args + ["--frames-dir", str(out)]) == 2
     err = capsys.readouterr().err
     assert "has no crate 'lid'" in err and len(err.strip().splitlines()) == 1
+    assert f"error: {script}: event 0" in err  # names the script
     assert not out.exists()  # nothing written
 
 

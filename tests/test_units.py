@@ -116,7 +116,8 @@ def test_parse_scale():
     assert parse_scale(" MM ") == 0.001
     assert parse_scale("0.0254") == 0.0254
     assert parse_scale("1") == 1.0
-    for bad in ("-1", "0", "nan", "inches", ""):
+    assert parse_scale("1e-6") == 1e-6 and parse_scale("100") == 100.0
+    for bad in ("-1", "0", "nan", "inf", "1e300", "1e-300", "101", "inches", ""):
         with pytest.raises(ConfigError, match="--scale"):
             parse_scale(bad)
 

@@ -186,7 +186,10 @@ def run(args: argparse.Namespace) -> int:
         hold_crates=args.hold_crates,
         node=start_node(graph, kinds),
     )
-    session.schedule(events)
+    try:
+        session.schedule(events)
+    except ConfigError as exc:
+        raise ConfigError(f"{args.script}: {exc}") from None
     if args.offscreen:
         from tqdm import tqdm
 
