@@ -227,39 +227,72 @@ class Controller:
         )
         d = load_npz(path, KIND, VERSION, req)
         p = str(path)
-        mode = str(d["state_mode"])
+        text = {name: _scalar(p, d, name, "U") for name in _TEXT_FIELDS}
+        mode = text["state_mode"]
         if mode not in MODES:
             raise ArtifactError(p, f"unknown state mode {mode!r}")
-        try:
-            # Controllers written before the standing bit existed have no "standing" entry.
-            standing = bool(d["standing"]) if "standing" in d else False
-            spec = StateSpec(
-                mode, tuple(float(x) for x in d["ring_edges"]), int(d["sectors"]), standing
+        # Controllers written before the standing bit existed have no "standing" entry.
+        standing = bool(_scalar(p, d, "standing", "biu")) if "standing" in d else False
+        sectors = _scalar(p, d, "sectors", "iu")
+        k = _scalar(p, d, "k", "iu")
+        eps = _scalar(p, d, "eps", "fiu")
+        seed = _scalar(p, d, "seed", "iu")
+        if seed < 0:  # numpy generators take only seeds >= 0
+            raise ArtifactError(p, f"controller field 'seed' must be >= 0, got {seed}")
+        ring = d["ring_edges"]
+        if ring.ndim != 1 or ring.dtype.kind not in "fiu":
+            raise ArtifactError(
+                p, f"controller field 'ring_edges' must be a list of numbers, got {ring.dtype} "
+                f"of shape {ring.shape}"
             )
+        try:
+            spec = StateSpec(mode, tuple(float(x) for x in ring), sectors, standing)
         except (ConfigError, TypeError, ValueError) as exc:
             raise ArtifactError(p, f"bad state layout: {exc}") from None
         for name in ("states", "alphas", "scores"):
             a = d[name]
             if a.dtype.kind not in "fiu" or not np.all(np.isfinite(a)):
                 raise ArtifactError(p, f"controller array {name!r} is not finite numbers")
-        k = int(d["k"])
         try:
             ctl = cls(
                 spec,
                 d["states"],
                 d["alphas"],
                 d["scores"],
-                str(d["graph_checksum"]),
-                str(d["kind"]),
+                text["graph_checksum"],
+                text["kind"],
                 None if k < 0 else k,
-                float(d["eps"]),
-                str(d["settings"]),
-                int(d["seed"]),
+                eps,
+                text["settings"],
+                seed,
             )
         except ConfigError as exc:
             raise ArtifactError(p, f"corrupt controller: {exc}") from None
         ctl.check_graph(graph, p)
         return ctl
+
+
+_TEXT_FIELDS = ("kind", "state_mode", "graph_checksum", "settings")
+_WHAT = {"U": "a string", "iu": "a whole number", "biu": "true or false", "fiu": "a finite number"}
+
+
+def _scalar(path: str, d: dict[str, np.ndarray], name: str, kinds: str):
+    """The Python value of the single (0-d) entry `name` of dtype kind in `kinds`, else an
+    ArtifactError naming the file and the field."""
+    a = d[name]
+    ok = a.ndim == 0 and a.dtype.kind in kinds
+    if ok and a.dtype.kind == "f":
+        ok = bool(np.isfinite(a))
+    if not ok:
+        if a.ndim:
+            got = f"an array of shape {a.shape}"
+        else:
+            got = repr(a.item())
+            got = got if len(got) <= 40 else got[:37] + "..."
+        raise ArtifactError(path, f"controller field {name!r} must be {_WHAT[kinds]}, got {got}")
+    if kinds == "U":
+        return str(a)
+    return a.item() if a.dtype.kind == "b" else (float(a) if a.dtype.kind == "f" else int(a))
 
 
 def greedy_path_following(spec: StateSpec | None = None) -> Controller:

@@ -19,7 +19,7 @@ turns toward +X):
     heading = 90.0                   # optional, default: facing the target
     target = [x, z]
 
-    [[crates]]                       # any number
+    [[crates]]                       # any number up to MAX_CRATES (256)
     size = [width, depth]            # along the crate's own x and z
     position = [x, z]                # where it is (at t = 0)
     heading = 0.0                    # optional
@@ -55,6 +55,10 @@ from .geometry import heading_of
 from .world import DEFAULT_AGENT_RADIUS, DEFAULT_FPS, WRAPS, Crate, Enemy, Track, World
 
 SCENES_DIR = Path(__file__).with_name("scenes")
+# Most crates a scene may hold: far above any real scene (the shipped ones have a handful, random
+# scenarios at most ScenarioSpec.crates[1], 8 by default), far below what makes the planner's
+# per-crate arrays run out of memory (the audit's 5000 crates asked for TiBs).
+MAX_CRATES = 256
 
 
 @dataclass
@@ -116,11 +120,17 @@ def scene_path(name_or_path: str | os.PathLike) -> Path:
 def load_scene(name_or_path: str | os.PathLike) -> Scene:
     """Read a scene by shipped name ("hide") or by path to a TOML file."""
     path = scene_path(name_or_path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such scene file")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        if not path.is_file():  # (an unsearchable folder raises PermissionError here)
+            raise ConfigError(f"{path}: no such scene file")
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path.name}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read scene file ({exc.strerror or exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path.name}: not valid TOML ({str(exc).splitlines()[0]})") from None
     return parse_scene(data, source=path.name)
 
@@ -337,7 +347,10 @@ def parse_scene(data: dict, source: str = "<scene>") -> Scene:
     head = a.number("heading", None)
     a.done()
     start_heading = float(heading_of(target - start)) if head is None else math.radians(head)
-    crates = [_located(_crate, t, i, "crates", source) for i, t in enumerate(r.tables("crates"))]
+    crate_tables = r.tables("crates")
+    if len(crate_tables) > MAX_CRATES:
+        r.fail("crates", f"{len(crate_tables)} crates, at most {MAX_CRATES} are supported")
+    crates = [_located(_crate, t, i, "crates", source) for i, t in enumerate(crate_tables)]
     enemies = [_located(_enemy, t, i, "enemies", source) for i, t in enumerate(r.tables("enemies"))]
     r.done()
     try:

@@ -9,9 +9,9 @@ import numpy as np
 
 from mocap.artifacts import load_npz, save_npz
 from mocap.errors import ArtifactError
-from mocap.skeleton import Skeleton
+from mocap.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Skeleton
 
-from .motion_graph import MotionGraph
+from .motion_graph import SEGMENT, TRANSITION, MotionGraph
 
 KIND = "graph"
 VERSION = 1
@@ -55,6 +55,7 @@ _SCHEMA: dict[str, tuple[str, tuple]] = {
     "info_keys": ("U", ("I",)),
     "info_values": ("f", ("I",)),
 }
+_KNOWN_CHANNELS = POSITION_CHANNELS + ROTATION_CHANNELS
 _FIELDS = [k for k in _SCHEMA if not k.startswith(("skel_", "info_"))]
 
 
@@ -79,7 +80,8 @@ def save_graph(path: str | os.PathLike, g: MotionGraph) -> Path:
 
 
 def load_graph(path: str | os.PathLike) -> MotionGraph:
-    """Read a graph artifact, checking keys, shapes, dtypes and index ranges (ArtifactError)."""
+    """Read a graph artifact, checking keys, shapes, dtypes, index ranges and the stored skeleton
+    (ArtifactError naming the file)."""
     data = load_npz(path, KIND, VERSION, required=tuple(_SCHEMA))
     _validate(str(path), data)
     skeleton = Skeleton(
@@ -134,6 +136,7 @@ def _validate(path: str, d: dict[str, np.ndarray]) -> None:
         "node_out_edges",
         "node_default_edge",
         "frame_edge",
+        "frame_clip",
         "branch_nodes",
         "node_clip",
         "node_frame",
@@ -157,12 +160,61 @@ def _validate(path: str, d: dict[str, np.ndarray]) -> None:
         (np.all(d["frame_edge"] < e), "frame_edge names a missing edge"),
         (np.all(d["branch_nodes"] < v), "branch_nodes names a missing node"),
         (np.all(d["node_clip"] < sizes["C"]), "node_clip names a missing clip"),
-        (np.all(d["skel_parents"] < sizes["J"]), "skeleton parent index out of range"),
+        (np.all(d["frame_clip"] < sizes["C"]), "frame_clip names a missing clip"),
+        (np.all(np.isin(d["edge_kind"], (SEGMENT, TRANSITION))), "edge_kind is not 0 or 1"),
         (float(np.asarray(d["fps"])) > 0, "fps must be positive"),
+        (int(np.asarray(d["window"])) >= 1, "window must be at least 1 frame"),
     ]
     for ok, problem in checks:
         if not ok:
             raise ArtifactError(path, f"corrupt graph: {problem}")
+    # Frame indices inside their clips (needs node_clip / frame_clip checked above).
+    clip_frames = np.asarray(d["clip_frames"])
+    if np.any(d["node_frame"] >= clip_frames[d["node_clip"]]):
+        raise ArtifactError(path, "corrupt graph: node_frame runs past its clip's frames")
+    fcf = np.asarray(d["frame_clip_frame"])
+    if np.any(fcf < -1) or np.any(fcf >= clip_frames[d["frame_clip"]]):
+        raise ArtifactError(path, "corrupt graph: frame_clip_frame runs past its clip's frames")
+    _validate_skeleton(path, d, sizes["J"])
+
+
+def _validate_skeleton(path: str, d: dict[str, np.ndarray], j: int) -> None:
+    """The stored skeleton: a depth-first joint tree with one root, unique joint names, BVH
+    channel names (0 or 3 rotations each) and End Sites on existing joints."""
+
+    def bad(problem: str) -> ArtifactError:
+        return ArtifactError(path, f"corrupt graph: skeleton {problem}")
+
+    if j == 0:
+        raise bad("has no joints")
+    parents = np.asarray(d["skel_parents"]).astype(np.int64)
+    if parents[0] != -1:
+        raise bad(f"root (joint 0) has parent {int(parents[0])}, expected -1")
+    later = np.flatnonzero((parents[1:] < 0) | (parents[1:] >= np.arange(1, j))) + 1
+    if later.size:
+        i = int(later[0])
+        raise bad(
+            f"joint {i} has parent {int(parents[i])} (parents must be earlier joints; "
+            "one root only)"
+        )
+    names = [str(n) for n in d["skel_names"]]
+    if len(set(names)) != j:
+        dup = next(n for i, n in enumerate(names) if n in names[:i])
+        raise bad(f"has duplicate joint name {dup!r}")
+    for i, text in enumerate(d["skel_channels"]):
+        chans = str(text).split()
+        unknown = [c for c in chans if c not in _KNOWN_CHANNELS]
+        if unknown:
+            raise bad(f"joint {names[i]!r} has unknown channel name {unknown[0][:40]!r}")
+        if len(set(chans)) != len(chans):
+            raise bad(f"joint {names[i]!r} lists a channel twice")
+        n_rot = sum(c in ROTATION_CHANNELS for c in chans)
+        if n_rot not in (0, 3):
+            raise bad(f"joint {names[i]!r} has {n_rot} rotation channels (need 0 or 3)")
+    ends = np.asarray(d["skel_end_sites"]).astype(np.int64)
+    wrong = np.flatnonzero((ends < 0) | (ends >= j))
+    if wrong.size:
+        raise bad(f"End Site parent {int(ends[wrong[0]])} is not one of the {j} joints")
 
 
 DISTANCES_KIND = "distances"

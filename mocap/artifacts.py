@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import tempfile
 import zipfile
+import zlib
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -49,19 +50,46 @@ def load_npz(
 ) -> dict[str, np.ndarray]:
     """Read an artifact written by `save_npz`, checking its kind, version and required keys."""
     path = Path(path)
-    if not path.is_file():
+    try:
+        is_file = path.is_file()  # (an unsearchable folder raises PermissionError here)
+    except OSError as exc:
+        raise ArtifactError(str(path), f"cannot read file ({exc.strerror or exc})") from None
+    if not is_file:
         raise ArtifactError(str(path), "no such file")
     try:
-        with np.load(path, allow_pickle=False) as z:
+        z = np.load(path, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            # A plain .npy array (np.load returns the array itself, not an archive).
+            raise ArtifactError(str(path), "not a skulk artifact (a single .npy array, not .npz)")
+        with z:
             data = {k: z[k] for k in z.files}
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
+    except (
+        zipfile.BadZipFile,
+        zlib.error,
+        NotImplementedError,
+        ValueError,
+        OSError,
+        EOFError,
+    ) as exc:
         raise ArtifactError(
             str(path), f"not a readable .npz artifact ({exc.__class__.__name__})"
         ) from None
-    found = str(data.pop("__kind__", "")) or None
+    if "__kind__" not in data:
+        raise ArtifactError(str(path), f"expected a {kind} artifact, found no kind")
+    raw_kind = data.pop("__kind__")
+    found = str(raw_kind) if raw_kind.ndim == 0 and raw_kind.dtype.kind == "U" else None
     if found != kind:
-        raise ArtifactError(str(path), f"expected a {kind} artifact, found {found or 'no kind'}")
-    got = int(data.pop("__format_version__", -1))
+        shown = (found or "an empty kind") if found is not None else _describe(raw_kind)
+        raise ArtifactError(str(path), f"expected a {kind} artifact, found {shown}")
+    if "__format_version__" not in data:
+        raise ArtifactError(str(path), "not a skulk artifact (no format version)")
+    raw_version = data.pop("__format_version__")
+    got = _whole_number(raw_version)
+    if got is None:
+        raise ArtifactError(
+            str(path),
+            f"{kind} format version must be a whole number, got {_describe(raw_version)}",
+        )
     if got != version:
         raise ArtifactError(
             str(path), f"{kind} format version {got}, this skulk reads version {version}"
@@ -70,3 +98,22 @@ def load_npz(
     if missing:
         raise ArtifactError(str(path), f"{kind} artifact is missing {', '.join(missing)}")
     return data
+
+
+def _whole_number(a: np.ndarray) -> int | None:
+    """The int held by a 0-d integer array (or a float one holding a whole number), else None."""
+    if a.ndim != 0:
+        return None
+    if a.dtype.kind in "iu":
+        return int(a)
+    if a.dtype.kind == "f" and np.isfinite(a) and float(a).is_integer():
+        return int(a)
+    return None
+
+
+def _describe(a: np.ndarray) -> str:
+    """A short one-line description of a stored value for error messages."""
+    if a.ndim != 0:
+        return f"an array of shape {a.shape}"
+    text = repr(a.item())
+    return text if len(text) <= 40 else text[:37] + "..."

@@ -30,6 +30,8 @@ from .units import HUMAN_HEIGHT, UNITS, detect_scale, figure_height, skeleton_si
 __all__ = [
     "HUMAN_HEIGHT",
     "KNOWN_CHANNELS",
+    "MAX_FRAME_TIME",
+    "MIN_FRAME_TIME",
     "UNITS",
     "detect_scale",
     "figure_height",
@@ -46,6 +48,10 @@ _ROW = re.compile(  # a whole line of numbers and blanks, checked with one C-lev
     rb"%s*(?:%s%s+)*%s%s*" % (_BLANK, _NUMBER.pattern, _BLANK, _NUMBER.pattern, _BLANK)
 )
 _NONFINITE = {b"nan", b"inf", b"infinity"}
+# Plausible `Frame Time:` seconds (1 to 10,000 fps): outside, the header is wrong, and resampling
+# would make absurd clips (100 s per frame read at 30 fps is 3000 frames per source frame).
+MIN_FRAME_TIME = 1e-4
+MAX_FRAME_TIME = 1.0
 
 
 class _Tokens:
@@ -207,6 +213,13 @@ def _motion_header(path: str, lines: list[bytes], first_line: int) -> tuple[int,
         raise BVHError(path, f"expected 'Frame Time: seconds', found {text[:40]!r}", line) from None
     if not (np.isfinite(frame_time) and frame_time > 0):
         raise BVHError(path, f"Frame Time {words[2]} is not a positive number of seconds", line)
+    if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
+        raise BVHError(
+            path,
+            f"Frame Time {words[2]} s is implausible (expected {MIN_FRAME_TIME:g} to "
+            f"{MAX_FRAME_TIME:g} s, i.e. {1 / MAX_FRAME_TIME:g} to {1 / MIN_FRAME_TIME:g} fps)",
+            line,
+        )
     return n_frames, frame_time, used
 
 
