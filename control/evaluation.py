@@ -516,10 +516,13 @@ def summarize(table):
 
 def table1_markdown(summary, note: str = "") -> str:
     """Table 1 as markdown: ours (mean +- std over seeds) beside the paper's figure."""
+    several = "starts" in summary and (summary.starts > 1).any()
     lines = [
         "| scene | controller | seeds | avg reward / frame (ours) | x worse than full | paper | "
-        "paper x worse | collision % | seen frames | waypoint m | arrived | arrival frame |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "paper x worse | collision % | "
+        + ("runs >= 1% collision | " if several else "")
+        + "seen frames | waypoint m | arrived | arrival frame |",
+        "|---" * (13 if several else 12) + "|",
     ]
 
     def num(v, fmt):
@@ -533,7 +536,9 @@ def table1_markdown(summary, note: str = "") -> str:
         lines.append(
             f"| {r.scene} | {r.controller} | {runs(r)} | {r.reward_mean:.2f} +- {r.reward_std:.2f} "
             f"| {num(r.x_worse_than_full, '.1f')} | {num(r.paper, ',.2f')} "
-            f"| {num(r.paper_x_worse, '.1f')} | {r.collision_pct:.2f} | {r.seen_frames:.1f} "
+            f"| {num(r.paper_x_worse, '.1f')} | {r.collision_pct:.2f} "
+            + (f"| {100 * r.runs_colliding_1pct:.0f}% " if several else "")
+            + f"| {r.seen_frames:.1f} "
             f"| {r.waypoint_m:.2f} | {r.arrived} | {num(r.arrival_frame, '.0f')} |"
         )
     return "\n".join(lines) + ("\n\n" + note if note else "") + "\n"

@@ -78,6 +78,7 @@ def test_summarize_by_hand():
         s.loc["no-enemies", "arrival_frame"] == 200.0 and s.loc["no-enemies", "seen_frames"] == 20
     )
     md = table1_markdown(s.reset_index(), note="n")
+    assert "runs >= 1%" not in md  # one start node: no such column
     assert "| hide | no-enemies | 2 | -20.00 +- 10.00 | 6.7 | -9,253.00 | 26.3 |" in md
     assert md.rstrip().endswith("n")
 
@@ -161,4 +162,6 @@ def test_table1_from_several_start_nodes(toy):
     assert full.seeds == 1 and full.starts == 2
     assert full.reward_mean == pytest.approx(rows.mean_reward.mean())
     assert full.runs_colliding_1pct == pytest.approx((rows.collision_pct >= 1).mean())
-    assert "| hide | full | 1 x 2 starts |" in table1_markdown(summary)
+    md = table1_markdown(summary)
+    assert "| hide | full | 1 x 2 starts |" in md and "| runs >= 1% collision |" in md
+    assert f"| {100 * full.runs_colliding_1pct:.0f}% |" in md
