@@ -96,7 +96,9 @@ def over_starts(every: pd.DataFrame) -> pd.DataFrame:
         )
         row.pop("start", None)
         rows.append(row)
-    return pd.DataFrame(rows)
+    out = pd.DataFrame(rows)
+    first = ["controller", "scene"]
+    return out[first + [c for c in out.columns if c not in first]]
 
 
 def load_controllers(names: list[str], graph) -> list[Controller]:
