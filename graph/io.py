@@ -9,7 +9,7 @@ import numpy as np
 
 from mocap.artifacts import load_npz, save_npz
 from mocap.errors import ArtifactError
-from mocap.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Skeleton
+from mocap.skeleton import Skeleton, skeleton_problem
 
 from .motion_graph import SEGMENT, TRANSITION, MotionGraph
 
@@ -55,7 +55,6 @@ _SCHEMA: dict[str, tuple[str, tuple]] = {
     "info_keys": ("U", ("I",)),
     "info_values": ("f", ("I",)),
 }
-_KNOWN_CHANNELS = POSITION_CHANNELS + ROTATION_CHANNELS
 _FIELDS = [k for k in _SCHEMA if not k.startswith(("skel_", "info_"))]
 
 
@@ -179,42 +178,12 @@ def _validate(path: str, d: dict[str, np.ndarray]) -> None:
 
 
 def _validate_skeleton(path: str, d: dict[str, np.ndarray], j: int) -> None:
-    """The stored skeleton: a depth-first joint tree with one root, unique joint names, BVH
-    channel names (0 or 3 rotations each) and End Sites on existing joints."""
-
-    def bad(problem: str) -> ArtifactError:
-        return ArtifactError(path, f"corrupt graph: skeleton {problem}")
-
-    if j == 0:
-        raise bad("has no joints")
-    parents = np.asarray(d["skel_parents"]).astype(np.int64)
-    if parents[0] != -1:
-        raise bad(f"root (joint 0) has parent {int(parents[0])}, expected -1")
-    later = np.flatnonzero((parents[1:] < 0) | (parents[1:] >= np.arange(1, j))) + 1
-    if later.size:
-        i = int(later[0])
-        raise bad(
-            f"joint {i} has parent {int(parents[i])} (parents must be earlier joints; "
-            "one root only)"
-        )
-    names = [str(n) for n in d["skel_names"]]
-    if len(set(names)) != j:
-        dup = next(n for i, n in enumerate(names) if n in names[:i])
-        raise bad(f"has duplicate joint name {dup!r}")
-    for i, text in enumerate(d["skel_channels"]):
-        chans = str(text).split()
-        unknown = [c for c in chans if c not in _KNOWN_CHANNELS]
-        if unknown:
-            raise bad(f"joint {names[i]!r} has unknown channel name {unknown[0][:40]!r}")
-        if len(set(chans)) != len(chans):
-            raise bad(f"joint {names[i]!r} lists a channel twice")
-        n_rot = sum(c in ROTATION_CHANNELS for c in chans)
-        if n_rot not in (0, 3):
-            raise bad(f"joint {names[i]!r} has {n_rot} rotation channels (need 0 or 3)")
-    ends = np.asarray(d["skel_end_sites"]).astype(np.int64)
-    wrong = np.flatnonzero((ends < 0) | (ends >= j))
-    if wrong.size:
-        raise bad(f"End Site parent {int(ends[wrong[0]])} is not one of the {j} joints")
+    """The stored skeleton (mocap.skeleton.skeleton_problem)."""
+    problem = skeleton_problem(
+        d["skel_parents"], d["skel_names"], d["skel_channels"], d["skel_end_sites"]
+    )
+    if problem is not None:
+        raise ArtifactError(path, f"corrupt graph: skeleton {problem}")
 
 
 DISTANCES_KIND = "distances"

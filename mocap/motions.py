@@ -29,10 +29,10 @@ from pathlib import Path
 import numpy as np
 
 from .artifacts import load_npz, save_npz
-from .bvh import read_bvh
+from .bvh import MAX_FRAME_TIME, MIN_FRAME_TIME, read_bvh
 from .errors import ArtifactError, BVHError, ConfigError
 from .resample import resample
-from .skeleton import Clip, Skeleton
+from .skeleton import Clip, Skeleton, skeleton_problem
 
 MOTIONS_KIND = "motions"
 MOTIONS_VERSION = 1
@@ -249,16 +249,17 @@ def _validate(path: str, d: dict[str, np.ndarray]) -> None:
             raise bad(f"{key} has shape {d[key].shape}, expected {shape}")
     if j == 0 or c == 0:
         raise bad("no joints or no clips")
-    parents = d["parents"]
-    if parents[0] != -1 or np.any(parents[1:] < 0) or np.any(parents[1:] >= np.arange(1, j)):
-        raise bad("parents are not a depth-first joint tree")
-    if e and (d["end_sites"].min() < 0 or d["end_sites"].max() >= j):
-        raise bad("end_sites index a joint that does not exist")
+    problem = skeleton_problem(d["parents"], d["joint_names"], d["channels"], d["end_sites"])
+    if problem is not None:
+        raise bad(f"skeleton {problem}")
     starts = d["clip_starts"]
     if starts[0] != 0 or starts[-1] != n or np.any(np.diff(starts) <= 0):
         raise bad("clip_starts must rise from 0 to the frame count with no empty clip")
-    if not (np.isfinite(d["frame_time"]) and d["frame_time"] > 0):
-        raise bad(f"frame_time {d['frame_time']} is not a positive number")
+    if not (MIN_FRAME_TIME <= d["frame_time"] <= MAX_FRAME_TIME):  # False for nan
+        raise bad(
+            f"frame_time {d['frame_time']} s is not between {MIN_FRAME_TIME:g} and "
+            f"{MAX_FRAME_TIME:g} s (1 to 10000 fps)"
+        )
     for key in ("offsets", "end_offsets", "positions", "rotations"):
         if not np.isfinite(d[key]).all():
             raise bad(f"{key} holds NaN or infinity")

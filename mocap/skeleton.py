@@ -13,6 +13,44 @@ POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 
 
+
+def skeleton_problem(parents, names, channels, end_sites) -> str | None:
+    """What is wrong with a stored skeleton, or None: a depth-first joint tree with one root
+    (joint 0), unique joint names, known BVH channel names (0 or 3 rotations each, none twice),
+    End Sites on existing joints. parents (J,) int, names (J,), channels (J,) space-separated
+    channel names per joint, end_sites (E,) int."""
+    parents = np.asarray(parents).astype(np.int64)
+    j = len(parents)
+    if j == 0:
+        return "has no joints"
+    if parents[0] != -1:
+        return f"root (joint 0) has parent {int(parents[0])}, expected -1"
+    later = np.flatnonzero((parents[1:] < 0) | (parents[1:] >= np.arange(1, j))) + 1
+    if later.size:
+        i = int(later[0])
+        parent = int(parents[i])
+        return f"joint {i} has parent {parent} (parents must be earlier joints; one root only)"
+    names = [str(n) for n in names]
+    if len(set(names)) != j:
+        dup = next(n for i, n in enumerate(names) if n in names[:i])
+        return f"has duplicate joint name {dup!r}"
+    known = POSITION_CHANNELS + ROTATION_CHANNELS
+    for i, text in enumerate(channels):
+        chans = str(text).split()
+        unknown = [c for c in chans if c not in known]
+        if unknown:
+            return f"joint {names[i]!r} has unknown channel name {unknown[0][:40]!r}"
+        if len(set(chans)) != len(chans):
+            return f"joint {names[i]!r} lists a channel twice"
+        n_rot = sum(c in ROTATION_CHANNELS for c in chans)
+        if n_rot not in (0, 3):
+            return f"joint {names[i]!r} has {n_rot} rotation channels (need 0 or 3)"
+    ends = np.asarray(end_sites).astype(np.int64)
+    wrong = np.flatnonzero((ends < 0) | (ends >= j))
+    if wrong.size:
+        return f"End Site parent {int(ends[wrong[0]])} is not one of the {j} joints"
+    return None
+
 @dataclass(frozen=True, eq=False)
 class Skeleton:
     """A joint hierarchy in depth-first order (parents come before children).

@@ -284,3 +284,40 @@ def test_plausible_bvh_frame_times_still_read(tmp_path, ft):
     path = tmp_path / "clip.bvh"
     path.write_text(ONE_JOINT.format(ft=ft))
     assert read_bvh(path, scale=0.01).frame_time == float(ft)
+
+
+def _motions(tmp_path):
+    from mocap.motions import save_motions
+    from mocap.synth import synth_clips
+
+    path = tmp_path / "m.npz"
+    save_motions(path, synth_clips()[:2])
+    return path
+
+
+@pytest.mark.parametrize(
+    "key, value, problem",
+    [
+        ("frame_time", np.array(100.0), "frame_time 100.0 s is not between 0.0001 and 1 s"),
+        ("channels", None, "unknown channel name 'bogus'"),
+        ("parents", None, "joint 1 has parent -1"),
+    ],
+)
+def test_a_motions_artifact_with_a_bad_skeleton_or_frame_time(tmp_path, key, value, problem):
+    from mocap.motions import load_motions
+
+    path = _motions(tmp_path)
+    with np.load(path) as z:
+        d = dict(z)
+    if key == "channels":
+        value = d["channels"].copy()
+        value[1] = "Zrotation bogus Yrotation"
+    elif key == "parents":
+        value = d["parents"].copy()
+        value[1] = -1
+    d[key] = value
+    np.savez(path, **d)
+    with pytest.raises(ArtifactError) as exc:
+        load_motions(path)
+    msg = str(exc.value)
+    assert "\n" not in msg and str(path) in msg and problem in msg

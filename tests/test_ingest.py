@@ -163,7 +163,7 @@ def _valid_arrays(tmp_path, bandai_dir) -> dict:
         (lambda d: d.update(positions=d["positions"].astype(np.int64)), "positions has shape"),
         (lambda d: d.update(rotations=d["rotations"][..., :3]), "rotations has shape"),
         (lambda d: d.update(clip_starts=d["clip_starts"] + 1), "clip_starts"),
-        (lambda d: d.update(parents=d["parents"][::-1].copy()), "parents"),
+        (lambda d: d.update(parents=d["parents"][::-1].copy()), "has parent"),
         (lambda d: d.update(rotations=d["rotations"] * 2), "unit quaternions"),
         (lambda d: d.update(frame_time=np.array(-1.0)), "frame_time"),
         (lambda d: d.update(clip_names=np.array(["a", "b"])), "clip_starts has shape"),
