@@ -174,8 +174,9 @@ def _note(summary, args, budget, scenes) -> str:
             "branch nodes spread over the clips: control.evaluation.start_nodes)"
         )
     lines = [
-        f"Ours: mean +- standard deviation over {over} (greedy path "
-        f"following is deterministic: 1 run a start; the random walk: one run per seed), {frames}, "
+        f"Ours: mean +- standard deviation over {over} (greedy path following is "
+        f"deterministic: 1 run{' a start' if args.starts > 1 else ''}; the random walk: one run "
+        f"per seed), {frames}, "
         f"training budget `{args.budget}` ({budget.states} sample states x {budget.alphas} "
         f"alphas x {budget.horizon:g} s). Reward weights w_I = w_F = 1000 per frame, w_Y = 1 per "
         "meter (control/reward.py); the paper's figures use its own (unpublished) weights and "
