@@ -31,6 +31,7 @@ __all__ = [
     "HUMAN_HEIGHT",
     "KNOWN_CHANNELS",
     "MAX_FRAME_TIME",
+    "MAX_POSITION",
     "MIN_FRAME_TIME",
     "UNITS",
     "detect_scale",
@@ -50,6 +51,7 @@ _ROW = re.compile(  # a whole line of numbers and blanks, checked with one C-lev
 _NONFINITE = {b"nan", b"inf", b"infinity"}
 # Plausible `Frame Time:` seconds (1 to 10,000 fps): outside, the header is wrong, and resampling
 # would make absurd clips (100 s per frame read at 30 fps is 3000 frames per source frame).
+MAX_POSITION = 1e5  # m: farther than this from the origin is no motion capture
 MIN_FRAME_TIME = 1e-4
 MAX_FRAME_TIME = 1.0
 
@@ -437,6 +439,14 @@ def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
         end_offsets=skeleton.end_offsets * scale,
     )
     positions *= scale
+    # Bones may be lengths in position channels with zero OFFSETs: test what the frames hold.
+    if not (np.any(positions[:, 1:]) or np.any(skeleton.end_offsets)):
+        raise BVHError(path, "the skeleton has no size: every OFFSET (and bone channel) is 0")
+    far = float(np.abs(positions).max(initial=0.0))
+    if far > MAX_POSITION:
+        raise BVHError(
+            path, f"a joint position {far:.3g} m from the origin is implausible (over 100 km)"
+        )
     return Clip(
         skeleton=skeleton,
         positions=positions,

@@ -286,6 +286,21 @@ def test_plausible_bvh_frame_times_still_read(tmp_path, ft):
     assert read_bvh(path, scale=0.01).frame_time == float(ft)
 
 
+def test_a_bvh_skeleton_without_size_or_a_root_out_of_this_world(tmp_path):
+    flat = tmp_path / "flat.bvh"
+    flat.write_text(ONE_JOINT.format(ft="0.0333333").replace("OFFSET 0 10 0", "OFFSET 0 0 0"))
+    with pytest.raises(BVHError) as e:
+        read_bvh(flat)
+    _check(e, flat, str(flat), "the skeleton has no size: every OFFSET (and bone channel) is 0")
+    far = tmp_path / "far.bvh"
+    far.write_text(ONE_JOINT.format(ft="0.0333333").replace("1 90 0", "1e12 90 0"))
+    with pytest.raises(BVHError) as e:
+        read_bvh(far, scale=0.01)  # 1e12 cm = 1e10 m
+    _check(e, far, str(far), "a joint position 1e+10 m from the origin is implausible")
+    far.write_text(ONE_JOINT.format(ft="0.0333333").replace("1 90 0", "9e6 90 0"))
+    assert read_bvh(far, scale=0.01).positions[1, 0, 0] == pytest.approx(9e4)  # 90 km: kept
+
+
 def _motions(tmp_path):
     from mocap.motions import save_motions
     from mocap.synth import synth_clips
