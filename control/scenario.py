@@ -22,7 +22,7 @@ import numpy as np
 from mocap.errors import ConfigError
 
 from .geometry import discs_hit_boxes, heading_of
-from .scenes import Scene
+from .scenes import MAX_CRATES, Scene
 from .world import DEFAULT_AGENT_RADIUS, DEFAULT_FPS, Crate, Enemy, Track, World
 
 
@@ -50,6 +50,8 @@ class ScenarioSpec:
             lo, hi = getattr(self, name)
             if not 0 <= lo <= hi:
                 raise ConfigError(f"scenario {name} range must be 0 <= low <= high, got {(lo, hi)}")
+        if self.crates[1] > MAX_CRATES:
+            raise ConfigError(f"scenario crates: at most {MAX_CRATES}, got {self.crates[1]}")
         lo, hi = self.distance
         if not 0 < lo <= hi:
             raise ConfigError(f"scenario distance range must be 0 < low <= high, got {(lo, hi)}")

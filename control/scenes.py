@@ -108,7 +108,11 @@ def list_scenes() -> list[str]:
 def scene_path(name_or_path: str | os.PathLike) -> Path:
     """The file of a shipped scene name, or the given path."""
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists() or os.sep in str(name_or_path):
+    try:
+        given = p.suffix == ".toml" or p.exists() or os.sep in str(name_or_path)
+    except OSError as exc:  # e.g. a name inside a folder we may not search
+        raise ConfigError(f"{p}: cannot read scene file ({exc.strerror or exc})") from None
+    if given:
         return p
     shipped = SCENES_DIR / f"{name_or_path}.toml"
     if not shipped.is_file():

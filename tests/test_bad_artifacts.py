@@ -336,3 +336,11 @@ def test_a_motions_artifact_with_a_bad_skeleton_or_frame_time(tmp_path, key, val
         load_motions(path)
     msg = str(exc.value)
     assert "\n" not in msg and str(path) in msg and problem in msg
+
+
+def test_random_scenarios_are_held_to_the_crate_limit_too():
+    from mocap.errors import ConfigError
+
+    assert ScenarioSpec(crates=(0, MAX_CRATES)).crates == (0, MAX_CRATES)
+    with pytest.raises(ConfigError, match=f"scenario crates: at most {MAX_CRATES}, got 5000"):
+        ScenarioSpec(crates=(3, 5000))
