@@ -28,14 +28,17 @@ def _writable_folder(folder: Path, what: Path) -> None:
         raise ConfigError(f"{what}: cannot write in {folder} ({exc.strerror or exc})") from None
 
 
-def output_file(path: str | os.PathLike | None) -> None:
-    """Raise ConfigError unless a file can be written at `path` (None: nothing to check); missing
-    parent folders are fine when they can be made."""
+def output_file(path: str | os.PathLike | None, suffix: str | None = None) -> None:
+    """Raise ConfigError unless a file can be written at `path` (None: nothing to check), named
+    with `suffix` (".npz", ".png", ...) when given; missing parent folders are fine when they can
+    be made."""
     if path is None:
         return
     p = Path(path)
     if p.is_dir():
         raise ConfigError(f"{p}: is a folder, expected a file name")
+    if suffix is not None and p.suffix.lower() != suffix:
+        raise ConfigError(f"{p}: expected a {suffix} file name")
     if p.exists() and not os.access(p, os.W_OK):
         raise ConfigError(f"{p}: cannot overwrite (permission denied)")
     _writable_folder(_existing_ancestor(p), p)

@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     check_range("--seconds", args.seconds, 0.0, 30.0, " s")
     out = args.output or args.graph
-    output_file(out)
+    output_file(out, ".npz")
     g = load_graph(args.graph)
     annotate(g, args.seconds)
     save_graph(out, g)

@@ -73,8 +73,8 @@ def load(args) -> list:
 def run(args) -> int:
     if args.threshold is not None:
         check_range("--threshold", args.threshold, 0.0, 10.0, " m")
-    output_file(args.output)
-    output_file(args.plot)
+    output_file(args.output, ".npz")
+    output_file(args.plot, ".png")
     clips = load(args)
     t0 = time.perf_counter()
     baked, _ = prepare(clips)
