@@ -17,7 +17,8 @@ def _existing_ancestor(path: Path) -> Path:
     return p
 
 
-def _writable_folder(folder: Path, what: Path) -> None:
+def writable_folder(folder: Path, what: Path) -> None:
+    """Raise ConfigError (naming `what`) unless `folder` is a folder a file can be created in."""
     if not folder.is_dir():
         raise ConfigError(f"{what}: {folder} is not a folder")
     # Tried, not asked: permission bits do not tell for root, read-only mounts or /proc.
@@ -41,7 +42,7 @@ def output_file(path: str | os.PathLike | None, suffix: str | None = None) -> No
         raise ConfigError(f"{p}: expected a {suffix} file name")
     if p.exists() and not os.access(p, os.W_OK):
         raise ConfigError(f"{p}: cannot overwrite (permission denied)")
-    _writable_folder(_existing_ancestor(p), p)
+    writable_folder(_existing_ancestor(p), p)
 
 
 def output_folder(path: str | os.PathLike | None) -> None:
@@ -50,6 +51,6 @@ def output_folder(path: str | os.PathLike | None) -> None:
         return
     p = Path(path)
     if p.exists():
-        _writable_folder(p, p)
+        writable_folder(p, p)
     else:
-        _writable_folder(_existing_ancestor(p), p)
+        writable_folder(_existing_ancestor(p), p)

@@ -16,12 +16,11 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 from mocap.errors import ConfigError
 from pipeline.argtypes import positive_int
-from pipeline.outputs import output_folder
+from pipeline.outputs import output_folder, writable_folder
 
 HELP = "live demo: drag crates into the agent's way while the controller replans in real time"
 EXAMPLE = (
@@ -140,13 +139,7 @@ def _check_outputs(args) -> Path | None:
             raise ConfigError(f"{movie}: is a folder, not a movie file name")
         if not folder.exists():
             raise ConfigError(f"{movie}: folder {folder} does not exist")
-        if not folder.is_dir():
-            raise ConfigError(f"{movie}: {folder} is not a folder")
-        try:
-            with tempfile.NamedTemporaryFile(dir=folder, prefix=f".{movie.stem}.", suffix=".try"):
-                pass
-        except OSError as exc:
-            raise ConfigError(f"{movie}: cannot write in {folder} ({exc.strerror})") from None
+        writable_folder(folder, movie)
     if args.frames_dir is not None and args.frames_dir.exists() and not args.frames_dir.is_dir():
         raise ConfigError(f"{args.frames_dir}: exists and is not a folder")
     output_folder(args.frames_dir)
