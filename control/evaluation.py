@@ -484,8 +484,8 @@ def summarize(table):
     for (scene, name), grp in table.groupby(["scene", "controller"], sort=False):
         full = table[(table.scene == scene) & (table.controller == "full")]
         full_mean = full.mean_reward.mean() if len(full) else float("nan")
-        arrived = grp.arrival_frame.notna()
         mean = grp.mean_reward.mean()
+        counts = run_counts(grp)
         out.append(
             {
                 "scene": scene,
@@ -502,16 +502,26 @@ def summarize(table):
                     else float("nan")
                 ),
                 "collision_pct": grp.collision_pct.mean(),
-                "runs_colliding_1pct": float((grp.collision_pct >= 1.0).mean()),
+                "runs_colliding_1pct": counts["runs_colliding_1pct"],
                 "seen_frames": grp.seen_frames.mean(),
                 "waypoint_m": grp.mean_waypoint_distance.mean(),
-                "arrived": f"{int(arrived.sum())}/{len(grp)}",
-                "arrival_frame": grp.arrival_frame[arrived].mean()
-                if arrived.any()
-                else float("nan"),
+                "arrived": counts["arrived"],
+                "arrival_frame": counts["arrival_frame"],
             }
         )
     return pd.DataFrame(out)
+
+
+def run_counts(runs) -> dict:
+    """Over the runs (a DataFrame of Run.metrics rows): the share in collision 1% of frames or
+    more ("runs_colliding_1pct"), arrivals as "k/n" ("arrived") and the arrival frame averaged
+    over the runs that arrived ("arrival_frame", NaN when none did)."""
+    arrived = runs.arrival_frame.notna()
+    return {
+        "runs_colliding_1pct": float((runs.collision_pct >= 1.0).mean()),
+        "arrived": f"{int(arrived.sum())}/{len(runs)}",
+        "arrival_frame": runs.arrival_frame[arrived].mean() if arrived.any() else float("nan"),
+    }
 
 
 def table1_markdown(summary, note: str = "") -> str:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 
 from control.controller import Controller, greedy_path_following, random_walk
-from control.evaluation import compare, markdown_table, start_nodes
+from control.evaluation import compare, markdown_table, run_counts, start_nodes
 from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from graph.io import load_graph
@@ -85,15 +85,7 @@ def over_starts(every: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for name, grp in every.groupby("controller", sort=False):
         row = grp.mean(numeric_only=True).to_dict()
-        arrived = grp.arrival_frame.notna()
-        row.update(
-            controller=name,
-            scene=grp.scene.iloc[0],
-            starts=len(grp),
-            runs_colliding_1pct=float((grp.collision_pct >= 1.0).mean()),
-            arrived=f"{int(arrived.sum())}/{len(grp)}",
-            arrival_frame=grp.arrival_frame[arrived].mean() if arrived.any() else float("nan"),
-        )
+        row.update(controller=name, scene=grp.scene.iloc[0], starts=len(grp), **run_counts(grp))
         row.pop("start", None)
         rows.append(row)
     out = pd.DataFrame(rows)
