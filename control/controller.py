@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mocap.artifacts import load_npz, save_npz
+from mocap.artifacts import describe_value, load_npz, save_npz
 from mocap.errors import ArtifactError, ConfigError
 
 from .interpolator import InverseDistanceInterpolator
@@ -284,11 +284,7 @@ def _scalar(path: str, d: dict[str, np.ndarray], name: str, kinds: str):
     if ok and a.dtype.kind == "f":
         ok = bool(np.isfinite(a))
     if not ok:
-        if a.ndim:
-            got = f"an array of shape {a.shape}"
-        else:
-            got = repr(a.item())
-            got = got if len(got) <= 40 else got[:37] + "..."
+        got = describe_value(a)
         raise ArtifactError(path, f"controller field {name!r} must be {_WHAT[kinds]}, got {got}")
     if kinds == "U":
         return str(a)

@@ -79,7 +79,7 @@ def load_npz(
     raw_kind = data.pop("__kind__")
     found = str(raw_kind) if raw_kind.ndim == 0 and raw_kind.dtype.kind == "U" else None
     if found != kind:
-        shown = (found or "an empty kind") if found is not None else _describe(raw_kind)
+        shown = (found or "an empty kind") if found is not None else describe_value(raw_kind)
         raise ArtifactError(str(path), f"expected a {kind} artifact, found {shown}")
     if "__format_version__" not in data:
         raise ArtifactError(str(path), "not a skulk artifact (no format version)")
@@ -88,7 +88,7 @@ def load_npz(
     if got is None:
         raise ArtifactError(
             str(path),
-            f"{kind} format version must be a whole number, got {_describe(raw_version)}",
+            f"{kind} format version must be a whole number, got {describe_value(raw_version)}",
         )
     if got != version:
         raise ArtifactError(
@@ -111,8 +111,9 @@ def _whole_number(a: np.ndarray) -> int | None:
     return None
 
 
-def _describe(a: np.ndarray) -> str:
-    """A short one-line description of a stored value for error messages."""
+def describe_value(a: np.ndarray) -> str:
+    """A short one-line description of a stored value for error messages: its repr (cut at 40
+    characters), or its shape for an array."""
     if a.ndim != 0:
         return f"an array of shape {a.shape}"
     text = repr(a.item())
