@@ -127,15 +127,11 @@ def load_scene(name_or_path: str | os.PathLike) -> Scene:
     try:
         if not path.is_file():  # (an unsearchable folder raises PermissionError here)
             raise ConfigError(f"{path}: no such scene file")
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(f"{path.name}: not valid TOML ({str(exc).splitlines()[0]})") from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read scene file ({exc.strerror or exc})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path.name}: not valid TOML ({str(exc).splitlines()[0]})") from None
     return parse_scene(data, source=path.name)
 
 
