@@ -174,11 +174,6 @@ def _validate(path: str, d: dict[str, np.ndarray]) -> None:
     fcf = np.asarray(d["frame_clip_frame"])
     if np.any(fcf < -1) or np.any(fcf >= clip_frames[d["frame_clip"]]):
         raise ArtifactError(path, "corrupt graph: frame_clip_frame runs past its clip's frames")
-    _validate_skeleton(path, d, sizes["J"])
-
-
-def _validate_skeleton(path: str, d: dict[str, np.ndarray], j: int) -> None:
-    """The stored skeleton (mocap.skeleton.skeleton_problem)."""
     problem = skeleton_problem(
         d["skel_parents"], d["skel_names"], d["skel_channels"], d["skel_end_sites"]
     )
