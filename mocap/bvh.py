@@ -49,9 +49,9 @@ _ROW = re.compile(  # a whole line of numbers and blanks, checked with one C-lev
     rb"%s*(?:%s%s+)*%s%s*" % (_BLANK, _NUMBER.pattern, _BLANK, _NUMBER.pattern, _BLANK)
 )
 _NONFINITE = {b"nan", b"inf", b"infinity"}
+MAX_POSITION = 1e5  # m: farther than this from the origin is no motion capture
 # Plausible `Frame Time:` seconds (1 to 10,000 fps): outside, the header is wrong, and resampling
 # would make absurd clips (100 s per frame read at 30 fps is 3000 frames per source frame).
-MAX_POSITION = 1e5  # m: farther than this from the origin is no motion capture
 MIN_FRAME_TIME = 1e-4
 MAX_FRAME_TIME = 1.0
 

@@ -13,7 +13,6 @@ POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 
 
-
 def skeleton_problem(parents, names, channels, end_sites) -> str | None:
     """What is wrong with a stored skeleton, or None: a depth-first joint tree with one root
     (joint 0), unique joint names, known BVH channel names (0 or 3 rotations each, none twice),
@@ -50,6 +49,7 @@ def skeleton_problem(parents, names, channels, end_sites) -> str | None:
     if wrong.size:
         return f"End Site parent {int(ends[wrong[0]])} is not one of the {j} joints"
     return None
+
 
 @dataclass(frozen=True, eq=False)
 class Skeleton:
