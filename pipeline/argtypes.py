@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from mocap.errors import ConfigError
+
 
 def _whole(text: str) -> int:
     try:
@@ -49,8 +51,6 @@ def workers(text: str) -> int:
 
 def check_range(flag: str, value: float, lo: float, hi: float, unit: str = "") -> float:
     """`value` of `flag` when it is a finite number in (lo, hi], else a one-line ConfigError."""
-    from mocap.errors import ConfigError
-
     if not (lo < value <= hi):  # False for nan
         raise ConfigError(f"{flag} {value:g}: expected a number in ({lo:g}, {hi:g}]{unit}")
     return value
