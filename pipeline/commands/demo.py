@@ -20,9 +20,8 @@ from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings, train
 from mocap.errors import ConfigError
-from mocap.units import parse_scale
 from pipeline.argtypes import MAX_FPS, check_range, seed, workers
-from pipeline.commands.distances import add_scale_argument
+from pipeline.commands.distances import add_scale_argument, scale_of
 from pipeline.commands.evaluate import TABLE_COLUMNS
 from pipeline.outputs import output_folder
 
@@ -87,8 +86,7 @@ def _clips(args, t0):
     if not folder.exists():
         raise ConfigError(f"{folder}: no such clips folder")
     check_range("--fps", args.fps, 0.0, MAX_FPS)
-    scale = parse_scale(args.scale) if args.scale is not None else None
-    clips, skipped = load_folder(folder, fps=args.fps, scale=scale)
+    clips, skipped = load_folder(folder, fps=args.fps, scale=scale_of(args))
     patterns = [p for p in (args.exclude if args.exclude is not None else DEFAULT_EXCLUDE) if p]
     kept = [c for c in clips if not any(fnmatch.fnmatch(c.name, p) for p in patterns)]
     if not kept:

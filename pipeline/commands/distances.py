@@ -21,11 +21,18 @@ EXAMPLE = "pipeline distances ../shared/mocap/bandai-namco -o distances.npz --pl
 
 
 def add_scale_argument(parser: argparse.ArgumentParser) -> None:
+    """--scale, for every stage that reads BVH files; its value through `scale_of`."""
     parser.add_argument(
         "--scale",
         help="meters per BVH file unit, a number (0.01) or a unit name (m, cm, mm, in, ft, dm); "
-        "default: detected from the skeleton's size (see mocap.units)",
+        "default: detected from the skeleton's size (foot to opposite hand, ~2 m for an adult; "
+        "see mocap.units)",
     )
+
+
+def scale_of(args: argparse.Namespace) -> float | None:
+    """Meters per file unit from --scale, or None (detect it)."""
+    return parse_scale(args.scale) if args.scale is not None else None
 
 
 def add_input_arguments(parser: argparse.ArgumentParser) -> None:
@@ -63,8 +70,7 @@ def progress(desc: str):
 def load(args) -> list:
     check_range("--fps", args.fps, 0.0, MAX_FPS)
     check_range("--window", args.window, 0.0, 5.0, " s")
-    scale = parse_scale(args.scale) if args.scale is not None else None
-    clips, skipped = load_clips(args.input, args.fps, scale)
+    clips, skipped = load_clips(args.input, args.fps, scale_of(args))
     for path, reason in skipped:
         print(f"skipped {path}: {reason}", file=sys.stderr)
     return clips

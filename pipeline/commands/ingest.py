@@ -12,8 +12,9 @@ import pandas as pd
 from mocap.errors import ConfigError
 from mocap.motions import bvh_files, load_folder, save_motions
 from mocap.skeleton import Clip
-from mocap.units import figure_height, parse_scale
+from mocap.units import figure_height
 from pipeline.argtypes import MAX_FPS, check_range
+from pipeline.commands.distances import add_scale_argument, scale_of
 from pipeline.outputs import output_file
 
 HELP = "read, check, resample and pool a folder of BVH clips into one motions artifact"
@@ -33,12 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--fps", type=float, default=30.0, help="frame rate to resample to (default: 30)"
     )
-    parser.add_argument(
-        "--scale",
-        help="meters per file unit, a number (0.01) or a unit name (m, cm, mm, in, ft, dm); "
-        "default: detected from the skeleton's size (foot to opposite hand, ~2 m for an adult; "
-        "see mocap.units)",
-    )
+    add_scale_argument(parser)
     parser.add_argument(
         "--strict",
         action="store_true",
@@ -90,7 +86,7 @@ def _default_clips_dir() -> Path:
 
 def run(args: argparse.Namespace) -> int:
     check_range("--fps", args.fps, 0.0, MAX_FPS)
-    scale = parse_scale(args.scale) if args.scale is not None else None
+    scale = scale_of(args)
     output = Path(args.output)
     if output.suffix != ".npz":
         raise ConfigError(f"-o {output}: the motions artifact must be a .npz file")
