@@ -20,8 +20,8 @@ from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings, train
 from mocap.errors import ConfigError
-from pipeline.argtypes import MAX_FPS, check_range, seed, workers
-from pipeline.commands.distances import add_scale_argument, scale_of
+from pipeline.argtypes import seed, workers
+from pipeline.commands.distances import add_units_arguments, fps_of, scale_of
 from pipeline.commands.evaluate import TABLE_COLUMNS
 from pipeline.outputs import output_folder
 
@@ -44,10 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="folder of BVH clips (default: the built-in synthetic clips, written on first use)",
     )
     parser.add_argument("-o", "--out-dir", type=Path, default=Path("demo"), help="output folder")
-    parser.add_argument(
-        "--fps", type=float, default=30.0, help="frame rate to resample to (default: 30)"
-    )
-    add_scale_argument(parser)
+    add_units_arguments(parser)
     parser.add_argument(
         "--quick",
         action="store_true",
@@ -85,8 +82,7 @@ def _clips(args, t0):
     folder = Path(args.clips_dir) if args.clips_dir else default_clips_dir()
     if not folder.exists():
         raise ConfigError(f"{folder}: no such clips folder")
-    check_range("--fps", args.fps, 0.0, MAX_FPS)
-    clips, skipped = load_folder(folder, fps=args.fps, scale=scale_of(args))
+    clips, skipped = load_folder(folder, fps=fps_of(args), scale=scale_of(args))
     patterns = [p for p in (args.exclude if args.exclude is not None else DEFAULT_EXCLUDE) if p]
     kept = [c for c in clips if not any(fnmatch.fnmatch(c.name, p) for p in patterns)]
     if not kept:

@@ -20,14 +20,22 @@ HELP = "window pose distances with optimal 2D alignment: candidate transitions a
 EXAMPLE = "pipeline distances ../shared/mocap/bandai-namco -o distances.npz --plot distances.png"
 
 
-def add_scale_argument(parser: argparse.ArgumentParser) -> None:
-    """--scale, for every stage that reads BVH files; its value through `scale_of`."""
+def add_units_arguments(parser: argparse.ArgumentParser) -> None:
+    """--fps and --scale, for every stage that reads BVH files (values: `fps_of`, `scale_of`)."""
+    parser.add_argument(
+        "--fps", type=float, default=30.0, help="frame rate to resample to (default: 30)"
+    )
     parser.add_argument(
         "--scale",
         help="meters per BVH file unit, a number (0.01) or a unit name (m, cm, mm, in, ft, dm); "
         "default: detected from the skeleton's size (foot to opposite hand, ~2 m for an adult; "
         "see mocap.units)",
     )
+
+
+def fps_of(args: argparse.Namespace) -> float:
+    """The --fps frame rate, checked: up to MAX_FPS."""
+    return check_range("--fps", args.fps, 0.0, MAX_FPS)
 
 
 def scale_of(args: argparse.Namespace) -> float | None:
@@ -42,8 +50,7 @@ def add_input_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="CLIPS_DIR|motions.npz",
         help="folder of .bvh clips, one .bvh, or an ingest artifact (default: synthetic clips)",
     )
-    parser.add_argument("--fps", type=float, default=30.0, help="frame rate to resample to")
-    add_scale_argument(parser)
+    add_units_arguments(parser)
     parser.add_argument(
         "--window",
         type=float,
@@ -68,9 +75,9 @@ def progress(desc: str):
 
 
 def load(args) -> list:
-    check_range("--fps", args.fps, 0.0, MAX_FPS)
+    fps = fps_of(args)
     check_range("--window", args.window, 0.0, 5.0, " s")
-    clips, skipped = load_clips(args.input, args.fps, scale_of(args))
+    clips, skipped = load_clips(args.input, fps, scale_of(args))
     for path, reason in skipped:
         print(f"skipped {path}: {reason}", file=sys.stderr)
     return clips

@@ -13,8 +13,7 @@ from mocap.errors import ConfigError
 from mocap.motions import bvh_files, load_folder, save_motions
 from mocap.skeleton import Clip
 from mocap.units import figure_height
-from pipeline.argtypes import MAX_FPS, check_range
-from pipeline.commands.distances import add_scale_argument, scale_of
+from pipeline.commands.distances import add_units_arguments, fps_of, scale_of
 from pipeline.outputs import output_file
 
 HELP = "read, check, resample and pool a folder of BVH clips into one motions artifact"
@@ -31,10 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(default: the built-in synthetic clips, written on first use)",
     )
     parser.add_argument("-o", "--output", default="motions.npz", help="artifact to write (.npz)")
-    parser.add_argument(
-        "--fps", type=float, default=30.0, help="frame rate to resample to (default: 30)"
-    )
-    add_scale_argument(parser)
+    add_units_arguments(parser)
     parser.add_argument(
         "--strict",
         action="store_true",
@@ -85,8 +81,7 @@ def _default_clips_dir() -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    check_range("--fps", args.fps, 0.0, MAX_FPS)
-    scale = scale_of(args)
+    fps, scale = fps_of(args), scale_of(args)
     output = Path(args.output)
     if output.suffix != ".npz":
         raise ConfigError(f"-o {output}: the motions artifact must be a .npz file")
@@ -107,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     # One file named on its own must be good: its problem is the run's error.
     strict = args.strict or folder.is_file()
     clips, skipped = load_folder(
-        folder, fps=args.fps, scale=scale, strict=strict, progress=progress
+        folder, fps=fps, scale=scale, strict=strict, progress=progress
     )
     for path, reason in skipped:
         print(f"pipeline ingest: skipped {path}: {reason}", file=sys.stderr)
@@ -124,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     frames = int(table.frames.sum())
     note = f"; skipped {len(skipped)}" if skipped else ""
     print(
-        f"pipeline ingest: {len(clips)} clips, {frames} frames at {args.fps:g} fps"
+        f"pipeline ingest: {len(clips)} clips, {frames} frames at {fps:g} fps"
         f" -> {output}{note}",
         file=sys.stderr,
     )
