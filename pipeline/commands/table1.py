@@ -12,7 +12,6 @@ from control.evaluation import (
     TABLE1_MODES,
     TABLE1_SCENES,
     markdown_table,
-    start_node,
     table1,
     table1_markdown,
 )
@@ -120,7 +119,6 @@ def run(args: argparse.Namespace) -> int:
         scenes=scenes,
         workers=args.workers,
         progress=progress,
-        node=start_node(graph),
         starts=args.starts,
     )
     out = args.out_dir
