@@ -154,6 +154,9 @@ def test_ctrl_c_leaves_a_checkpoint_that_resumes_to_the_same_controller(toy, tmp
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        # As at a terminal even when the tests run in the background (`cmd &` starts with SIGINT
+        # ignored, which a child inherits and Python then keeps).
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.time() + 90
     while not ck.exists() and time.time() < deadline:
