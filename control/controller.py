@@ -198,6 +198,7 @@ class Controller:
                 "ring_edges": np.asarray(self.spec.ring_edges, dtype=float),
                 "sectors": np.array(self.spec.sectors, dtype=np.int64),
                 "standing": np.array(self.spec.standing),
+                "continuations": np.array(self.spec.continuations, dtype=str).reshape(-1),
                 "state_names": np.array(self.spec.names, dtype=str).reshape(-1),
                 "k": np.array(-1 if self.k is None else self.k, dtype=np.int64),
                 "eps": np.array(self.eps),
@@ -233,6 +234,14 @@ class Controller:
             raise ArtifactError(p, f"unknown state mode {mode!r}")
         # Controllers written before the standing bit existed have no "standing" entry.
         standing = bool(_scalar(p, d, "standing", "biu")) if "standing" in d else False
+        # ... nor, before the extra continuations, a "continuations" entry (the paper's rule).
+        rules = d.get("continuations", np.array([], dtype=str))
+        if rules.ndim != 1 or (rules.size and rules.dtype.kind != "U"):
+            raise ArtifactError(
+                p,
+                f"controller field 'continuations' must be a list of names, got {rules.dtype} "
+                f"of shape {rules.shape}",
+            )
         sectors = _scalar(p, d, "sectors", "iu")
         k = _scalar(p, d, "k", "iu")
         eps = _scalar(p, d, "eps", "fiu")
@@ -242,11 +251,14 @@ class Controller:
         ring = d["ring_edges"]
         if ring.ndim != 1 or ring.dtype.kind not in "fiu":
             raise ArtifactError(
-                p, f"controller field 'ring_edges' must be a list of numbers, got {ring.dtype} "
-                f"of shape {ring.shape}"
+                p,
+                f"controller field 'ring_edges' must be a list of numbers, got {ring.dtype} "
+                f"of shape {ring.shape}",
             )
         try:
-            spec = StateSpec(mode, tuple(float(x) for x in ring), sectors, standing)
+            spec = StateSpec(
+                mode, tuple(float(x) for x in ring), sectors, standing, tuple(rules.tolist())
+            )
         except (ConfigError, TypeError, ValueError) as exc:
             raise ArtifactError(p, f"bad state layout: {exc}") from None
         for name in ("states", "alphas", "scores"):

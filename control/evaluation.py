@@ -36,7 +36,7 @@ from mocap.errors import ConfigError
 
 from .reward import RewardWeights, combine
 from .simulate import RandomChooser, SimGraph, Simulation
-from .value import goodness, greedy_choice
+from .value import greedy_choice
 
 DEFAULT_ARRIVE_RADIUS = 0.5  # m: the target counts as reached within this distance of the root
 
@@ -111,7 +111,7 @@ def decide(controller, simulation: Simulation, idx: np.ndarray, alpha_of=None, r
         return alts, np.where(alts.valid, 0.0, np.nan), k
     alts, s_t = simulation.decision(idx)
     alpha = (alpha_of or _alpha_source(controller))(s_t)
-    f = goodness(alpha, alts.s_next, alts.distance)
+    f = alts.goodness(alpha)
     k = greedy_choice(f, alts.valid)
     return alts, np.where(alts.valid, f, np.nan), k
 

@@ -14,8 +14,9 @@ so choosing edge e sets frame = edge_start[e] without moving. Per frame j (time 
    node with one out-edge take it;
 2. the agents still at a node (branch points) choose: `alternatives(idx)` predicts for each
    alternative the root at the graph's look-ahead (edge_offset_1s; 2 s by default, the paper's
-   1 s with `pipeline annotate --seconds 1`), the state s_{t+1} there in the world extrapolated as
-   far (control.state.predicted_state), and ||y - p|| to the current waypoint;
+   1 s with `pipeline annotate --seconds 1`), and along the spec's extra continuations
+   (`SimGraph.prediction_offsets`), the state s_{t+1} there in the world extrapolated as far
+   (control.state.predicted_state), and ||y - p|| to the current waypoint;
    a chooser picks one, `choose(idx, k)` applies it (`decision(idx)`: the alternatives and the
    current states s_t together, for the run-time rule);
 3. `advance()`: the reward of Eq. 1 at the current roots, then every root moves by its frame's
@@ -88,6 +89,21 @@ class SimGraph:
         object.__setattr__(self, "alt_still", travel < STANDING_SPEED * self.horizon)
         speed = np.hypot(self.frame_delta[:, 0], self.frame_delta[:, 1]) * self.fps
         object.__setattr__(self, "frame_speed", speed)
+        object.__setattr__(self, "_predictions", {})
+
+    def prediction_offsets(self, rules: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
+        """(V, K, 1 + C, 3) roots at the look-ahead along each alternative, in the node's frame:
+        [..., 0, :] the annotated one (alt_offset), [..., 1 + c, :] the one where every later
+        branch point on the way takes the alternative of rule c (control.state.CONTINUATIONS);
+        zeros for padding. And (V, K, 1 + C) whether each stands there. Once per rule set."""
+        rules = tuple(rules)
+        if rules not in self._predictions:
+            off = np.concatenate(
+                [self.alt_offset[:, :, None, :], _continuation_offsets(self, rules)], axis=2
+            )
+            still = np.hypot(off[..., 0], off[..., 1]) < STANDING_SPEED * self.horizon
+            self._predictions[rules] = (off, still)
+        return self._predictions[rules]
 
     def standing_at(self, nodes: np.ndarray) -> np.ndarray:
         """(...) bool: an agent waiting at nodes (...) stands (its first alternative does)."""
@@ -184,6 +200,35 @@ class SimGraph:
         )
 
 
+def _continuation_offsets(sim: SimGraph, rules: tuple[str, ...]) -> np.ndarray:
+    """(V, K, C, 3) the continuations of SimGraph.prediction_offsets: every alternative walked
+    frame by frame over the look-ahead, all of them in lock step, once per rule."""
+    off, valid = sim.alt_offset, sim.alt_edge >= 0
+    score = {
+        "stop": -np.hypot(off[..., 0], off[..., 1]),
+        "left": off[..., 2],  # headings grow from +Z toward +X: to the character's left
+        "right": -off[..., 2],
+    }
+    steps = max(1, int(round(sim.horizon * sim.fps)))
+    nodes, cols = np.nonzero(valid)
+    out = np.zeros(off.shape[:2] + (len(rules), 3))
+    for c, rule in enumerate(rules):
+        if rule not in score:
+            raise ConfigError(f"unknown continuation rule {rule!r}")
+        best = np.where(valid, score[rule], -np.inf).argmax(axis=1)
+        pick = sim.alt_start[np.arange(sim.n_nodes), best]  # (V,) first frame of the rule's edge
+        root = np.zeros((len(nodes), 3))
+        f = sim.alt_start[nodes, cols]
+        for _ in range(steps):
+            root = _move(root, sim.frame_delta[f])
+            nxt = sim.frame_next[f]
+            end = nxt < 0
+            nxt[end] = pick[sim.frame_node[f[end]]]
+            f = nxt
+        out[nodes, cols, c] = root
+    return out
+
+
 def graph_checksum(g) -> str:
     """sha256 hex digest of a MotionGraph's arrays (what a controller was trained on)."""
     h = hashlib.sha256()
@@ -212,16 +257,52 @@ def graph_checksum(g) -> str:
 class Alternatives:
     """The choice facing agents `idx` (m,) at their branch points, K padded alternatives each.
 
-    edges (m, K) edge ids (-1 padding), valid (m, K), predicted (m, K, 3) root at the look-ahead,
-    s_next (m, K, D) predicted states, distance (m, K) m from predicted position to the waypoint.
+    edges (m, K) edge ids (-1 padding), valid (m, K), predicted (m, K, 3) root at the look-ahead;
+    states (m, K, W, D) predicted states and distances (m, K, W) m from the predicted positions to
+    the waypoint, for W = 1 + C ways past each alternative: the annotated one, then the spec's C
+    extra continuations. s_next / distance: the annotated one's; more_s_next / more_distance:
+    the continuations' (None without them).
     """
 
     idx: np.ndarray
     edges: np.ndarray
     valid: np.ndarray
     predicted: np.ndarray
-    s_next: np.ndarray
-    distance: np.ndarray
+    states: np.ndarray
+    distances: np.ndarray
+
+    @property
+    def s_next(self) -> np.ndarray:
+        return self.states[:, :, 0]
+
+    @property
+    def distance(self) -> np.ndarray:
+        return self.distances[:, :, 0]
+
+    @property
+    def more_s_next(self) -> np.ndarray | None:
+        return self.states[:, :, 1:] if self.states.shape[2] > 1 else None
+
+    @property
+    def more_distance(self) -> np.ndarray | None:
+        return self.distances[:, :, 1:] if self.distances.shape[2] > 1 else None
+
+    def goodness(self, alpha: np.ndarray) -> np.ndarray:
+        """(m, K) Eq. 2 with alpha (m, P) or (P,); with extra continuations, the best f among
+        an alternative's ways on (what the choices after it can still make of it)."""
+        f = goodness(np.asarray(alpha)[..., None, :], self.states, self.distances)
+        return f[..., 0] if f.shape[-1] == 1 else f.max(axis=-1)
+
+    def rows(self, agents: np.ndarray, rows: np.ndarray) -> Alternatives:
+        """The alternatives of `rows`, relabelled as agents `agents`."""
+        return Alternatives(
+            agents,
+            self.edges[rows],
+            self.valid[rows],
+            self.predicted[rows],
+            self.states[rows],
+            self.distances[rows],
+        )
 
 
 class Chooser(Protocol):
@@ -368,8 +449,10 @@ class Simulation:
         edges = self.sim.alt_edge[nodes]
         valid = edges >= 0
         root = self.root[idx]
-        pred = _move(root[:, None, :], self.sim.alt_offset[nodes])  # (m, K, 3)
-        gap = self.waypoints[idx, None, :] - pred[..., :2]
+        offsets, still_at = self.sim.prediction_offsets(self.spec.continuations)
+        w = offsets.shape[2]  # ways past each alternative: annotated + continuations
+        pred = _move(root[:, None, None, :], offsets[nodes])  # (m, K, W, 3)
+        gap = self.waypoints[idx, None, None, :] - pred[..., :2]
         dist = np.hypot(gap[..., 0], gap[..., 1])
         # Agents of a batch often stand at the same place (a training batch starts as one):
         # predict each distinct (root, node, memory) once, and only its real alternatives.
@@ -382,14 +465,20 @@ class Simulation:
         else:  # a handful of agents (run time): not worth the sort
             inv = None
             rows, cols = np.nonzero(valid)
-        p = pred[rows, cols]  # (n, 3) distinct real alternatives
-        memory = self.memory[idx[rows]]
-        # Whether each alternative stands at the horizon (layouts with the standing bit only).
-        still = self.sim.alt_still[nodes[rows], cols] if self.spec.standing else None
+        p = pred[rows, cols].reshape(-1, 3)  # (n W, 3) distinct real predictions
+        memory = np.repeat(self.memory[idx[rows]], w)
+        # Whether each prediction stands at the horizon (layouts with the standing bit only).
+        still = still_at[nodes[rows], cols].reshape(-1) if self.spec.standing else None
         if now:
             now_at = (root[:, :2], root[:, 2])
             s_now, s_pairs = decision_states(
-                self.spec, self.snapshot, self.ahead, *now_at, p[:, :2], p[:, 2], memory,
+                self.spec,
+                self.snapshot,
+                self.ahead,
+                *now_at,
+                p[:, :2],
+                p[:, 2],
+                memory,
                 standing=(self.standing[idx], still),
             )
         else:
@@ -397,11 +486,11 @@ class Simulation:
             s_pairs = predicted_state(
                 self.spec, self.ahead, p[:, :2], p[:, 2], memory, standing=still
             )
-        s_next = np.zeros(valid.shape + (self.spec.dim,))
-        s_next[rows, cols] = s_pairs
+        states = np.zeros(valid.shape + (w, self.spec.dim))
+        states[rows, cols] = s_pairs.reshape(len(rows), w, -1)
         if inv is not None:  # agents of one place share its predictions
-            s_next = s_next[first[inv]]
-        return Alternatives(idx, edges, valid, pred, s_next, dist), s_now
+            states = states[first[inv]]
+        return Alternatives(idx, edges, valid, pred[:, :, 0], states, dist), s_now
 
     def _take(self, idx: np.ndarray, k: np.ndarray) -> None:
         nodes = self.node[idx]
@@ -450,7 +539,7 @@ def choose_by_goodness(
     rng: np.random.Generator | None = None,
 ) -> np.ndarray:
     """(m,) choice by Eq. 2 with alpha (m, P) or (P,): greedy, or softmax(f / T) with `rng`."""
-    f = goodness(alpha, alts.s_next, alts.distance)
+    f = alts.goodness(alpha)
     if temperature is None:
         return greedy_choice(f, alts.valid)
     return stochastic_choice(f, temperature, rng.random(len(alts.idx)), alts.valid)
@@ -488,7 +577,7 @@ class AlphaChooser:
     def __call__(self, sim: Simulation, alts: Alternatives) -> np.ndarray:
         a = np.asarray(self.alphas, dtype=float)
         alpha = a if a.ndim == 1 else a[alts.idx]
-        f = goodness(alpha, alts.s_next, alts.distance)
+        f = alts.goodness(alpha)
         if self.temperature is None:
             return greedy_choice(f, alts.valid)
         u = self._uniforms(alts.idx, sim.n_agents)
@@ -653,14 +742,7 @@ def grouped_run(
             rows_all = row_of[group]
             agents = np.flatnonzero(rows_all >= 0)
             rows = rows_all[agents]
-            sub = Alternatives(
-                agents,
-                alts.edges[rows],
-                alts.valid[rows],
-                alts.predicted[rows],
-                alts.s_next[rows],
-                alts.distance[rows],
-            )
+            sub = alts.rows(agents, rows)
             k = np.asarray(chooser(proxy, sub), dtype=np.int64)
             tally.decisions[agents] += 1
             # Split: one group per distinct (group, choice); the first keeps the group's id.

@@ -24,6 +24,8 @@ state: worth it while an enemy would see the agent, a loss otherwise.
     s_next = predicted_state(spec, ahead, future_pos, future_head, memory)  # (A, K, D)
     s_t, s_n = decision_states(spec, snap, ahead, positions, headings, p, h, mem)  # (A, D), (n, D)
 
+`StateSpec.continuations` (our addition) names extra ways past each alternative whose predicted
+states judge it too (control.simulate.SimGraph.prediction_offsets, Alternatives.goodness).
 `predicted_state` implements the paper's prediction: the agent at its predicted position and
 heading, crates and the last seen enemy moved on at their current velocities (`ahead`), sight
 re-tested there. `decision_states` gives both states of one decision (agents now, n predicted
@@ -44,17 +46,24 @@ from .geometry import box_frame, joined_boxes, point_box_distance
 from .sight import enemy_sees, enemy_sees_one, one_enemy_sees
 
 MODES = ("full", "no-obstacles", "no-enemies")
+# Rules of the extra continuations an alternative can be judged by (control.simulate): at every
+# later branch point within the look-ahead take the alternative that travels least ("stop") or
+# turns most to the left or to the right.
+CONTINUATIONS = ("stop", "left", "right")
 
 
 @dataclass(frozen=True)
 class StateSpec:
     """Layout of the state vector: ring edges (R+1,) m, sectors S, mode (see MODES), and whether
-    the standing bit ends it."""
+    the standing bit ends it; continuations: the rules (CONTINUATIONS) of the extra ways past
+    each alternative whose predicted states it is judged by, besides the annotated one (our
+    addition; () is the paper's single prediction)."""
 
     mode: str = "full"
     ring_edges: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
     sectors: int = 8
     standing: bool = False
+    continuations: tuple[str, ...] = ()
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -71,6 +80,14 @@ class StateSpec:
         object.__setattr__(self, "ring_edges", edges)
         object.__setattr__(self, "sectors", int(self.sectors))
         object.__setattr__(self, "standing", bool(self.standing))
+        rules = tuple(str(r) for r in self.continuations)
+        bad = [r for r in rules if r not in CONTINUATIONS]
+        if bad or len(set(rules)) != len(rules):
+            raise ConfigError(
+                f"state continuations must be distinct names of {', '.join(CONTINUATIONS)}, "
+                f"got {list(rules)}"
+            )
+        object.__setattr__(self, "continuations", rules)
 
     @classmethod
     def log_polar(
@@ -89,7 +106,7 @@ class StateSpec:
         return cls(mode, tuple(np.geomspace(inner, outer, rings + 1)), sectors)
 
     def with_mode(self, mode: str) -> StateSpec:
-        return StateSpec(mode, self.ring_edges, self.sectors, self.standing)
+        return StateSpec(mode, self.ring_edges, self.sectors, self.standing, self.continuations)
 
     @property
     def rings(self) -> int:

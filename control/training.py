@@ -11,14 +11,18 @@ Choices (why):
 - Alpha distribution (`AlphaPrior`). Eq. 2's argmax is invariant to a positive scale of alpha, so
   we fix the units: alpha_n = -1 per meter of waypoint distance, and every other weight is in
   "meters of detour" that a predicted occupied bin or being seen is worth: bin weights
-  ~ U(-3, 1), enemy-bit weight ~ U(-8, 2). The predicted positions of a branch point's
-  alternatives differ by 0.1-3 m, so these ranges let either term overrule the distance. The
-  ranges are centred on penalising crates and sight (means -1 and -3) but allow the opposite
-  sign (hiding close to a crate can pay): in the interpolator (Eq. 3) a component that did not
-  matter for a sample state averages back to the prior mean instead of to zero, which matters
-  because most components are irrelevant in most sample states. Measured on held-out random
-  scenarios (Bandai graph, 100 x 600): symmetric U(-1, 1)-style priors learned alphas no better
-  than greedy path following (-392 vs -400 reward/frame); this prior -361.
+  ~ U(-3, 1), enemy-bit weight ~ U(-16, 0). The predicted positions of a branch point's
+  alternatives differ by 0.1-3 m, so these ranges let either term overrule the distance. Bin
+  weights are centred on penalising crates (mean -1) but allow the opposite sign (hiding close to
+  a crate can pay): in the interpolator (Eq. 3) a component that did not matter for a sample
+  state averages back to the prior mean instead of to zero, which matters because most
+  components are irrelevant in most sample states. Measured on held-out random scenarios
+  (Bandai graph, 100 x 600): symmetric U(-1, 1)-style priors learned alphas no better than
+  greedy path following (-392 vs -400 reward/frame); this bin prior -361. Being seen is never
+  worth anything (the paper's w_F is "very large"), so the enemy weight is <= 0 and centred on
+  8 m (it was U(-8, 2), mean -3). Measured with one constant alpha (bins -1, standing -0.5) in
+  hide from 10 start poses: enemy weight 0 keeps 4 runs out of sight until the enemy leaves, -3
+  keeps 6, -8 and below 7 (docs/results/notes.md).
 - Standing bit (control.state): on by default (`standing`); its weight ~ U(-2, 1) meters of
   detour, centred on "standing costs half a meter" so an agent leaves a standing loop unless the
   predicted state (an enemy) makes waiting pay. Measured (3 seeds, 154-clip Bandai graph with
@@ -31,8 +35,20 @@ Choices (why):
   choice is shared by all rollouts of a sample state, so score differences between alphas are
   caused by the alphas, not by luck; with independent draws the best of N rollouts is mostly the
   luckiest one. Each rollout's choices are still softmax draws.
-- The best alpha is kept (the paper); `elite` > 1 keeps the mean of the best `elite` instead
-  (measured: no clear gain, so 1).
+- The mean of the best `elite` = 30 alphas (5% of the default 600) is kept, not the single best
+  (the paper's rule, `elite=1`). Each alpha is scored by one stochastic rollout, so the single
+  best is mostly the luckiest, and the interpolator then averages noise. Measured (5 seeds,
+  Bandai graph, default budget, extra continuations): in hide every full controller with elite 30
+  stays out of sight and arrives after the enemy left; with elite 1, two of 5 do, and the others
+  are seen 11-132 frames. Before the continuations, elite > 1 showed no clear gain.
+- Extra continuations (control.state.CONTINUATIONS, `continuations`): each alternative is also
+  judged by where stopping or turning hard at the branch points after it would take the agent
+  within the look-ahead, and counts as its best (control.simulate.Alternatives.goodness). Our
+  addition: Bandai's graph steers at about 30 degrees a second and stops only through several
+  choices in a row, which one annotated prediction per alternative does not show. Measured with
+  the constant alpha above (enemy weight -8) in hide from 10 start poses: 7 runs stay out of
+  sight until the enemy leaves either way, but with the continuations all 7 then arrive, without
+  them 2 (the other 5 never reach the target).
 - gamma = 0.98 per frame (half-life 1.1 s): the score is about what happens soon after s_0,
   which is what alpha(s_0) controls, while the 4-s horizon still shows the cost of a dead end.
 - State layout: control.state's bins with an extra inner ring at 0.25 m (`RING_EDGES`; 4 rings
@@ -75,7 +91,7 @@ from .reward import RewardWeights
 from .scenario import ScenarioSpec, random_scenario
 from .sight import seen
 from .simulate import AlphaChooser, SimGraph, rollout
-from .state import MODES, StateSpec, current_state
+from .state import CONTINUATIONS, MODES, StateSpec, current_state
 
 CHECKPOINT_KIND = "training-checkpoint"
 # control.state's log-polar rings (0.5, 1, 2, 4 m) plus an inner ring 0-0.5 m: its bins (0.25 m
@@ -115,7 +131,7 @@ class AlphaPrior:
 
     distance: tuple[float, float] = (-1.0, -1.0)
     bins: tuple[float, float] = (-3.0, 1.0)
-    enemy: tuple[float, float] = (-8.0, 2.0)
+    enemy: tuple[float, float] = (-16.0, 0.0)
     standing: tuple[float, float] = (-2.0, 1.0)
 
     def sample(self, rng: np.random.Generator, n: int, spec: StateSpec) -> np.ndarray:
@@ -140,9 +156,10 @@ class TrainSettings:
     ring_edges: tuple[float, ...] = RING_EDGES
     sectors: int = StateSpec().sectors
     standing: bool = True
+    continuations: tuple[str, ...] = CONTINUATIONS
     prior: AlphaPrior = AlphaPrior()
     temperature: float = 0.05
-    elite: int = 1
+    elite: int = 30
     common_random: bool = True
     gamma: float = 0.98
     t0_max: float = 4.0
@@ -164,7 +181,9 @@ class TrainSettings:
 
     @property
     def spec(self) -> StateSpec:
-        return StateSpec(self.state, self.ring_edges, self.sectors, self.standing)
+        return StateSpec(
+            self.state, self.ring_edges, self.sectors, self.standing, tuple(self.continuations)
+        )
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)
@@ -173,6 +192,7 @@ class TrainSettings:
     def from_json(cls, text: str) -> TrainSettings:
         d = json.loads(text)
         d.setdefault("standing", False)  # settings written before the standing bit existed
+        d["continuations"] = tuple(d.get("continuations", ()))  # ... or the continuations
         sc = d.pop("scenario")
         return cls(
             budget=Budget(**d.pop("budget")),

@@ -13,7 +13,7 @@ import pytest
 
 from control.controller import Controller, greedy_path_following, random_walk
 from control.simulate import SimGraph, Simulation, toy_graph
-from control.state import StateSpec
+from control.state import CONTINUATIONS, StateSpec
 from control.training import RING_EDGES, Budget, TrainSettings, train
 from control.world import Crate, Track, World
 from graph.io import save_graph
@@ -96,7 +96,9 @@ def test_reduced_state_controller_layout(toy):
     r = train(toy[1], TrainSettings(budget=Budget(2, 2, 16, 1.0), state="no-obstacles"), workers=0)
     ctl = Controller.from_training(r)
     # Enemy bit, standing bit, alpha_n.
-    assert ctl.spec == StateSpec("no-obstacles", RING_EDGES, standing=True)
+    assert ctl.spec == StateSpec(
+        "no-obstacles", RING_EDGES, standing=True, continuations=CONTINUATIONS
+    )
     assert ctl.alphas.shape == (2, 3)
 
 

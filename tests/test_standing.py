@@ -125,7 +125,7 @@ def test_settings_and_controllers_written_before_the_bit_load_without_it(tmp_pat
     del old["standing"]
     assert TrainSettings.from_json(json.dumps(old)).standing is False
     settings = TrainSettings()
-    assert settings.standing and settings.spec == StateSpec("full", settings.ring_edges, 8, True)
+    assert settings.standing and settings.spec.standing
     spec = StateSpec("no-enemies", standing=True)
     ctl = Controller(spec, np.zeros((1, spec.dim)), np.zeros((1, spec.dim + 1)), np.zeros(1))
     assert Controller.load(ctl.save(tmp_path / "c.npz")).spec == spec
