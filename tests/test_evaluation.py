@@ -237,10 +237,6 @@ def test_full_controller_reaches_the_target_in_crate_push(bandai):
     assert run.arrival_frame is not None and run.arrival_frame / run.fps > last_push
 
 
-# The hide bar of issue 6 is not met by the learned controller (docs/results/notes.md). Strict:
-# runs are seeded, so meeting the bar turns the test into an unexpected pass, which fails the
-# suite until the mark is removed and the bar guards the result.
-@pytest.mark.xfail(reason="learned behaviour: see docs/results/notes.md", strict=True)
 def test_full_controller_hides_until_the_enemy_leaves_then_arrives(bandai):
     run = bandai[3]["hide"]
     scene = load_scene("hide")

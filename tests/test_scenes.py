@@ -74,7 +74,7 @@ def test_hide_the_straight_way_is_watched_until_the_enemy_leaves_and_hiding_work
     line = straight(s)
     before, after = s.world.at(10.0), s.world.at(25.0)
     watched = seen(before, line)
-    assert watched.mean() > 0.3  # a good part of the straight way is in the enemy's sight
+    assert watched.mean() > 0.2  # the last part of the straight way is in the enemy's sight
     assert seen(before, s.target[None])[0]  # waiting at the target does not help
     assert not seen(before, s.start[None])[0]  # the start is out of sight
     assert not seen(after, line).any()  # the enemy has left
@@ -90,16 +90,23 @@ def test_hide_the_straight_way_is_watched_until_the_enemy_leaves_and_hiding_work
     )
     in_sight = seen(before, pts)
     assert in_sight.any() and not in_sight[:20].any()
-    # Round the corner the agent can notice the enemy before the enemy (looking toward the
-    # target) can see it: on the straight way there are places that see it unseen.
+    # Round the corner the agent can notice the enemy before the enemy (looking along the way to
+    # the target) can see it: on the straight way there are places that see it unseen ...
     from control.sight import agent_sees
 
     notice = agent_sees(before, line)[:, 0] & ~watched
     assert notice.any() and np.ptp(line[notice, 0]) > 0.5
-    # The last unseen point along the planner's route is behind the crate group, close to it.
+    # ... and along the planner's route the first place that sees it comes 3 m or more of
+    # walking before the first place it sees: room to stop or turn away (Bandai's graph turns
+    # about 30 degrees a second).
+    along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(pts, axis=0).T))]
+    noticed = along[np.argmax(agent_sees(before, pts)[:, 0])]
+    assert along[np.argmax(in_sight)] - noticed > 3.0
+    # The last unseen point along the planner's route is round the corner of the crate group
+    # (east of its corner crate), near it.
     last_hidden = pts[np.argmax(in_sight) - 1]
     gap = np.min(np.hypot(*(before.crates.centers[:3] - last_hidden).T))
-    assert gap < 3.0
+    assert last_hidden[0] > before.crates.centers[1][0] and gap < 4.0
 
 
 def test_patrol_enemy_walks_and_leaves_sliders_cross_the_way():
@@ -277,11 +284,16 @@ def test_pipeline_scene_renders_each_shipped_scene(tmp_path, capsys):
     # The command itself, from the shell.
     r = _pipeline("--list")
     assert r.returncode == 0 and r.stdout.split()[0] == "crate-push" and "hide" in r.stdout
-    r = _pipeline("hide", "--agent", "2,0", "--t", "3")
+    r = _pipeline("hide", "--agent", "6,0", "--t", "3")
     assert r.returncode == 0 and "F = 1" in r.stdout and "state (full, 34)" in r.stdout
+    # In the open, 3 m short of the target: no bin occupied, then the enemy bit (seen) and the
+    # standing bit (walking).
+    assert r.stdout.strip().endswith("0" * 32 + "10")
+    r = _pipeline("hide", "--agent", "2,0", "--t", "3")  # round the corner, not yet seen
     # Ring 2 (1-2 m), sector 5 (225 deg from the heading, east): its centre at 1.5 m lies in the
-    # corner crate; then the enemy bit (seen) and the standing bit (walking).
-    assert r.stdout.strip().endswith("0" * 21 + "1" + "0" * 10 + "10")
+    # corner crate.
+    assert r.returncode == 0 and "F = 0" in r.stdout
+    assert r.stdout.strip().endswith("0" * 21 + "1" + "0" * 10 + "00")
     r = _pipeline("random-4", "--frame", "15")
     assert r.returncode == 0 and "scene random-4: t = 0.50 s" in r.stdout
 
