@@ -107,3 +107,17 @@ def test_spec_settings_and_controller_carry_the_rules(tmp_path):
         arrays = {k: z[k] for k in z.files if k != "continuations"}
     np.savez(tmp_path / "old.npz", **arrays)
     assert Controller.load(tmp_path / "old.npz").spec.continuations == ()
+
+
+def test_a_controller_with_unknown_continuations_is_refused_in_one_line(tmp_path):
+    from mocap.errors import ArtifactError
+
+    ctl = Controller(SPEC, np.zeros((1, SPEC.dim)), np.zeros((1, SPEC.dim + 1)), np.zeros(1))
+    with np.load(ctl.save(tmp_path / "c.npz")) as z:
+        arrays = {k: z[k] for k in z.files}
+    for bad, says in ((np.array(["stop", "backwards"]), "continuations"), (np.zeros(2), "names")):
+        np.savez(tmp_path / "bad.npz", **{**arrays, "continuations": bad})
+        with pytest.raises(ArtifactError) as err:
+            Controller.load(tmp_path / "bad.npz")
+        text = str(err.value)
+        assert "bad.npz" in text and says in text and "\n" not in text
