@@ -6,7 +6,8 @@ episode is truncated after `max_frames`); the reward is the sum of Eq. 1 over th
 
 Observation (dict of arrays, K = the graph's largest out-degree, D = state components):
     "state"        (D,)    s_t, the agent's current state (control.state)
-    "alternatives" (K, D)  s_{t+1} predicted at the look-ahead of each alternative
+    "alternatives" (K, D)  s_{t+1} predicted at the look-ahead of each alternative (along its
+                           annotated way; the spec's extra continuations are not observed)
     "distance"     (K,)    m from each predicted position to the current waypoint
     "valid"        (K,)    bool, which alternatives exist (the action mask; the other slots of
                            "alternatives" and "distance" are 0)
