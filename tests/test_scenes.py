@@ -96,9 +96,9 @@ def test_hide_the_straight_way_is_watched_until_the_enemy_leaves_and_hiding_work
 
     notice = agent_sees(before, line)[:, 0] & ~watched
     assert notice.any() and np.ptp(line[notice, 0]) > 0.5
-    # ... and along the planner's route the first place that sees it comes 3 m or more of
-    # walking before the first place it sees: room to stop or turn away (Bandai's graph turns
-    # about 30 degrees a second).
+    # ... and along the planner's route the agent first sees the enemy 3 m or more of walking
+    # before the enemy can first see it: room to stop or turn away (Bandai's graph turns about
+    # 30 degrees a second).
     along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(pts, axis=0).T))]
     noticed = along[np.argmax(agent_sees(before, pts)[:, 0])]
     assert along[np.argmax(in_sight)] - noticed > 3.0
