@@ -235,26 +235,14 @@ class Controller:
         # Controllers written before the standing bit existed have no "standing" entry.
         standing = bool(_scalar(p, d, "standing", "biu")) if "standing" in d else False
         # ... nor, before the extra continuations, a "continuations" entry (the paper's rule).
-        rules = d.get("continuations", np.array([], dtype=str))
-        if rules.ndim != 1 or (rules.size and rules.dtype.kind != "U"):
-            raise ArtifactError(
-                p,
-                f"controller field 'continuations' must be a list of names, got {rules.dtype} "
-                f"of shape {rules.shape}",
-            )
+        rules = _list(p, d, "continuations", "U") if "continuations" in d else np.array([], str)
         sectors = _scalar(p, d, "sectors", "iu")
         k = _scalar(p, d, "k", "iu")
         eps = _scalar(p, d, "eps", "fiu")
         seed = _scalar(p, d, "seed", "iu")
         if seed < 0:  # numpy generators take only seeds >= 0
             raise ArtifactError(p, f"controller field 'seed' must be >= 0, got {seed}")
-        ring = d["ring_edges"]
-        if ring.ndim != 1 or ring.dtype.kind not in "fiu":
-            raise ArtifactError(
-                p,
-                f"controller field 'ring_edges' must be a list of numbers, got {ring.dtype} "
-                f"of shape {ring.shape}",
-            )
+        ring = _list(p, d, "ring_edges", "fiu")
         try:
             spec = StateSpec(
                 mode, tuple(float(x) for x in ring), sectors, standing, tuple(rules.tolist())
@@ -301,6 +289,19 @@ def _scalar(path: str, d: dict[str, np.ndarray], name: str, kinds: str):
     if kinds == "U":
         return str(a)
     return a.item() if a.dtype.kind == "b" else (float(a) if a.dtype.kind == "f" else int(a))
+
+
+def _list(path: str, d: dict[str, np.ndarray], name: str, kinds: str) -> np.ndarray:
+    """The 1-d entry `name` of dtype kind in `kinds` ("fiu": numbers, "U": names), else an
+    ArtifactError naming the file and the field."""
+    a = d[name]
+    if a.ndim != 1 or a.dtype.kind not in kinds:
+        what = "names" if kinds == "U" else "numbers"
+        raise ArtifactError(
+            path,
+            f"controller field {name!r} must be a list of {what}, got {a.dtype} of shape {a.shape}",
+        )
+    return a
 
 
 def greedy_path_following(spec: StateSpec | None = None) -> Controller:
