@@ -85,8 +85,7 @@ class SimGraph:
     node_kind: np.ndarray | None = None
 
     def __post_init__(self):
-        travel = np.hypot(self.alt_offset[..., 0], self.alt_offset[..., 1])
-        object.__setattr__(self, "alt_still", travel < STANDING_SPEED * self.horizon)
+        object.__setattr__(self, "alt_still", self._stands(self.alt_offset))
         speed = np.hypot(self.frame_delta[:, 0], self.frame_delta[:, 1]) * self.fps
         object.__setattr__(self, "frame_speed", speed)
         object.__setattr__(self, "_predictions", {})
@@ -101,9 +100,12 @@ class SimGraph:
             off = np.concatenate(
                 [self.alt_offset[:, :, None, :], _continuation_offsets(self, rules)], axis=2
             )
-            still = np.hypot(off[..., 0], off[..., 1]) < STANDING_SPEED * self.horizon
-            self._predictions[rules] = (off, still)
+            self._predictions[rules] = (off, self._stands(off))
         return self._predictions[rules]
+
+    def _stands(self, offsets: np.ndarray) -> np.ndarray:
+        """(...) bool: roots offsets (..., 3) at the look-ahead travel under standing speed."""
+        return np.hypot(offsets[..., 0], offsets[..., 1]) < STANDING_SPEED * self.horizon
 
     def standing_at(self, nodes: np.ndarray) -> np.ndarray:
         """(...) bool: an agent waiting at nodes (...) stands (its first alternative does)."""
