@@ -28,8 +28,10 @@ state: worth it while an enemy would see the agent, a loss otherwise.
 states judge it too (control.simulate.SimGraph.prediction_offsets, Alternatives.goodness).
 `predicted_state` implements the paper's prediction: the agent at its predicted position and
 heading, crates and the last seen enemy moved on at their current velocities (`ahead`), sight
-re-tested there. `decision_states` gives both states of one decision (agents now, n predicted
-places (n, 2), (n,) with their memory) in fewer numpy calls: the run-time path.
+re-tested there (an enemy that faces the way it walks is predicted to look all around, as it may
+have turned: control.world.Snapshot.extrapolate). `decision_states` gives both states of one
+decision (agents now, n predicted places (n, 2), (n,) with their memory) in fewer numpy calls:
+the run-time path.
 `memory` broadcasts against the leading shape of the positions; -1 means no enemy seen yet (bit 0).
 """
 

@@ -270,7 +270,9 @@ class Snapshot:
 
     crates: Boxes (C); crate_velocity (C, 2) m/s; crate_spin (C,) rad/s.
     enemy_position (E, 2) m, enemy_velocity (E, 2) m/s, enemy_heading (E,) rad, enemy_present (E,)
-    bool, enemy_fov (E,) rad (full angle), enemy_range (E,) m; agent_radius m; t s.
+    bool, enemy_fov (E,) rad (full angle), enemy_range (E,) m; agent_radius m; t s;
+    enemy_turns (E,) bool: the enemy faces the way it walks, so it turns where its track turns
+    (None: none does).
     """
 
     t: float
@@ -284,6 +286,7 @@ class Snapshot:
     enemy_fov: np.ndarray
     enemy_range: np.ndarray
     agent_radius: float = DEFAULT_AGENT_RADIUS
+    enemy_turns: np.ndarray | None = None
 
     @property
     def n_crates(self) -> int:
@@ -296,8 +299,14 @@ class Snapshot:
     def extrapolate(self, dt: float) -> Snapshot:
         """Everything moved on `dt` s at its current velocity (the prediction at the look-ahead).
 
-        Presence does not change: the predictor knows nothing about the future schedule.
+        Presence does not change: the predictor knows nothing about the future schedule. Headings
+        do not change either, but an enemy that faces the way it walks may have turned round by
+        then (a patrol's end), so its predicted view is all around: the agent cannot know which
+        way it will look.
         """
+        fov = self.enemy_fov
+        if self.enemy_turns is not None and self.enemy_turns.any():
+            fov = np.where(self.enemy_turns, 2.0 * np.pi, fov)
         crates = Boxes(
             self.crates.centers + dt * self.crate_velocity,
             self.crates.halves,
@@ -312,9 +321,10 @@ class Snapshot:
             self.enemy_velocity,
             self.enemy_heading,
             self.enemy_present,
-            self.enemy_fov,
+            fov,
             self.enemy_range,
             self.agent_radius,
+            self.enemy_turns,
         )
 
 
@@ -385,6 +395,7 @@ class World:
             self._fov,
             self._range,
             self.agent_radius,
+            self._face,
         )
 
     def at_frame(self, frame: int) -> Snapshot:

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from control.sight import enemy_sees
 from control.world import Crate, Enemy, Track, World
 from mocap.errors import ConfigError
 
@@ -114,6 +115,25 @@ def test_extrapolate_moves_everything_at_current_velocity():
     np.testing.assert_allclose(a.enemy_position[0], [0, -21])
     assert a.t == pytest.approx(10.5)
     np.testing.assert_array_equal(a.enemy_present, s.enemy_present)
+
+
+def test_extrapolate_widens_the_view_of_enemies_that_turn_with_their_track():
+    # A guard walking +Z (face_motion) with a 90-degree view, a static lookout with the same view
+    # and a guard with face_motion off: only the first may have turned by the look-ahead.
+    fov = math.radians(90)
+    guard = Enemy(Track.patrol([(0, 0), (0, 6)], speed=1.0, pause=2.0), fov=fov)
+    lookout = Enemy(Track.static((5, 0), 0.0), fov=fov)
+    rigid = Enemy(Track.patrol([(-5, 0), (-5, 6)], speed=1.0), fov=fov, face_motion=False)
+    s = World([], [guard, lookout, rigid]).at(7.0)  # the guard paused at (0, 6), facing +Z
+    np.testing.assert_allclose(s.enemy_velocity[0], [0, 0])
+    assert s.enemy_turns.tolist() == [True, False, False]
+    np.testing.assert_allclose(s.enemy_fov, [fov] * 3)
+    a = s.extrapolate(1.0)
+    np.testing.assert_allclose(a.enemy_fov, [2 * math.pi, fov, fov])
+    np.testing.assert_array_equal(a.enemy_heading, s.enemy_heading)
+    # Behind the paused guard: unseen now, in its predicted sight.
+    behind = np.array([[0.0, 3.0]])
+    assert not enemy_sees(s, behind)[0, 0] and enemy_sees(a, behind)[0, 0]
 
 
 def test_bad_inputs_raise_config_errors():
