@@ -199,6 +199,7 @@ class Controller:
                 "sectors": np.array(self.spec.sectors, dtype=np.int64),
                 "standing": np.array(self.spec.standing),
                 "continuations": np.array(self.spec.continuations, dtype=str).reshape(-1),
+                "midway": np.array(self.spec.midway),
                 "state_names": np.array(self.spec.names, dtype=str).reshape(-1),
                 "k": np.array(-1 if self.k is None else self.k, dtype=np.int64),
                 "eps": np.array(self.eps),
@@ -236,6 +237,8 @@ class Controller:
         standing = bool(_scalar(p, d, "standing", "biu")) if "standing" in d else False
         # ... nor, before the extra continuations, a "continuations" entry (the paper's rule).
         rules = _list(p, d, "continuations", "U") if "continuations" in d else np.array([], str)
+        # ... nor, before the midway sight test, a "midway" entry (the paper's rule).
+        midway = bool(_scalar(p, d, "midway", "biu")) if "midway" in d else False
         sectors = _scalar(p, d, "sectors", "iu")
         k = _scalar(p, d, "k", "iu")
         eps = _scalar(p, d, "eps", "fiu")
@@ -245,7 +248,12 @@ class Controller:
         ring = _list(p, d, "ring_edges", "fiu")
         try:
             spec = StateSpec(
-                mode, tuple(float(x) for x in ring), sectors, standing, tuple(rules.tolist())
+                mode,
+                tuple(float(x) for x in ring),
+                sectors,
+                standing,
+                tuple(rules.tolist()),
+                midway,
             )
         except (ConfigError, TypeError, ValueError) as exc:
             raise ArtifactError(p, f"bad state layout: {exc}") from None

@@ -49,7 +49,7 @@ from mocap.errors import ConfigError
 
 from .planner import Navigator
 from .reward import RewardTerms, RewardWeights, combine, reward_terms
-from .sight import nearest_seen_enemy
+from .sight import enemy_sees_one, nearest_seen_enemy
 from .state import StateSpec, current_state, decision_states, predicted_state
 from .value import goodness, greedy_choice, stochastic_choice
 
@@ -391,7 +391,7 @@ class Simulation:
         self.navigator = _Navigator(world, self.target, replan_every=replan_every)
         self.snapshot = None
         self.waypoints = np.zeros((a, 2))
-        self._ahead = None
+        self._ahead = self._halfway = None
 
     @property
     def n_agents(self) -> int:
@@ -414,7 +414,7 @@ class Simulation:
         if snap.n_enemies:
             self.memory = nearest_seen_enemy(snap, pos, self.memory)
         self.snapshot = snap
-        self._ahead = None
+        self._ahead = self._halfway = None
         waiting = np.flatnonzero(self.frame < 0)
         if len(waiting):
             nodes = self.node[waiting]
@@ -431,6 +431,13 @@ class Simulation:
         if self._ahead is None:
             self._ahead = self.snapshot.extrapolate(self.sim.horizon)
         return self._ahead
+
+    @property
+    def halfway(self):
+        """The current snapshot extrapolated over half the look-ahead (StateSpec.midway)."""
+        if self._halfway is None:
+            self._halfway = self.snapshot.extrapolate(0.5 * self.sim.horizon)
+        return self._halfway
 
     def current_state(self, idx: np.ndarray) -> np.ndarray:
         """s_t (m, D) of agents idx (m,) now."""
@@ -488,6 +495,12 @@ class Simulation:
             s_pairs = predicted_state(
                 self.spec, self.ahead, p[:, :2], p[:, 2], memory, standing=still
             )
+        if self.spec.midway and self.spec.uses_enemy:
+            # Seen on the way there counts too: a walk across a sight line through a gap can end
+            # out of sight. Halfway along the line to each predicted place, at half the look-ahead.
+            mid = 0.5 * (np.repeat(root[rows, :2], w, axis=0) + p[:, :2])
+            e = self.spec.enemy_index
+            s_pairs[:, e] = np.maximum(s_pairs[:, e], enemy_sees_one(self.halfway, mid, memory))
         states = np.zeros(valid.shape + (w, self.spec.dim))
         states[rows, cols] = s_pairs.reshape(len(rows), w, -1)
         if inv is not None:  # agents of one place share its predictions

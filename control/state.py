@@ -59,13 +59,15 @@ class StateSpec:
     """Layout of the state vector: ring edges (R+1,) m, sectors S, mode (see MODES), and whether
     the standing bit ends it; continuations: the rules (CONTINUATIONS) of the extra ways past
     each alternative whose predicted states it is judged by, besides the annotated one (our
-    addition; () is the paper's single prediction)."""
+    addition; () is the paper's single prediction); midway: the enemy bit of s_{t+1} is also 1
+    when the agent would be seen halfway there (our addition; False is the paper's rule)."""
 
     mode: str = "full"
     ring_edges: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
     sectors: int = 8
     standing: bool = False
     continuations: tuple[str, ...] = ()
+    midway: bool = False
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -90,6 +92,7 @@ class StateSpec:
                 f"got {list(rules)}"
             )
         object.__setattr__(self, "continuations", rules)
+        object.__setattr__(self, "midway", bool(self.midway))
 
     @classmethod
     def log_polar(
@@ -108,7 +111,9 @@ class StateSpec:
         return cls(mode, tuple(np.geomspace(inner, outer, rings + 1)), sectors)
 
     def with_mode(self, mode: str) -> StateSpec:
-        return StateSpec(mode, self.ring_edges, self.sectors, self.standing, self.continuations)
+        return StateSpec(
+            mode, self.ring_edges, self.sectors, self.standing, self.continuations, self.midway
+        )
 
     @property
     def rings(self) -> int:

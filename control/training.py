@@ -49,6 +49,13 @@ Choices (why):
   the constant alpha above (enemy weight -8) in hide from 10 start poses: 7 runs stay out of
   sight until the enemy leaves either way, but with the continuations all 7 then arrive, without
   them 2 (the other 5 never reach the target).
+- Midway sight test (`midway`, control.state.StateSpec): an alternative's enemy bit is also 1
+  when the agent would be seen halfway along the line to its predicted place, half the
+  look-ahead on. Our addition: in patrol the agent crosses the sight line through the opening
+  between two out-of-sight places. Measured with 10 seeds (Bandai graph, default budget, patrol,
+  default start pose): full controllers -15.5 reward per frame with it, -24.3 without
+  (no-enemies: -27.3); better for 7 seeds, worse for 2. Hide: unchanged (8 of 10 unseen and
+  arriving after the enemy left, either way).
 - gamma = 0.98 per frame (half-life 1.1 s): the score is about what happens soon after s_0,
   which is what alpha(s_0) controls, while the 4-s horizon still shows the cost of a dead end.
 - State layout: control.state's bins with an extra inner ring at 0.25 m (`RING_EDGES`; 4 rings
@@ -157,6 +164,7 @@ class TrainSettings:
     sectors: int = StateSpec().sectors
     standing: bool = True
     continuations: tuple[str, ...] = CONTINUATIONS
+    midway: bool = True
     prior: AlphaPrior = AlphaPrior()
     temperature: float = 0.05
     elite: int = 30
@@ -182,7 +190,12 @@ class TrainSettings:
     @property
     def spec(self) -> StateSpec:
         return StateSpec(
-            self.state, self.ring_edges, self.sectors, self.standing, tuple(self.continuations)
+            self.state,
+            self.ring_edges,
+            self.sectors,
+            self.standing,
+            tuple(self.continuations),
+            self.midway,
         )
 
     def to_json(self) -> str:
@@ -193,6 +206,7 @@ class TrainSettings:
         d = json.loads(text)
         d.setdefault("standing", False)  # settings written before the standing bit existed
         d["continuations"] = tuple(d.get("continuations", ()))  # ... or the continuations
+        d.setdefault("midway", False)  # ... or the midway sight test
         sc = d.pop("scenario")
         return cls(
             budget=Budget(**d.pop("budget")),

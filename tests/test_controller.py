@@ -97,7 +97,7 @@ def test_reduced_state_controller_layout(toy):
     ctl = Controller.from_training(r)
     # Enemy bit, standing bit, alpha_n.
     assert ctl.spec == StateSpec(
-        "no-obstacles", RING_EDGES, standing=True, continuations=CONTINUATIONS
+        "no-obstacles", RING_EDGES, standing=True, continuations=CONTINUATIONS, midway=True
     )
     assert ctl.alphas.shape == (2, 3)
 
