@@ -498,9 +498,11 @@ class Simulation:
         if self.spec.midway and self.spec.uses_enemy:
             # Seen on the way there counts too: a walk across a sight line through a gap can end
             # out of sight. Halfway along the line to each predicted place, at half the look-ahead.
-            mid = 0.5 * (np.repeat(root[rows, :2], w, axis=0) + p[:, :2])
             e = self.spec.enemy_index
-            s_pairs[:, e] = np.maximum(s_pairs[:, e], enemy_sees_one(self.halfway, mid, memory))
+            open_ = np.flatnonzero(s_pairs[:, e] == 0)  # seen at the end already: nothing to add
+            if len(open_):
+                mid = 0.5 * (root[rows[open_ // w], :2] + p[open_, :2])
+                s_pairs[open_, e] = enemy_sees_one(self.halfway, mid, memory[open_])
         states = np.zeros(valid.shape + (w, self.spec.dim))
         states[rows, cols] = s_pairs.reshape(len(rows), w, -1)
         if inv is not None:  # agents of one place share its predictions
