@@ -54,7 +54,7 @@ Choices (why):
   look-ahead on. Our addition: in patrol the agent crosses the sight line through the opening
   between two out-of-sight places. Measured with 10 seeds (Bandai graph, default budget, patrol,
   default start pose): full controllers -15.5 reward per frame with it, -24.3 without
-  (no-enemies: -27.3); better for 7 seeds, worse for 2. Hide: unchanged (8 of 10 unseen and
+  (no-enemies: -27.3); better for 6 seeds, worse for 2. Hide: unchanged (8 of 10 unseen and
   arriving after the enemy left, either way).
 - gamma = 0.98 per frame (half-life 1.1 s): the score is about what happens soon after s_0,
   which is what alpha(s_0) controls, while the 4-s horizon still shows the cost of a dead end.
