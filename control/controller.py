@@ -234,11 +234,11 @@ class Controller:
         if mode not in MODES:
             raise ArtifactError(p, f"unknown state mode {mode!r}")
         # Controllers written before the standing bit existed have no "standing" entry.
-        standing = bool(_scalar(p, d, "standing", "biu")) if "standing" in d else False
+        standing = _flag(p, d, "standing")
         # ... nor, before the extra continuations, a "continuations" entry (the paper's rule).
         rules = _list(p, d, "continuations", "U") if "continuations" in d else np.array([], str)
         # ... nor, before the midway sight test, a "midway" entry (the paper's rule).
-        midway = bool(_scalar(p, d, "midway", "biu")) if "midway" in d else False
+        midway = _flag(p, d, "midway")
         sectors = _scalar(p, d, "sectors", "iu")
         k = _scalar(p, d, "k", "iu")
         eps = _scalar(p, d, "eps", "fiu")
@@ -297,6 +297,11 @@ def _scalar(path: str, d: dict[str, np.ndarray], name: str, kinds: str):
     if kinds == "U":
         return str(a)
     return a.item() if a.dtype.kind == "b" else (float(a) if a.dtype.kind == "f" else int(a))
+
+
+def _flag(path: str, d: dict[str, np.ndarray], name: str) -> bool:
+    """The 0-d boolean (or 0/1) entry `name`; False when the file predates it."""
+    return bool(_scalar(path, d, name, "biu")) if name in d else False
 
 
 def _list(path: str, d: dict[str, np.ndarray], name: str, kinds: str) -> np.ndarray:
