@@ -37,7 +37,7 @@ the run-time path.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -111,9 +111,7 @@ class StateSpec:
         return cls(mode, tuple(np.geomspace(inner, outer, rings + 1)), sectors)
 
     def with_mode(self, mode: str) -> StateSpec:
-        return StateSpec(
-            mode, self.ring_edges, self.sectors, self.standing, self.continuations, self.midway
-        )
+        return replace(self, mode=mode)
 
     @property
     def rings(self) -> int:
