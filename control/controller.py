@@ -200,6 +200,7 @@ class Controller:
                 "standing": np.array(self.spec.standing),
                 "continuations": np.array(self.spec.continuations, dtype=str).reshape(-1),
                 "midway": np.array(self.spec.midway),
+                "patience": np.array(self.spec.patience),
                 "state_names": np.array(self.spec.names, dtype=str).reshape(-1),
                 "k": np.array(-1 if self.k is None else self.k, dtype=np.int64),
                 "eps": np.array(self.eps),
@@ -239,6 +240,7 @@ class Controller:
         rules = _list(p, d, "continuations", "U") if "continuations" in d else np.array([], str)
         # ... nor, before the midway sight test, a "midway" entry (the paper's rule).
         midway = _flag(p, d, "midway")
+        patience = _flag(p, d, "patience")  # ... or the patience component
         sectors = _scalar(p, d, "sectors", "iu")
         k = _scalar(p, d, "k", "iu")
         eps = _scalar(p, d, "eps", "fiu")
@@ -254,6 +256,7 @@ class Controller:
                 standing,
                 tuple(rules.tolist()),
                 midway,
+                patience,
             )
         except (ConfigError, TypeError, ValueError) as exc:
             raise ArtifactError(p, f"bad state layout: {exc}") from None

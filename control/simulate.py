@@ -50,7 +50,7 @@ from mocap.errors import ConfigError
 from .planner import Navigator
 from .reward import RewardTerms, RewardWeights, combine, reward_terms
 from .sight import enemy_sees_one, nearest_seen_enemy
-from .state import StateSpec, current_state, decision_states, predicted_state
+from .state import StateSpec, current_state, decision_states, predicted_state, set_patience
 from .value import goodness, greedy_choice, stochastic_choice
 
 
@@ -442,7 +442,9 @@ class Simulation:
     def current_state(self, idx: np.ndarray) -> np.ndarray:
         """s_t (m, D) of agents idx (m,) now."""
         r = self.root[idx]
-        return current_state(self.spec, self.snapshot, r[:, :2], r[:, 2], self.standing[idx])
+        out = current_state(self.spec, self.snapshot, r[:, :2], r[:, 2], self.standing[idx])
+        set_patience(self.spec, out, self.snapshot, self.memory[idx], self.standing[idx])
+        return out
 
     def alternatives(self, idx: np.ndarray) -> Alternatives:
         """Predictions for the alternatives of agents idx (m,) waiting at branch nodes."""
@@ -503,6 +505,13 @@ class Simulation:
             if len(open_):
                 mid = 0.5 * (root[rows[open_ // w], :2] + p[open_, :2])
                 s_pairs[open_, e] = enemy_sees_one(self.halfway, mid, memory[open_])
+        if self.spec.has_patience:
+            # Waiting is the alternative itself standing, not a way past it that stops later.
+            own = np.zeros((len(rows), w), dtype=bool)
+            own[:, 0] = still.reshape(len(rows), w)[:, 0]
+            set_patience(self.spec, s_pairs, self.snapshot, memory, own.reshape(-1))
+            if s_now is not None:
+                set_patience(self.spec, s_now, self.snapshot, self.memory[idx], self.standing[idx])
         states = np.zeros(valid.shape + (w, self.spec.dim))
         states[rows, cols] = s_pairs.reshape(len(rows), w, -1)
         if inv is not None:  # agents of one place share its predictions

@@ -17,6 +17,16 @@ an agent that stopped facing away from its waypoint sees every start predict a l
 at the look-ahead and would stand for ever. With the bit, alpha(s) can price standing still by
 state: worth it while an enemy would see the agent, a loss otherwise.
 
+The patience component (`StateSpec.patience`, after the standing bit; our addition) is 1 when
+the agent knows an enemy is about and is hidden standing still: in s_t, it remembers an enemy
+that is still present, stands, and that enemy does not see it; in s_{t+1}, the same for an
+alternative whose own annotated way stands at the look-ahead with the enemy bit 0 (not its
+continuations: a walk that could stop later is not waiting). The paper's state cannot tell "an
+enemy I cannot see" from "no enemy", and a two-second prediction cannot see that a guard will
+come back: with this component alpha(s) can pay for waiting in hiding (the paper's Figure 5).
+Control.simulate fills it, since it needs the agent's memory (`Simulation.current_state`,
+`Simulation.alternatives`); the functions here leave it 0.
+
     spec = StateSpec()                                      # 3 rings x 8 sectors, full
     s_t = current_state(spec, snap, positions, headings)    # (A, D)
     memory = nearest_seen_enemy(snap, positions, memory)    # control.sight: last seen (A,)
@@ -60,7 +70,10 @@ class StateSpec:
     the standing bit ends it; continuations: the rules (CONTINUATIONS) of the extra ways past
     each alternative whose predicted states it is judged by, besides the annotated one (our
     addition; () is the paper's single prediction); midway: the enemy bit of s_{t+1} is also 1
-    when the agent would be seen halfway there (our addition; False is the paper's rule)."""
+    when the agent would be seen halfway there (our addition; False is the paper's rule);
+    patience: a last component, 1 when the agent remembers an enemy that is still present and
+    stands out of its sight (s_t), or the alternative itself stands out of its predicted sight at
+    the look-ahead (s_{t+1}; our addition, needs the enemy and standing bits; False: none)."""
 
     mode: str = "full"
     ring_edges: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
@@ -68,6 +81,7 @@ class StateSpec:
     standing: bool = False
     continuations: tuple[str, ...] = ()
     midway: bool = False
+    patience: bool = False
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -93,6 +107,7 @@ class StateSpec:
             )
         object.__setattr__(self, "continuations", rules)
         object.__setattr__(self, "midway", bool(self.midway))
+        object.__setattr__(self, "patience", bool(self.patience))
 
     @classmethod
     def log_polar(
@@ -131,9 +146,24 @@ class StateSpec:
         return self.mode != "no-enemies"
 
     @property
+    def has_patience(self) -> bool:
+        """The patience component is in the layout (it needs the enemy and standing bits)."""
+        return self.patience and self.uses_enemy and self.standing
+
+    @property
+    def standing_index(self) -> int:
+        """Index of the standing bit (layouts that have it)."""
+        return self.n_bins * self.uses_bins + int(self.uses_enemy)
+
+    @property
+    def patience_index(self) -> int:
+        """Index of the patience component, the last (layouts that have it)."""
+        return self.standing_index + 1
+
+    @property
     def dim(self) -> int:
         """Length D of the state vector in this mode."""
-        return self.n_bins * self.uses_bins + int(self.uses_enemy) + int(self.standing)
+        return self.standing_index + int(self.standing) + int(self.has_patience)
 
     @property
     def enemy_index(self) -> int:
@@ -150,6 +180,8 @@ class StateSpec:
             out.append("enemy")
         if self.standing:
             out.append("standing")
+        if self.has_patience:
+            out.append("patience")
         return out
 
     @property
@@ -240,11 +272,27 @@ def _assemble(spec: StateSpec, snapshot, positions, headings, enemy_bit, standin
     return out
 
 
+def set_patience(spec: StateSpec, out: np.ndarray, snapshot, memory, standing) -> None:
+    """Fill the patience component of states `out` (..., D) in place: the remembered enemy
+    `memory` ((...) int, -1 = none) is present in `snapshot` (now: the look-ahead does not change
+    presence), `standing` (...) bool, and the state's own enemy bit is 0."""
+    if not spec.has_patience:
+        return
+    memory = np.asarray(memory, dtype=np.int64)
+    alert = memory >= 0
+    if snapshot.n_enemies:
+        alert &= np.asarray(snapshot.enemy_present, dtype=bool)[np.maximum(memory, 0)]
+    else:
+        alert[...] = False
+    hidden = out[..., spec.enemy_index] == 0
+    out[..., spec.patience_index] = alert & np.asarray(standing, dtype=bool) & hidden
+
+
 def _set_standing(spec: StateSpec, out: np.ndarray, standing) -> None:
     if spec.standing:
         if standing is None:
             raise ConfigError("this state layout has a standing bit: pass standing=")
-        out[..., -1] = standing
+        out[..., spec.standing_index] = standing
 
 
 def current_state(

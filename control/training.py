@@ -56,11 +56,19 @@ Choices (why):
   default start pose): full controllers -15.5 reward per frame with it, -24.3 without
   (no-enemies: -27.3); better for 6 seeds, worse for 2. Hide: unchanged (8 of 10 unseen and
   arriving after the enemy left, either way).
+- Patience component (`patience`, control.state.StateSpec): 1 in s_t while the agent remembers
+  a present enemy and stands out of its sight, and in s_{t+1} for an alternative whose own way
+  stands out of the enemy's predicted sight; its weight ~ U(0, 8) meters of detour (waiting in
+  hiding is never a cost in itself). Our addition: the paper's state cannot tell an unseen enemy
+  from none, and the two-second prediction cannot see a patrol come back, so an agent hidden
+  from a guard left its cover whenever a way on looked out of sight for two seconds. Measured
+  over 10 seeds (Bandai graph, default budget, default start pose): see docs/results/notes.md.
 - gamma = 0.98 per frame (half-life 1.1 s): the score is about what happens soon after s_0,
   which is what alpha(s_0) controls, while the 4-s horizon still shows the cost of a dead end.
 - State layout: control.state's bins with an extra inner ring at 0.25 m (`RING_EDGES`; 4 rings
-  x 8 sectors + enemy bit + standing bit = 34 components): measured on held-out random scenarios
-  -460 vs -471 reward/frame, crate-push collisions 2.2% vs 2.9% of frames.
+  x 8 sectors + enemy bit + standing bit = 34 components, 35 with patience): measured on
+  held-out random scenarios -460 vs -471 reward/frame, crate-push collisions 2.2% vs 2.9% of
+  frames (before patience).
 - Sample states: scenarios of control.scenario (crates near the way, enemies aimed at it, moving
   things); the start is, in equal parts, the scenario's own start, a point 0.35-2.5 m from a
   crate (bins occupied) or a point an enemy sees (enemy bit 1), so both kinds of state are
@@ -96,9 +104,9 @@ from mocap.errors import ArtifactError, ConfigError
 from .geometry import point_box_distance
 from .reward import RewardWeights
 from .scenario import ScenarioSpec, random_scenario
-from .sight import seen
+from .sight import nearest_seen_enemy, seen
 from .simulate import AlphaChooser, SimGraph, rollout
-from .state import CONTINUATIONS, MODES, StateSpec, current_state
+from .state import CONTINUATIONS, MODES, StateSpec, current_state, set_patience
 
 CHECKPOINT_KIND = "training-checkpoint"
 # control.state's log-polar rings (0.5, 1, 2, 4 m) plus an inner ring 0-0.5 m: its bins (0.25 m
@@ -134,12 +142,13 @@ BUDGETS = {
 class AlphaPrior:
     """Distribution of random control parameters (see module docstring), uniform in ranges:
     alpha_n ~ U(distance), each bin weight ~ U(bins), the enemy-bit weight ~ U(enemy), the
-    standing-bit weight ~ U(standing)."""
+    standing-bit weight ~ U(standing), the patience weight ~ U(patience)."""
 
     distance: tuple[float, float] = (-1.0, -1.0)
     bins: tuple[float, float] = (-3.0, 1.0)
     enemy: tuple[float, float] = (-16.0, 0.0)
     standing: tuple[float, float] = (-2.0, 1.0)
+    patience: tuple[float, float] = (0.0, 8.0)
 
     def sample(self, rng: np.random.Generator, n: int, spec: StateSpec) -> np.ndarray:
         """(n, D + 1) alphas for states laid out by `spec`."""
@@ -150,6 +159,8 @@ class AlphaPrior:
             cols.append(rng.uniform(self.enemy[0], self.enemy[1], (n, 1)))
         if spec.standing:
             cols.append(rng.uniform(self.standing[0], self.standing[1], (n, 1)))
+        if spec.has_patience:
+            cols.append(rng.uniform(self.patience[0], self.patience[1], (n, 1)))
         cols.append(rng.uniform(self.distance[0], self.distance[1], (n, 1)))
         return np.concatenate(cols, axis=1)
 
@@ -165,6 +176,7 @@ class TrainSettings:
     standing: bool = True
     continuations: tuple[str, ...] = CONTINUATIONS
     midway: bool = True
+    patience: bool = True
     prior: AlphaPrior = AlphaPrior()
     temperature: float = 0.05
     elite: int = 30
@@ -196,6 +208,7 @@ class TrainSettings:
             self.standing,
             tuple(self.continuations),
             self.midway,
+            self.patience,
         )
 
     def to_json(self) -> str:
@@ -207,6 +220,7 @@ class TrainSettings:
         d.setdefault("standing", False)  # settings written before the standing bit existed
         d["continuations"] = tuple(d.get("continuations", ()))  # ... or the continuations
         d.setdefault("midway", False)  # ... or the midway sight test
+        d.setdefault("patience", False)  # ... or the patience component
         sc = d.pop("scenario")
         return cls(
             budget=Budget(**d.pop("budget")),
@@ -285,9 +299,12 @@ def train_sample(sim: SimGraph, settings: TrainSettings, index: int) -> SampleRe
     b = settings.budget
     spec = settings.spec
     scene, root, node, t0 = make_sample(sim, settings, index)
-    s0 = current_state(
-        spec, scene.world.at(t0), root[None, :2], root[None, 2], sim.standing_at(np.array([node]))
-    )[0]
+    snap0 = scene.world.at(t0)
+    standing0 = sim.standing_at(np.array([node]))
+    s0 = current_state(spec, snap0, root[None, :2], root[None, 2], standing0)
+    # The rollout's first frame remembers the enemy in sight (control.sight.nearest_seen_enemy).
+    set_patience(spec, s0, snap0, nearest_seen_enemy(snap0, root[None, :2]), standing0)
+    s0 = s0[0]
     s, c = divmod(index, b.configurations)
     rng = _rng(settings.seed, s, 1 + c, 1)
     alphas = settings.prior.sample(rng, b.alphas, spec)

@@ -95,11 +95,16 @@ def test_random_walk_uses_every_alternative(toy):
 def test_reduced_state_controller_layout(toy):
     r = train(toy[1], TrainSettings(budget=Budget(2, 2, 16, 1.0), state="no-obstacles"), workers=0)
     ctl = Controller.from_training(r)
-    # Enemy bit, standing bit, alpha_n.
+    # Enemy bit, standing bit, patience, alpha_n.
     assert ctl.spec == StateSpec(
-        "no-obstacles", RING_EDGES, standing=True, continuations=CONTINUATIONS, midway=True
+        "no-obstacles",
+        RING_EDGES,
+        standing=True,
+        continuations=CONTINUATIONS,
+        midway=True,
+        patience=True,
     )
-    assert ctl.alphas.shape == (2, 3)
+    assert ctl.alphas.shape == (2, 4)
 
 
 def _cli(*args, **kw):
@@ -126,7 +131,7 @@ def test_pipeline_train_writes_a_loadable_controller(toy, tmp_path):
     )
     assert p.returncode == 0, p.stderr
     ctl = Controller.load(out, graph=toy[1])
-    assert len(ctl.states) == 3 and ctl.alphas.shape == (3, 35)
+    assert len(ctl.states) == 3 and ctl.alphas.shape == (3, 36)
     assert "states" in p.stderr or "state/s" in p.stderr or "3/3" in p.stderr
 
 

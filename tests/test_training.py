@@ -51,7 +51,7 @@ def test_alpha_prior_ranges_and_layout():
 def test_sample_state_keeps_the_best_alpha(sim):
     r = train_sample(sim, SETTINGS, 3)
     assert r.score >= r.mean_score
-    assert r.state.shape == (34,) and set(np.unique(r.state)) <= {0.0, 1.0}  # 32 bins, 2 bits
+    assert r.state.shape == (35,) and set(np.unique(r.state)) <= {0.0, 1.0}  # 32 bins, 3 bits
     # The same index gives the same sample; another index another scenario or start.
     again = train_sample(sim, SETTINGS, 3)
     np.testing.assert_array_equal(r.alpha, again.alpha)
@@ -62,7 +62,8 @@ def test_sample_state_keeps_the_best_alpha(sim):
 def test_elite_mean_and_reduced_state(sim):
     s = dataclasses.replace(SETTINGS, state="no-obstacles", elite=4)
     r = train_sample(sim, s, 0)
-    assert r.state.shape == (2,) and r.alpha.shape == (3,)  # enemy and standing bits, alpha_n
+    # Enemy and standing bits, patience, alpha_n.
+    assert r.state.shape == (3,) and r.alpha.shape == (4,)
 
 
 def test_same_controller_with_0_1_and_2_workers(sim):
