@@ -50,7 +50,14 @@ from mocap.errors import ConfigError
 from .planner import Navigator
 from .reward import RewardTerms, RewardWeights, combine, reward_terms
 from .sight import enemy_sees_one, nearest_seen_enemy
-from .state import StateSpec, current_state, decision_states, predicted_state, set_patience
+from .state import (
+    StateSpec,
+    alert,
+    current_state,
+    decision_states,
+    predicted_state,
+    set_patience,
+)
 from .value import goodness, greedy_choice, stochastic_choice
 
 
@@ -443,7 +450,8 @@ class Simulation:
         """s_t (m, D) of agents idx (m,) now."""
         r = self.root[idx]
         out = current_state(self.spec, self.snapshot, r[:, :2], r[:, 2], self.standing[idx])
-        set_patience(self.spec, out, self.snapshot, self.memory[idx], self.standing[idx])
+        if self.spec.has_patience:
+            set_patience(self.spec, out, alert(self.snapshot, self.memory[idx]), self.standing[idx])
         return out
 
     def alternatives(self, idx: np.ndarray) -> Alternatives:
@@ -506,12 +514,13 @@ class Simulation:
                 mid = 0.5 * (root[rows[open_ // w], :2] + p[open_, :2])
                 s_pairs[open_, e] = enemy_sees_one(self.halfway, mid, memory[open_])
         if self.spec.has_patience:
-            # Waiting is the alternative itself standing, not a way past it that stops later.
-            own = np.zeros((len(rows), w), dtype=bool)
-            own[:, 0] = still.reshape(len(rows), w)[:, 0]
-            set_patience(self.spec, s_pairs, self.snapshot, memory, own.reshape(-1))
-            if s_now is not None:
-                set_patience(self.spec, s_now, self.snapshot, self.memory[idx], self.standing[idx])
+            alerted = alert(self.snapshot, self.memory[idx])  # (m,), mostly all False: no work
+            if alerted.any():
+                # Waiting is the alternative itself standing, not a way past it that stops later.
+                own = slice(0, None, w)  # the annotated way of each real alternative
+                set_patience(self.spec, s_pairs[own], alerted[rows], still[own])
+                if s_now is not None:
+                    set_patience(self.spec, s_now, alerted, self.standing[idx])
         states = np.zeros(valid.shape + (w, self.spec.dim))
         states[rows, cols] = s_pairs.reshape(len(rows), w, -1)
         if inv is not None:  # agents of one place share its predictions

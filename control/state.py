@@ -128,44 +128,45 @@ class StateSpec:
     def with_mode(self, mode: str) -> StateSpec:
         return replace(self, mode=mode)
 
-    @property
+    # The layout's numbers are read several times per decision: computed once per spec.
+    @cached_property
     def rings(self) -> int:
         return len(self.ring_edges) - 1
 
-    @property
+    @cached_property
     def n_bins(self) -> int:
         """Occupancy bins in the geometry (whatever the mode)."""
         return self.rings * self.sectors
 
-    @property
+    @cached_property
     def uses_bins(self) -> bool:
         return self.mode != "no-obstacles"
 
-    @property
+    @cached_property
     def uses_enemy(self) -> bool:
         return self.mode != "no-enemies"
 
-    @property
+    @cached_property
     def has_patience(self) -> bool:
         """The patience component is in the layout (it needs the enemy and standing bits)."""
         return self.patience and self.uses_enemy and self.standing
 
-    @property
+    @cached_property
     def standing_index(self) -> int:
         """Index of the standing bit (layouts that have it)."""
         return self.n_bins * self.uses_bins + int(self.uses_enemy)
 
-    @property
+    @cached_property
     def patience_index(self) -> int:
         """Index of the patience component, the last (layouts that have it)."""
         return self.standing_index + 1
 
-    @property
+    @cached_property
     def dim(self) -> int:
         """Length D of the state vector in this mode."""
         return self.standing_index + int(self.standing) + int(self.has_patience)
 
-    @property
+    @cached_property
     def enemy_index(self) -> int:
         """Index of the enemy bit in the state vector (layouts that use it)."""
         return self.n_bins * self.uses_bins
@@ -272,20 +273,21 @@ def _assemble(spec: StateSpec, snapshot, positions, headings, enemy_bit, standin
     return out
 
 
-def set_patience(spec: StateSpec, out: np.ndarray, snapshot, memory, standing) -> None:
-    """Fill the patience component of states `out` (..., D) in place: the remembered enemy
-    `memory` ((...) int, -1 = none) is present in `snapshot` (now: the look-ahead does not change
-    presence), `standing` (...) bool, and the state's own enemy bit is 0."""
-    if not spec.has_patience:
-        return
+def alert(snapshot, memory) -> np.ndarray:
+    """(...) bool: the remembered enemy `memory` ((...) int, -1 = none) is present in `snapshot`
+    (the agent knows an enemy is about; the look-ahead does not change presence)."""
     memory = np.asarray(memory, dtype=np.int64)
-    alert = memory >= 0
-    if snapshot.n_enemies:
-        alert &= np.asarray(snapshot.enemy_present, dtype=bool)[np.maximum(memory, 0)]
-    else:
-        alert[...] = False
-    hidden = out[..., spec.enemy_index] == 0
-    out[..., spec.patience_index] = alert & np.asarray(standing, dtype=bool) & hidden
+    if snapshot.n_enemies == 0:
+        return np.zeros(memory.shape, dtype=bool)
+    return (memory >= 0) & np.asarray(snapshot.enemy_present, dtype=bool)[np.maximum(memory, 0)]
+
+
+def set_patience(spec: StateSpec, out: np.ndarray, alerted, standing) -> None:
+    """Fill the patience component of states `out` (..., D) in place: `alerted` (...) bool
+    (`alert`), `standing` (...) bool, and the state's own enemy bit 0."""
+    if spec.has_patience:
+        hidden = out[..., spec.enemy_index] == 0
+        out[..., spec.patience_index] = alerted & np.asarray(standing, dtype=bool) & hidden
 
 
 def _set_standing(spec: StateSpec, out: np.ndarray, standing) -> None:

@@ -106,7 +106,7 @@ from .reward import RewardWeights
 from .scenario import ScenarioSpec, random_scenario
 from .sight import nearest_seen_enemy, seen
 from .simulate import AlphaChooser, SimGraph, rollout
-from .state import CONTINUATIONS, MODES, StateSpec, current_state, set_patience
+from .state import CONTINUATIONS, MODES, StateSpec, alert, current_state, set_patience
 
 CHECKPOINT_KIND = "training-checkpoint"
 # control.state's log-polar rings (0.5, 1, 2, 4 m) plus an inner ring 0-0.5 m: its bins (0.25 m
@@ -303,7 +303,7 @@ def train_sample(sim: SimGraph, settings: TrainSettings, index: int) -> SampleRe
     standing0 = sim.standing_at(np.array([node]))
     s0 = current_state(spec, snap0, root[None, :2], root[None, 2], standing0)
     # The rollout's first frame remembers the enemy in sight (control.sight.nearest_seen_enemy).
-    set_patience(spec, s0, snap0, nearest_seen_enemy(snap0, root[None, :2]), standing0)
+    set_patience(spec, s0, alert(snap0, nearest_seen_enemy(snap0, root[None, :2])), standing0)
     s0 = s0[0]
     s, c = divmod(index, b.configurations)
     rng = _rng(settings.seed, s, 1 + c, 1)

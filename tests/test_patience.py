@@ -9,7 +9,7 @@ import pytest
 
 from control.controller import Controller
 from control.simulate import SimGraph, Simulation, toy_graph
-from control.state import CONTINUATIONS, StateSpec, set_patience
+from control.state import CONTINUATIONS, StateSpec, alert, set_patience
 from control.training import AlphaPrior, TrainSettings
 from control.world import Enemy, Track, World
 
@@ -39,12 +39,15 @@ def test_set_patience_by_hand():
     out[1, SPEC.enemy_index] = 1  # seen
     memory = np.array([0, 0, -1, 0, 0])
     standing = np.array([True, True, True, False, True])
-    set_patience(SPEC, out, World(enemies=[lookout]).at(0.5), memory, standing)
+    world = World(enemies=[lookout])
+    np.testing.assert_array_equal(alert(world.at(0.5), memory), [1, 1, 0, 1, 1])
+    set_patience(SPEC, out, alert(world.at(0.5), memory), standing)
     # Hidden, remembers it, stands | seen | remembers none | walks | as the first.
     np.testing.assert_array_equal(out[:, SPEC.patience_index], [1, 0, 0, 0, 1])
     np.testing.assert_array_equal(out[:, : SPEC.enemy_index], 0)  # nothing else is touched
     # Once the enemy has gone, there is nothing to wait for.
-    set_patience(SPEC, out, World(enemies=[lookout]).at(1.5), memory, standing)
+    assert not alert(world.at(1.5), memory).any() and not alert(World().at(0.5), memory).any()
+    set_patience(SPEC, out, alert(world.at(1.5), memory), standing)
     np.testing.assert_array_equal(out[:, SPEC.patience_index], 0)
 
 
