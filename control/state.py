@@ -276,10 +276,10 @@ def _assemble(spec: StateSpec, snapshot, positions, headings, enemy_bit, standin
 def alert(snapshot, memory) -> np.ndarray:
     """(...) bool: the remembered enemy `memory` ((...) int, -1 = none) is present in `snapshot`
     (the agent knows an enemy is about; the look-ahead does not change presence)."""
-    memory = np.asarray(memory, dtype=np.int64)
+    memory = np.asarray(memory)
     if snapshot.n_enemies == 0:
         return np.zeros(memory.shape, dtype=bool)
-    return (memory >= 0) & np.asarray(snapshot.enemy_present, dtype=bool)[np.maximum(memory, 0)]
+    return (memory >= 0) & snapshot.enemy_present[np.maximum(memory, 0)]
 
 
 def set_patience(spec: StateSpec, out: np.ndarray, alerted, standing) -> None:
