@@ -7,9 +7,10 @@ ahead, angles turning like headings, +Z toward +X). A bin is occupied (1) when i
 annulus' mid radius, lies inside a crate. The enemy bit is 1 when some enemy sees the agent here
 (control.sight.enemy_sees, so the bit predicts the reward's F term).
 
-The state vector (float64 zeros and ones, for the interpolator) is laid out as `[bins ring-major
-(ring 0 sectors 0..S-1, ring 1 ...) | enemy bit | standing bit]`; the reduced modes of the paper's
-comparison drop a part: "full" (R*S + 1), "no-obstacles" (1: enemy bit only), "no-enemies" (R*S).
+The state vector (float64 zeros and ones, for the interpolator) is laid out as `[bins
+ring-major (ring 0 sectors 0..S-1, ring 1 ...) | enemy bit | standing bit | patience]`; the
+reduced modes of the paper's comparison drop a part: "full" (R*S + 1), "no-obstacles" (1: enemy
+bit only), "no-enemies" (R*S).
 The standing bit (`StateSpec.standing`, in every mode when on) is our addition: the agent's own
 motion, 1 when it stands (root slower than graph.motion_graph.STANDING_SPEED). The paper's graph
 could walk backwards (its Figure 3); ours (Bandai Namco) can only stop and start forward, so
@@ -24,8 +25,9 @@ alternative whose own annotated way stands at the look-ahead with the enemy bit 
 continuations: a walk that could stop later is not waiting). The paper's state cannot tell "an
 enemy I cannot see" from "no enemy", and a two-second prediction cannot see that a guard will
 come back: with this component alpha(s) can pay for waiting in hiding (the paper's Figure 5).
-Control.simulate fills it, since it needs the agent's memory (`Simulation.current_state`,
-`Simulation.alternatives`); the functions here leave it 0.
+It needs the agent's memory, so `current_state` and `predicted_state` leave it 0 and
+`set_patience` fills it from `alert(snapshot, memory)`, as control.simulate does
+(`Simulation.current_state`, `Simulation.alternatives`).
 
     spec = StateSpec()                                      # 3 rings x 8 sectors, full
     s_t = current_state(spec, snap, positions, headings)    # (A, D)

@@ -62,7 +62,9 @@ Choices (why):
   hiding is never a cost in itself). Our addition: the paper's state cannot tell an unseen enemy
   from none, and the two-second prediction cannot see a patrol come back, so an agent hidden
   from a guard left its cover whenever a way on looked out of sight for two seconds. Measured
-  over 10 seeds (Bandai graph, default budget, default start pose): see docs/results/notes.md.
+  over 10 seeds (Bandai graph, default budget, default start pose): patrol full -10.8 reward per
+  frame with it, -15.5 without (no-enemies -27.3), 8 of 10 seen 16 frames or less (without: 6);
+  hide -3.7 vs -3.3 (7 vs 8 of 10 unseen and arriving after the enemy left; docs/results).
 - gamma = 0.98 per frame (half-life 1.1 s): the score is about what happens soon after s_0,
   which is what alpha(s_0) controls, while the 4-s horizon still shows the cost of a dead end.
 - State layout: control.state's bins with an extra inner ring at 0.25 m (`RING_EDGES`; 4 rings
