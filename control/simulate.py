@@ -517,12 +517,10 @@ class Simulation:
             alerted = alert(self.snapshot, self.memory[idx])  # (m,), mostly all False: no work
             if alerted.any():
                 # Waiting is the alternative itself standing, not a way past it that stops later:
-                # the annotated way of each real alternative only (set_patience, inline).
-                e, k = self.spec.enemy_index, self.spec.patience_index
-                own = s_pairs[::w]
-                own[:, k] = alerted[rows] & still[::w] & (own[:, e] == 0)
+                # the annotated way of each real alternative only (a view: filled in place).
+                set_patience(self.spec, s_pairs[::w], alerted[rows], still[::w])
                 if s_now is not None:
-                    s_now[:, k] = alerted & self.standing[idx] & (s_now[:, e] == 0)
+                    set_patience(self.spec, s_now, alerted, self.standing[idx])
         states = np.zeros(valid.shape + (w, self.spec.dim))
         states[rows, cols] = s_pairs.reshape(len(rows), w, -1)
         if inv is not None:  # agents of one place share its predictions
