@@ -21,8 +21,9 @@ edges along a crate's side keep 1 mm of clearance and every returned path keeps 
 every crate. Special cases:
 - the target inside a grown crate: the goal becomes the nearest free point on its boundary and
   `target_free` is False;
-- an agent inside a grown crate (touching one): its waypoint is the nearest free point outside
-  (the way out), then the path resumes;
+- an agent inside a grown crate (touching one): it steps out at the nearest free point outside
+  (the way out), but its waypoint is the path's next one past that point (a way out a few
+  centimetres off is no waypoint for a motion graph, and would make standing in contact look free);
 - an agent that cannot reach the goal (walled in, or the goal walled in): `reachable` is False and
   its waypoint leads to the node of its own connected part closest to the target (or it stays).
 
@@ -155,13 +156,14 @@ class Plan:
             inside = ((np.abs(local[0]) <= h[:, 0]) & (np.abs(local[1]) <= h[:, 1])).any(axis=1)
         else:
             inside = np.zeros(a, dtype=bool)
-        # Agents touching a crate first step out by the shortest way.
+        # Agents touching a crate step out by the shortest way, steering for the waypoint past
+        # it: the way out is centimetres off, too close to steer a motion graph by, and as a
+        # waypoint it made standing in contact cost no distance at all.
         if inside.any():
             idx = np.flatnonzero(inside)
             exits, _ = _exit_points(positions[idx], self.obstacles, MARGIN)
             sub = self._query_free(exits)
-            point[idx] = exits
-            reachable[idx] = sub.reachable
+            node[idx], point[idx], reachable[idx] = sub.node, sub.point, sub.reachable
             cost[idx] = np.hypot(*(exits - positions[idx]).T) + sub.cost
         out = np.flatnonzero(~inside)
         if len(out):
@@ -248,12 +250,11 @@ class Plan:
         """(K, 2) polyline from one position through its waypoints to the goal (or its end)."""
         position = np.asarray(position, dtype=float).reshape(2)
         wp = self.query(position[None])
-        pts = [position, wp.point[0]]
+        pts = [position]
+        if self.obstacles.n and points_in_boxes(position[None], self.obstacles).any():
+            pts.append(_exit_points(position[None], self.obstacles, MARGIN)[0][0])  # way out
+        pts.append(wp.point[0])
         n = int(wp.node[0])
-        if n < 0 and wp.reachable[0]:  # stepping out of a crate first
-            n = int(self._query_free(wp.point).node[0])
-            if n >= 0:
-                pts.append(self.nodes[n])
         while n > 0:
             n = int(self.succ[n])
             pts.append(self.nodes[n])

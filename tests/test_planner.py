@@ -220,12 +220,17 @@ def test_agent_inside_a_crate_steps_out_first():
     world = World([Crate((2.0, 2.0), Track.static((0.0, 0.0)))], [], agent_radius=0.3)
     p = plan(world.at(0), (0.0, 6.0))
     wp = p.query(np.array([[0.9, 0.2], [0.0, -1.2]]))
-    np.testing.assert_allclose(wp.point[0], [1.0 + 0.3 + 2 * MARGIN, 0.2])
-    np.testing.assert_allclose(wp.point[1], [0.0, -1.3 - 2 * MARGIN])
-    assert wp.reachable.all()
+    c = 1.0 + 0.3 + 2 * MARGIN  # grown corners
+    # Out by the shortest way (through the side at x = 1.3, and at z = -1.3), but steering for
+    # the corner past it (+x, +z; for the second either lower corner, both the same length).
+    np.testing.assert_allclose(wp.point[0], [c, c])
+    np.testing.assert_allclose(np.abs(wp.point[1]), [c, c])
+    assert wp.point[1, 1] < 0 and (wp.node >= 0).all() and wp.reachable.all()
     line = p.path((0.9, 0.2))
+    np.testing.assert_allclose(line[:3], [[0.9, 0.2], [c, 0.2], [c, c]])
     np.testing.assert_allclose(line[-1], [0.0, 6.0])
     assert path_length(line) == pytest.approx(wp.cost[0])
+    assert wp.cost[1] == pytest.approx(0.1 + 2 * MARGIN + c + 2 * c + np.hypot(c, 6.0 - c))
 
 
 def test_navigator_replans_when_a_crate_is_pushed_into_the_way():
