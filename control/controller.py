@@ -201,6 +201,8 @@ class Controller:
                 "continuations": np.array(self.spec.continuations, dtype=str).reshape(-1),
                 "midway": np.array(self.spec.midway),
                 "patience": np.array(self.spec.patience),
+                "contact": np.array(self.spec.contact),
+                "aware": np.array(self.spec.aware),
                 "state_names": np.array(self.spec.names, dtype=str).reshape(-1),
                 "k": np.array(-1 if self.k is None else self.k, dtype=np.int64),
                 "eps": np.array(self.eps),
@@ -241,6 +243,8 @@ class Controller:
         # ... nor, before the midway sight test, a "midway" entry (the paper's rule).
         midway = _flag(p, d, "midway")
         patience = _flag(p, d, "patience")  # ... or the patience component
+        contact = _flag(p, d, "contact")  # ... or the contact component
+        aware = _flag(p, d, "aware")  # ... or aware agents
         sectors = _scalar(p, d, "sectors", "iu")
         k = _scalar(p, d, "k", "iu")
         eps = _scalar(p, d, "eps", "fiu")
@@ -257,6 +261,8 @@ class Controller:
                 tuple(rules.tolist()),
                 midway,
                 patience,
+                contact,
+                aware,
             )
         except (ConfigError, TypeError, ValueError) as exc:
             raise ArtifactError(p, f"bad state layout: {exc}") from None

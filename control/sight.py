@@ -117,18 +117,24 @@ def seen(snapshot, points: np.ndarray) -> np.ndarray:
 
 
 def nearest_seen_enemy(
-    snapshot, points: np.ndarray, last_seen: np.ndarray | None = None
+    snapshot, points: np.ndarray, last_seen: np.ndarray | None = None, *, aware: bool = False
 ) -> np.ndarray:
     """(...) int: the nearest enemy the agent at point (..., 2) sees now, else `last_seen` (or -1).
 
     This is the agent's memory of its last visible enemy, used by the prediction at the look-ahead.
+    aware: the agent knows every present enemy, seen or not (control.state.StateSpec.aware): the
+    nearest present one.
     """
     points = np.asarray(points, dtype=float)
     shape = points.shape[:-1]
     prev = np.full(shape, -1, dtype=np.int64) if last_seen is None else np.asarray(last_seen)
     if snapshot.n_enemies == 0:
         return np.broadcast_to(prev, shape).astype(np.int64)
-    vis = agent_sees(snapshot, points)
+    if aware:
+        present = np.asarray(snapshot.enemy_present, dtype=bool)
+        vis = np.broadcast_to(present, shape + present.shape)
+    else:
+        vis = agent_sees(snapshot, points)
     d = np.hypot(*np.moveaxis(points[..., None, :] - snapshot.enemy_position, -1, 0))
     d = np.where(vis, d, np.inf)
     best = np.argmin(d, axis=-1)

@@ -419,7 +419,7 @@ class Simulation:
         else:
             self.waypoints = self.navigator.update(t, pos, snap)
         if snap.n_enemies:
-            self.memory = nearest_seen_enemy(snap, pos, self.memory)
+            self.memory = nearest_seen_enemy(snap, pos, self.memory, aware=self.spec.aware)
         self.snapshot = snap
         self._ahead = self._halfway = None
         waiting = np.flatnonzero(self.frame < 0)

@@ -8,9 +8,9 @@ annulus' mid radius, lies inside a crate. The enemy bit is 1 when some enemy see
 (control.sight.enemy_sees, so the bit predicts the reward's F term).
 
 The state vector (float64 zeros and ones, for the interpolator) is laid out as `[bins
-ring-major (ring 0 sectors 0..S-1, ring 1 ...) | enemy bit | standing bit | patience]`; the
-reduced modes of the paper's comparison drop a part: "full" (R*S + 1), "no-obstacles" (1: enemy
-bit only), "no-enemies" (R*S).
+ring-major (ring 0 sectors 0..S-1, ring 1 ...) | enemy bit | standing bit | patience |
+contact]`; the reduced modes of the paper's comparison drop a part: "full" (R*S + 1),
+"no-obstacles" (1: enemy bit only), "no-enemies" (R*S).
 The standing bit (`StateSpec.standing`, in every mode when on) is our addition: the agent's own
 motion, 1 when it stands (root slower than graph.motion_graph.STANDING_SPEED). The paper's graph
 could walk backwards (its Figure 3); ours (Bandai Namco) can only stop and start forward, so
@@ -28,6 +28,14 @@ come back: with this component alpha(s) can pay for waiting in hiding (the paper
 It needs the agent's memory, so `current_state` and `predicted_state` leave it 0 and
 `set_patience` fills it from `alert(snapshot, memory)`, as control.simulate does
 (`Simulation.current_state`, `Simulation.alternatives`).
+
+The contact component (`StateSpec.contact`, last; our addition, in the modes with bins) is 1 when
+the agent's disc at the state's place touches a crate: the I(p) of Eq. 1 itself, now and at the
+look-ahead. The bins cannot tell it: a bin centre lies inside a crate only once the crate is
+nearer than the innermost ring's mid radius (0.25 m with control.training's inner ring, 0.75 m
+with the default rings), and the 0.3 m disc touches it before that. Without it an agent hidden
+behind a wall stood for half a minute pressed 4 cm into it, the patience component paying for
+the wait and nothing in s_{t+1} for the collision.
 
     spec = StateSpec()                                      # 3 rings x 8 sectors, full
     s_t = current_state(spec, snap, positions, headings)    # (A, D)
@@ -57,6 +65,7 @@ import numpy as np
 from mocap.errors import ConfigError
 
 from .geometry import box_frame, joined_boxes, point_box_distance
+from .reward import intersects
 from .sight import enemy_sees, enemy_sees_one, one_enemy_sees
 
 MODES = ("full", "no-obstacles", "no-enemies")
@@ -75,7 +84,11 @@ class StateSpec:
     when the agent would be seen halfway there (our addition; False is the paper's rule);
     patience: a last component, 1 when the agent remembers an enemy that is still present and
     stands out of its sight (s_t), or the alternative itself stands out of its predicted sight at
-    the look-ahead (s_{t+1}; our addition, needs the enemy and standing bits; False: none)."""
+    the look-ahead (s_{t+1}; our addition, needs the enemy and standing bits; False: none);
+    contact: a last component, 1 when the agent's disc at the state's place touches a crate (the
+    I(p) of Eq. 1 there; our addition, in the layouts with bins; False: none); aware: the agent
+    knows every present enemy, seen or not, and its memory (control.sight.nearest_seen_enemy) is
+    the nearest present one (our addition; False is the paper's last seen enemy)."""
 
     mode: str = "full"
     ring_edges: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
@@ -84,6 +97,8 @@ class StateSpec:
     continuations: tuple[str, ...] = ()
     midway: bool = False
     patience: bool = False
+    contact: bool = False
+    aware: bool = False
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -110,6 +125,8 @@ class StateSpec:
         object.__setattr__(self, "continuations", rules)
         object.__setattr__(self, "midway", bool(self.midway))
         object.__setattr__(self, "patience", bool(self.patience))
+        object.__setattr__(self, "contact", bool(self.contact))
+        object.__setattr__(self, "aware", bool(self.aware))
 
     @classmethod
     def log_polar(
@@ -154,19 +171,29 @@ class StateSpec:
         return self.patience and self.uses_enemy and self.standing
 
     @cached_property
+    def has_contact(self) -> bool:
+        """The contact component is in the layout (it belongs to the obstacles: modes with bins)."""
+        return self.contact and self.uses_bins
+
+    @cached_property
     def standing_index(self) -> int:
         """Index of the standing bit (layouts that have it)."""
         return self.n_bins * self.uses_bins + int(self.uses_enemy)
 
     @cached_property
     def patience_index(self) -> int:
-        """Index of the patience component, the last (layouts that have it)."""
+        """Index of the patience component, after the standing bit (layouts that have it)."""
         return self.standing_index + 1
+
+    @cached_property
+    def contact_index(self) -> int:
+        """Index of the contact component, the last (layouts that have it)."""
+        return self.standing_index + int(self.standing) + int(self.has_patience)
 
     @cached_property
     def dim(self) -> int:
         """Length D of the state vector in this mode."""
-        return self.standing_index + int(self.standing) + int(self.has_patience)
+        return self.contact_index + int(self.has_contact)
 
     @cached_property
     def enemy_index(self) -> int:
@@ -185,6 +212,8 @@ class StateSpec:
             out.append("standing")
         if self.has_patience:
             out.append("patience")
+        if self.has_contact:
+            out.append("contact")
         return out
 
     @property
@@ -272,6 +301,8 @@ def _assemble(spec: StateSpec, snapshot, positions, headings, enemy_bit, standin
     if spec.uses_enemy:
         out[..., spec.enemy_index] = enemy_bit
     _set_standing(spec, out, standing)
+    if spec.has_contact:
+        out[..., spec.contact_index] = intersects(snapshot, positions)
     return out
 
 
@@ -389,4 +420,7 @@ def decision_states(
     if spec.standing:
         _set_standing(spec, s_now, None if standing is None else standing[0])
         _set_standing(spec, s_next, None if standing is None else standing[1])
+    if spec.has_contact:
+        s_now[:, spec.contact_index] = intersects(snapshot, positions)
+        s_next[:, spec.contact_index] = intersects(ahead, future_positions)
     return s_now, s_next

@@ -111,10 +111,10 @@ from .simulate import AlphaChooser, SimGraph, rollout
 from .state import CONTINUATIONS, MODES, StateSpec, alert, current_state, set_patience
 
 CHECKPOINT_KIND = "training-checkpoint"
+CHECKPOINT_VERSION = 1
 # control.state's log-polar rings (0.5, 1, 2, 4 m) plus an inner ring 0-0.5 m: its bins (0.25 m
 # from the root) fall inside a crate the agent is predicted to touch, so a predicted collision
 # shows in s_{t+1} (without it, bins start 0.75 m out and Eq. 2 cannot see one).
-CHECKPOINT_VERSION = 1
 RING_EDGES = (0.0, 0.5, 1.0, 2.0, 4.0)
 
 
@@ -151,6 +151,7 @@ class AlphaPrior:
     enemy: tuple[float, float] = (-16.0, 0.0)
     standing: tuple[float, float] = (-2.0, 1.0)
     patience: tuple[float, float] = (0.0, 8.0)
+    contact: tuple[float, float] = (-16.0, 0.0)
 
     def sample(self, rng: np.random.Generator, n: int, spec: StateSpec) -> np.ndarray:
         """(n, D + 1) alphas for states laid out by `spec`."""
@@ -163,6 +164,8 @@ class AlphaPrior:
             cols.append(rng.uniform(self.standing[0], self.standing[1], (n, 1)))
         if spec.has_patience:
             cols.append(rng.uniform(self.patience[0], self.patience[1], (n, 1)))
+        if spec.has_contact:
+            cols.append(rng.uniform(self.contact[0], self.contact[1], (n, 1)))
         cols.append(rng.uniform(self.distance[0], self.distance[1], (n, 1)))
         return np.concatenate(cols, axis=1)
 
@@ -179,6 +182,8 @@ class TrainSettings:
     continuations: tuple[str, ...] = CONTINUATIONS
     midway: bool = True
     patience: bool = True
+    contact: bool = True
+    aware: bool = True
     prior: AlphaPrior = AlphaPrior()
     temperature: float = 0.05
     elite: int = 30
@@ -211,6 +216,8 @@ class TrainSettings:
             tuple(self.continuations),
             self.midway,
             self.patience,
+            self.contact,
+            self.aware,
         )
 
     def to_json(self) -> str:
@@ -223,6 +230,8 @@ class TrainSettings:
         d["continuations"] = tuple(d.get("continuations", ()))  # ... or the continuations
         d.setdefault("midway", False)  # ... or the midway sight test
         d.setdefault("patience", False)  # ... or the patience component
+        d.setdefault("contact", False)  # ... or the contact component
+        d.setdefault("aware", False)  # ... or aware agents
         sc = d.pop("scenario")
         return cls(
             budget=Budget(**d.pop("budget")),
@@ -304,8 +313,9 @@ def train_sample(sim: SimGraph, settings: TrainSettings, index: int) -> SampleRe
     snap0 = scene.world.at(t0)
     standing0 = sim.standing_at(np.array([node]))
     s0 = current_state(spec, snap0, root[None, :2], root[None, 2], standing0)
-    # The rollout's first frame remembers the enemy in sight (control.sight.nearest_seen_enemy).
-    set_patience(spec, s0, alert(snap0, nearest_seen_enemy(snap0, root[None, :2])), standing0)
+    # The rollout's first frame remembers the enemy in sight, or knows the nearest (aware).
+    memory0 = nearest_seen_enemy(snap0, root[None, :2], aware=spec.aware)
+    set_patience(spec, s0, alert(snap0, memory0), standing0)
     s0 = s0[0]
     s, c = divmod(index, b.configurations)
     rng = _rng(settings.seed, s, 1 + c, 1)

@@ -95,7 +95,7 @@ def test_random_walk_uses_every_alternative(toy):
 def test_reduced_state_controller_layout(toy):
     r = train(toy[1], TrainSettings(budget=Budget(2, 2, 16, 1.0), state="no-obstacles"), workers=0)
     ctl = Controller.from_training(r)
-    # Enemy bit, standing bit, patience, alpha_n.
+    # Enemy bit, standing bit, patience, alpha_n (no contact component: it belongs to the bins).
     assert ctl.spec == StateSpec(
         "no-obstacles",
         RING_EDGES,
@@ -103,8 +103,10 @@ def test_reduced_state_controller_layout(toy):
         continuations=CONTINUATIONS,
         midway=True,
         patience=True,
+        contact=True,
+        aware=True,
     )
-    assert ctl.alphas.shape == (2, 4)
+    assert ctl.spec.dim == 3 and ctl.alphas.shape == (2, 4)
 
 
 def _cli(*args, **kw):
@@ -131,7 +133,7 @@ def test_pipeline_train_writes_a_loadable_controller(toy, tmp_path):
     )
     assert p.returncode == 0, p.stderr
     ctl = Controller.load(out, graph=toy[1])
-    assert len(ctl.states) == 3 and ctl.alphas.shape == (3, 36)
+    assert len(ctl.states) == 3 and ctl.alphas.shape == (3, 37)
     assert "states" in p.stderr or "state/s" in p.stderr or "3/3" in p.stderr
 
 

@@ -13,7 +13,14 @@ from control.evaluation import decide
 from control.geometry import _blocked_floats, box_corners, make_boxes, segments_hit_boxes
 from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph, Simulation
-from control.state import StateSpec, current_state, decision_states, occupancy, predicted_state
+from control.state import (
+    MODES,
+    StateSpec,
+    current_state,
+    decision_states,
+    occupancy,
+    predicted_state,
+)
 from control.world import Crate, Enemy, Track, World
 
 SPEC = StateSpec()
@@ -93,7 +100,8 @@ def test_decision_states_equal_the_states_now_and_ahead(bandai_sim, scene_name):
         root = s.root
         future = root + np.column_stack([rng.normal(0, 1.0, (3, 2)), rng.normal(0, 0.5, 3)])
         mem = s.memory
-        for spec in (SPEC, SPEC.with_mode("no-obstacles"), SPEC.with_mode("no-enemies")):
+        touch = StateSpec(contact=True)  # and the contact component of both, last
+        for spec in (touch, touch.with_mode("no-enemies"), SPEC, *map(SPEC.with_mode, MODES[1:])):
             now, nxt = decision_states(
                 spec, s.snapshot, s.ahead, root[:, :2], root[:, 2], future[:, :2], future[:, 2], mem
             )

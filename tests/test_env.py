@@ -24,7 +24,7 @@ def test_reset_and_step_follow_the_gymnasium_signatures(sim):
     obs, info = env.reset(seed=3)
     assert set(obs) == {"state", "alternatives", "distance", "valid", "frame"}
     d = TrainSettings().spec.dim  # by default the layout trained controllers use
-    assert d == 35 and obs["state"].shape == (d,) and obs["alternatives"].shape == (8, d)
+    assert d == 36 and obs["state"].shape == (d,) and obs["alternatives"].shape == (8, d)
     assert obs["valid"].all() and obs["frame"] == 0
     total, steps, truncated = 0.0, 0, False
     while not truncated:

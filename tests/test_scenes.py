@@ -285,15 +285,15 @@ def test_pipeline_scene_renders_each_shipped_scene(tmp_path, capsys):
     r = _pipeline("--list")
     assert r.returncode == 0 and r.stdout.split()[0] == "crate-push" and "hide" in r.stdout
     r = _pipeline("hide", "--agent", "6,0", "--t", "3")
-    assert r.returncode == 0 and "F = 1" in r.stdout and "state (full, 35)" in r.stdout
+    assert r.returncode == 0 and "F = 1" in r.stdout and "state (full, 36)" in r.stdout
     # In the open, 3 m short of the target: no bin occupied, then the enemy bit (seen) and the
-    # standing bit (walking) and patience (walking: not waiting).
-    assert r.stdout.strip().endswith("0" * 32 + "100")
+    # standing bit (walking), patience (walking: not waiting) and contact (no crate near).
+    assert r.stdout.strip().endswith("0" * 32 + "1000")
     r = _pipeline("hide", "--agent", "2,0", "--t", "3")  # round the corner, not yet seen
     # Ring 2 (1-2 m), sector 5 (225 deg from the heading, east): its centre at 1.5 m lies in the
     # corner crate.
     assert r.returncode == 0 and "F = 0" in r.stdout
-    assert r.stdout.strip().endswith("0" * 21 + "1" + "0" * 10 + "000")
+    assert r.stdout.strip().endswith("0" * 21 + "1" + "0" * 10 + "0000")
     r = _pipeline("random-4", "--frame", "15")
     assert r.returncode == 0 and "scene random-4: t = 0.50 s" in r.stdout
 

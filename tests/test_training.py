@@ -51,7 +51,7 @@ def test_alpha_prior_ranges_and_layout():
 def test_sample_state_keeps_the_best_alpha(sim):
     r = train_sample(sim, SETTINGS, 3)
     assert r.score >= r.mean_score
-    assert r.state.shape == (35,) and set(np.unique(r.state)) <= {0.0, 1.0}  # 32 bins, 3 bits
+    assert r.state.shape == (36,) and set(np.unique(r.state)) <= {0.0, 1.0}  # 32 bins, 4 bits
     # The same index gives the same sample; another index another scenario or start.
     again = train_sample(sim, SETTINGS, 3)
     np.testing.assert_array_equal(r.alpha, again.alpha)

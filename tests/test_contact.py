@@ -1,0 +1,119 @@
+"""The contact component (the agent's disc touches a crate: I(p) now and at the look-ahead) and
+aware agents (the memory is the nearest present enemy, seen or not)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from control.controller import Controller
+from control.reward import intersects
+from control.sight import agent_sees, nearest_seen_enemy
+from control.simulate import SimGraph, Simulation, toy_graph
+from control.state import CONTINUATIONS, StateSpec, current_state, predicted_state
+from control.training import RING_EDGES, AlphaPrior, TrainSettings
+from control.world import Crate, Enemy, Track, World
+
+STAND, WALK = 0, 1  # toy gaits (control.simulate.TOY_GAITS)
+SPEC = StateSpec(
+    ring_edges=RING_EDGES, standing=True, continuations=CONTINUATIONS, patience=True, contact=True
+)
+
+
+@pytest.fixture(scope="module")
+def sim():
+    return SimGraph.from_graph(toy_graph())  # 2-s look-ahead; walking on goes 2.8 m ahead
+
+
+def test_layout_puts_contact_last_and_only_with_the_bins():
+    # 4 rings x 8 sectors, the enemy bit, the standing bit, patience, contact.
+    assert (SPEC.dim, SPEC.patience_index, SPEC.contact_index) == (36, 34, 35)
+    assert SPEC.names[-3:] == ["standing", "patience", "contact"] and len(SPEC.names) == 36
+    ne = SPEC.with_mode("no-enemies")  # bins, standing, contact
+    assert (ne.dim, ne.contact_index, ne.names[-1]) == (34, 33, "contact")
+    no = SPEC.with_mode("no-obstacles")  # enemy, standing, patience: contact is the obstacles'
+    assert not no.has_contact and no.dim == 3
+    assert StateSpec(contact=True).dim == 24 + 1 + 1  # the paper's layout plus contact
+    assert not StateSpec().has_contact  # off in the paper's layout
+
+
+def test_contact_is_the_collision_the_bins_cannot_tell():
+    # A wall 2 m wide whose face is at x = 0; agents 0.28 m and 0.32 m west of it, facing it.
+    wall = World([Crate((1.0, 2.0), Track.static((0.5, 0.0)))], agent_radius=0.3).at(0.0)
+    pos = np.array([[-0.28, 0.0], [-0.32, 0.0], [-0.28, 1.2]])  # the third clear of a corner
+    heading = np.full(3, np.pi / 2)  # +x
+    s = current_state(SPEC, wall, pos, heading, standing=True)
+    c = SPEC.contact_index
+    np.testing.assert_array_equal(s[:, c], [1, 0, 0])
+    np.testing.assert_array_equal(s[:, c], intersects(wall, pos))  # the reward's I(p)
+    # Touching or 4 cm clear, the bins are the same: the inner ring's centres lie 0.25 m out.
+    np.testing.assert_array_equal(s[0, : SPEC.n_bins], s[1, : SPEC.n_bins])
+    assert s[0, SPEC.n_bins // 4 : SPEC.n_bins].any() and not s[0, : SPEC.sectors].any()
+    # At the look-ahead it is tested against the crates where they will be.
+    ahead = World([Crate((1.0, 2.0), Track.static((0.5, 0.0)))], agent_radius=0.3).at(2.0)
+    nxt = predicted_state(SPEC, ahead, pos, heading, standing=True)
+    np.testing.assert_array_equal(nxt[:, c], [1, 0, 0])
+
+
+def test_an_alternative_that_ends_against_a_crate_says_so(sim):
+    # A crate across the way: the walk's annotated end (2.8 m ahead) touches it, standing does not.
+    crate = Crate((2.0, 1.0), Track.static((0.0, 3.5)))  # its near face at z = 3.0
+    spec = StateSpec(ring_edges=RING_EDGES, standing=True, contact=True)
+    s = Simulation(sim, World([crate], agent_radius=0.3), spec, (5.0, 10.0), (0, 0, 0), STAND, 1)
+    alts, s_t = s.decision(s.observe())
+    c = spec.contact_index
+    assert s_t[0, c] == 0
+    np.testing.assert_allclose(alts.predicted[0, WALK, :2], [0.0, 2.8], atol=1e-6)
+    assert alts.states[0, WALK, 0, c] == 1 and alts.states[0, STAND, 0, c] == 0
+
+
+def test_aware_agents_remember_the_nearest_present_enemy_unseen():
+    # Two lookouts behind a wall (out of the agent's sight), the nearer gone at t = 1 s.
+    wall = Crate((4.0, 0.5), Track.static((0.0, 2.0)))
+    near = Enemy(Track.static((1.0, 4.0)), present=((0.0, 1.0),), face_motion=False)
+    far = Enemy(Track.static((-1.0, 6.0)), face_motion=False)
+    world = World([wall], [near, far])
+    agent = np.array([[0.0, 0.0]])
+    assert not agent_sees(world.at(0.5), agent).any()
+    assert nearest_seen_enemy(world.at(0.5), agent)[0] == -1  # the paper's agent: none seen
+    assert nearest_seen_enemy(world.at(0.5), agent, aware=True)[0] == 0
+    assert nearest_seen_enemy(world.at(1.5), agent, aware=True)[0] == 1  # the near one left
+    # With nobody present the memory stays as it was.
+    gone = World([wall], [near])
+    assert nearest_seen_enemy(gone.at(1.5), agent, np.array([0]), aware=True)[0] == 0
+    # A simulation of an aware layout keeps its memory so.
+    spec = StateSpec(aware=True)
+    s = Simulation(SimGraph.from_graph(toy_graph()), world, spec, (0, 9), (0, 0, 0), STAND, 1)
+    s.observe()
+    assert s.memory[0] == 0
+    s = Simulation(SimGraph.from_graph(toy_graph()), world, StateSpec(), (0, 9), (0, 0, 0), 0, 1)
+    s.observe()
+    assert s.memory[0] == -1
+
+
+def test_prior_settings_and_controller_carry_contact_and_awareness(tmp_path):
+    spec = TrainSettings().spec
+    assert spec.has_contact and spec.aware  # on in training, off in the paper's layout
+    alphas = AlphaPrior().sample(np.random.default_rng(0), 500, spec)
+    w = alphas[:, spec.contact_index]
+    assert -16.0 <= w.min() and w.max() <= 0.0 and w.std() > 2.0  # a collision is never a gain
+    np.testing.assert_array_equal(alphas[:, -1], -1.0)  # the distance weight stays last
+    ctl = Controller(SPEC, np.zeros((1, SPEC.dim)), np.zeros((1, SPEC.dim + 1)), np.zeros(1))
+    aware = Controller(
+        StateSpec(contact=True, aware=True), np.zeros((1, 26)), np.zeros((1, 27)), np.zeros(1)
+    )
+    assert Controller.load(ctl.save(tmp_path / "c.npz")).spec == SPEC
+    assert Controller.load(aware.save(tmp_path / "a.npz")).spec.aware
+    # Written before either existed: neither.
+    old = json.loads(TrainSettings().to_json())
+    del old["contact"], old["aware"]
+    back = TrainSettings.from_json(json.dumps(old))
+    assert not back.contact and not back.aware and back.spec.dim == 35
+    plain = StateSpec(standing=True, patience=True)
+    ctl = Controller(plain, np.zeros((1, plain.dim)), np.zeros((1, plain.dim + 1)), np.zeros(1))
+    with np.load(ctl.save(tmp_path / "plain.npz")) as z:
+        arrays = {k: z[k] for k in z.files if k not in ("contact", "aware")}
+    np.savez(tmp_path / "old.npz", **arrays)
+    assert Controller.load(tmp_path / "old.npz").spec == plain
