@@ -65,10 +65,23 @@ Choices (why):
   over 10 seeds (Bandai graph, default budget, default start pose): patrol full -10.8 reward per
   frame with it, -15.5 without (no-enemies -27.3), 8 of 10 seen 16 frames or less (without: 6);
   hide -3.7 vs -3.3 (7 vs 8 of 10 unseen and arriving after the enemy left; docs/results).
+- Contact component (`contact`, control.state.StateSpec): 1 where the agent's disc touches a
+  crate, now and at the look-ahead (the reward's I(p) there); its weight ~ U(-16, 0) (a
+  collision is never a gain). Our addition: the bins' centres lie inside a crate only once it is
+  nearer than 0.25 m, the disc touches it at 0.3 m, so nothing in s_{t+1} priced a collision,
+  and with patience an agent hidden behind a wall stood pressed 4 cm into it. Measured over 10
+  seeds (aware agents, patience, default budget): patrol full controllers in collision at most
+  0.94% of frames with it; without it two of ten stand in contact 2.3% and 21.9% of frames
+  (patrol -14.4 vs -36.3 reward per frame).
+- Aware agents (`aware`, control.state.StateSpec): the memory is the nearest present enemy, seen
+  or not. Our addition: the paper's agent predicts sight only from an enemy it has seen, so one
+  that had not yet seen the guard walked into its view, and in hide two of ten never waited.
+  Measured over 10 seeds (contact component on): hide 10 of 10 full controllers out of sight
+  until the skull left, then arriving, with it; 6 of 9 without it.
 - gamma = 0.98 per frame (half-life 1.1 s): the score is about what happens soon after s_0,
   which is what alpha(s_0) controls, while the 4-s horizon still shows the cost of a dead end.
 - State layout: control.state's bins with an extra inner ring at 0.25 m (`RING_EDGES`; 4 rings
-  x 8 sectors + enemy bit + standing bit = 34 components, 35 with patience): measured on
+  x 8 sectors + enemy bit + standing bit = 34 components, 36 with patience and contact): measured on
   held-out random scenarios -460 vs -471 reward/frame, crate-push collisions 2.2% vs 2.9% of
   frames (before patience).
 - Sample states: scenarios of control.scenario (crates near the way, enemies aimed at it, moving

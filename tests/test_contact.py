@@ -12,7 +12,13 @@ from control.controller import Controller
 from control.reward import intersects
 from control.sight import agent_sees, nearest_seen_enemy
 from control.simulate import SimGraph, Simulation, toy_graph
-from control.state import CONTINUATIONS, StateSpec, current_state, predicted_state
+from control.state import (
+    CONTINUATIONS,
+    StateSpec,
+    current_state,
+    decision_states,
+    predicted_state,
+)
 from control.training import RING_EDGES, AlphaPrior, TrainSettings
 from control.world import Crate, Enemy, Track, World
 
@@ -55,6 +61,25 @@ def test_contact_is_the_collision_the_bins_cannot_tell():
     ahead = World([Crate((1.0, 2.0), Track.static((0.5, 0.0)))], agent_radius=0.3).at(2.0)
     nxt = predicted_state(SPEC, ahead, pos, heading, standing=True)
     np.testing.assert_array_equal(nxt[:, c], [1, 0, 0])
+
+
+def test_a_decisions_states_side_by_side_tell_contact_the_same():
+    # decision_states' one pass over both snapshots' crates (the run-time path) against the
+    # separate states, for places around a turned crate: touching, grazing, clear.
+    world = World([Crate((1.0, 2.0), Track.static((0.5, 0.0), 0.4))], agent_radius=0.3)
+    snap, ahead = world.at(0.0), world.at(2.0)
+    rng = np.random.default_rng(5)
+    spec = StateSpec(ring_edges=RING_EDGES, contact=True)
+    touched = 0
+    for i in range(30):
+        k = 3 if i % 2 else 70  # the dense pass and, past 64 (place, crate) pairs, the other
+        now, nxt = rng.uniform(-1.5, 2.5, (2, 2)), rng.uniform(-1.5, 2.5, (k, 2))
+        hn, hx = rng.uniform(-3, 3, 2), rng.uniform(-3, 3, k)
+        s_now, s_next = decision_states(spec, snap, ahead, now, hn, nxt, hx, np.full(k, -1))
+        np.testing.assert_array_equal(s_now, current_state(spec, snap, now, hn))
+        np.testing.assert_array_equal(s_next, predicted_state(spec, ahead, nxt, hx))
+        touched += int(s_now[:, -1].sum() + s_next[:, -1].sum())
+    assert 100 < touched < 1000  # both answers, many times
 
 
 def test_an_alternative_that_ends_against_a_crate_says_so(sim):
