@@ -16,6 +16,8 @@ With the default enemies (all around, unlimited range) the two agree.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .geometry import Boxes, segments_blocked, wrap_angle
@@ -80,6 +82,8 @@ def one_enemy_sees(snapshot, enemy: int, points: np.ndarray) -> np.ndarray:
     asks this for one agent and its few alternatives)."""
     if not snapshot.enemy_present[enemy] or len(points) == 0:
         return np.zeros(len(points), dtype=bool)
+    if len(points) == 1:  # the agent itself at a decision: plain floats, a third of the time
+        return np.array([_one_sees_floats(snapshot, enemy, *points[0].tolist())])
     eye = snapshot.enemy_position[enemy]
     d = points - eye
     dist = np.hypot(d[:, 0], d[:, 1])
@@ -92,6 +96,23 @@ def one_enemy_sees(snapshot, enemy: int, points: np.ndarray) -> np.ndarray:
     k = np.flatnonzero(ok)
     ok[k] = _unblocked(np.repeat(eye[None], len(k), axis=0), points[k], snapshot.crates)
     return ok
+
+
+def _one_sees_floats(snapshot, enemy: int, x: float, z: float) -> bool:
+    """`one_enemy_sees` for one point in plain floats: the same operations in the same order (so
+    the same answers; libm's hypot and atan2 under both)."""
+    ex, ez = snapshot.enemy_position[enemy].tolist()
+    dx, dz = x - ex, z - ez
+    dist = math.hypot(dx, dz)
+    if not dist <= float(snapshot.enemy_range[enemy]):
+        return False
+    fov = float(snapshot.enemy_fov[enemy])
+    if fov < 2.0 * np.pi:
+        a = math.atan2(dx, dz) - float(snapshot.enemy_heading[enemy])
+        off = abs((a + np.pi) % (2.0 * np.pi) - np.pi)  # wrap_angle
+        if not (off <= 0.5 * fov or dist == 0):
+            return False
+    return not segments_blocked(np.array([[ex, ez]]), np.array([[x, z]]), snapshot.crates)[0]
 
 
 def enemy_sees_one(snapshot, points: np.ndarray, enemy: np.ndarray) -> np.ndarray:

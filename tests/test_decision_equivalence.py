@@ -174,14 +174,18 @@ def test_one_enemy_sight_equals_all_enemies():
         Enemy(Track.static((0.0, -5.0))),
     ]
     pts = rng.uniform(-6, 6, (500, 2))
+    # The first enemy's eye, and its field of view's edges at 3 m and at its range.
+    edge = 1.2 + np.array([-1, 1, -1, 1]) * np.radians(60) * (1 + np.array([0, 0, 1, -1]) * 1e-12)
+    reach = np.array([3.0, 3.0, 7.0, 7.0])
+    pts[:5] = [[-5.0, 0.0], *np.column_stack([-5 + reach * np.sin(edge), reach * np.cos(edge)])]
     for t in (0.5, 2.0):
         snap = World(crates, enemies).at(t)
         every = enemy_sees(snap, pts)
         assert every.any()
         for e in range(3):
             np.testing.assert_array_equal(enemy_sees_one(snap, pts, e), every[:, e])
-            for i in range(0, 500, 25):  # one point: the plain-float sight line
-                assert enemy_sees_one(snap, pts[i : i + 1], e)[0] == every[i, e]
+            for i in range(500):  # one point: plain floats throughout
+                assert enemy_sees_one(snap, pts[i : i + 1], e)[0] == every[i, e], (t, e, i)
         mem = rng.integers(-1, 3, 500)
         want = np.where(mem >= 0, every[np.arange(500), np.maximum(mem, 0)], False)
         np.testing.assert_array_equal(enemy_sees_one(snap, pts, mem), want)
