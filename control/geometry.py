@@ -159,6 +159,14 @@ class BoxFrame:
         self.cos, self.sin = np.cos(boxes.headings), np.sin(boxes.headings)
 
     @cached_property
+    def columns(self) -> tuple[np.ndarray, ...]:
+        """cx, cz, cos, sin, hx, hz as (B, 1, 1) arrays: the constants of a test laid out box-major
+        over two more axes (box first makes the reductions over boxes run along rows)."""
+        b = self.boxes
+        cols = (*b.centers.T, self.cos, self.sin, *b.halves.T)
+        return tuple(np.ascontiguousarray(c).reshape(-1, 1, 1) for c in cols)
+
+    @cached_property
     def rows(self) -> list[tuple[float, ...]]:
         b = self.boxes
         reach = np.hypot(b.halves[:, 0], b.halves[:, 1]) * (1 + 1e-9) + 1e-9
@@ -204,26 +212,32 @@ def _blocked_floats(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray:
     rows = box_frame(boxes).rows
     out = np.zeros(len(a), dtype=bool)
     for i, ((px, pz), (qx, qz)) in enumerate(zip(a.tolist(), b.tolist(), strict=True)):
-        lo_x, hi_x = (px, qx) if px <= qx else (qx, px)
-        lo_z, hi_z = (pz, qz) if pz <= qz else (qz, pz)
-        for cx, cz, c, s, hx, hz, r in rows:
-            if lo_x > cx + r or hi_x < cx - r or lo_z > cz + r or hi_z < cz - r:
-                continue  # the segment's bounding box misses the disc around the box
-            dx, dz = px - cx, pz - cz
-            ax, az = dx * c - dz * s, dx * s + dz * c
-            dx, dz = qx - cx, qz - cz
-            slab_x = _slab_floats(ax, (dx * c - dz * s) - ax, hx)
-            slab_z = _slab_floats(az, (dx * s + dz * c) - az, hz)
-            if slab_x is None or slab_z is None:
-                continue
-            if max(slab_x[0], slab_z[0], 0.0) <= min(slab_x[1], slab_z[1], 1.0):
-                out[i] = True
-                break
+        out[i] = segment_blocked_floats(px, pz, qx, qz, rows)
     return out
 
 
+def segment_blocked_floats(px: float, pz: float, qx: float, qz: float, rows) -> bool:
+    """One segment (px, pz) -> (qx, qz) against the boxes of `rows` (BoxFrame.rows), in plain
+    floats: the same operations as `segments_hit_boxes`, stopping at the first box hit."""
+    lo_x, hi_x = (px, qx) if px <= qx else (qx, px)
+    lo_z, hi_z = (pz, qz) if pz <= qz else (qz, pz)
+    for cx, cz, c, s, hx, hz, r in rows:
+        if lo_x > cx + r or hi_x < cx - r or lo_z > cz + r or hi_z < cz - r:
+            continue  # the segment's bounding box misses the disc around the box
+        dx, dz = px - cx, pz - cz
+        ax, az = dx * c - dz * s, dx * s + dz * c
+        dx, dz = qx - cx, qz - cz
+        slab_x = _slab_floats(ax, (dx * c - dz * s) - ax, hx)
+        slab_z = _slab_floats(az, (dx * s + dz * c) - az, hz)
+        if slab_x is None or slab_z is None:
+            continue
+        if max(slab_x[0], slab_z[0], 0.0) <= min(slab_x[1], slab_z[1], 1.0):
+            return True
+    return False
+
+
 # Up to this many (segment, box) pairs `segments_blocked` tests in plain floats.
-_FEW_PAIRS = 32
+_FEW_PAIRS = 96
 
 
 def segments_blocked(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray:

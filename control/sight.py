@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from .geometry import Boxes, segments_blocked, wrap_angle
+from .geometry import Boxes, box_frame, segment_blocked_floats, segments_blocked, wrap_angle
 
 
 def _unblocked(eyes: np.ndarray, points: np.ndarray, crates: Boxes) -> np.ndarray:
@@ -83,7 +83,7 @@ def one_enemy_sees(snapshot, enemy: int, points: np.ndarray) -> np.ndarray:
     if not snapshot.enemy_present[enemy] or len(points) == 0:
         return np.zeros(len(points), dtype=bool)
     if len(points) == 1:  # the agent itself at a decision: plain floats, a third of the time
-        return np.array([_one_sees_floats(snapshot, enemy, *points[0].tolist())])
+        return np.full(1, _one_sees_floats(snapshot, enemy, *points[0].tolist()))
     eye = snapshot.enemy_position[enemy]
     d = points - eye
     dist = np.hypot(d[:, 0], d[:, 1])
@@ -112,7 +112,8 @@ def _one_sees_floats(snapshot, enemy: int, x: float, z: float) -> bool:
         off = abs((a + np.pi) % (2.0 * np.pi) - np.pi)  # wrap_angle
         if not (off <= 0.5 * fov or dist == 0):
             return False
-    return not segments_blocked(np.array([[ex, ez]]), np.array([[x, z]]), snapshot.crates)[0]
+    crates = snapshot.crates
+    return crates.n == 0 or not segment_blocked_floats(ex, ez, x, z, box_frame(crates).rows)
 
 
 def enemy_sees_one(snapshot, points: np.ndarray, enemy: np.ndarray) -> np.ndarray:

@@ -445,16 +445,21 @@ def decision_states(
     if spec.has_contact:  # the agents' own places ride along as one more point
         bx = np.concatenate([bx, places[:, :1]], axis=1)
         bz = np.concatenate([bz, places[:, 1:]], axis=1)
-    both = joined_boxes(snapshot.crates, ahead.crates)
-    ax, az = _local(bx, bz, both)  # (m + n, B (+ 1), 2C)
-    hx, hz = both.halves[:, 0], both.halves[:, 1]
-    inside = (ax[:, :b] <= hx) & (az[:, :b] <= hz)
-    s_now[:, :b] = inside[:m, :, :c].any(axis=-1)
-    s_next[:, :b] = inside[m:, :, c:].any(axis=-1)
-    if spec.has_contact:
-        touch = _touch(ax[:, b], az[:, b], both, snapshot.agent_radius)  # (m + n, 2C)
-        s_now[:, spec.contact_index] = touch[:m, :c].any(axis=-1)
-        s_next[:, spec.contact_index] = touch[m:, c:].any(axis=-1)
+    # Crates first, (2C, m + n, B (+ 1)): the same numbers as _local's, with the reductions over
+    # crates running along rows (a third of the time of reducing a short last axis).
+    cx, cz, cos, sin, hx, hz = box_frame(joined_boxes(snapshot.crates, ahead.crates)).columns
+    dx, dz = bx - cx, bz - cz
+    ax, az = np.abs(dx * cos - dz * sin), np.abs(dx * sin + dz * cos)
+    inside = (ax[:, :, :b] <= hx) & (az[:, :, :b] <= hz)
+    s_now[:, :b] = inside[:c, :m].any(axis=0)
+    s_next[:, :b] = inside[c:, m:].any(axis=0)
+    if spec.has_contact:  # control.geometry.discs_hit_boxes, on the same numbers
+        qx = np.maximum(ax[:, :, b] - hx[:, :, 0], 0.0)
+        qz = np.maximum(az[:, :, b] - hz[:, :, 0], 0.0)
+        r = snapshot.agent_radius
+        touch = qx * qx + qz * qz <= r * r  # (2C, m + n)
+        s_now[:, spec.contact_index] = touch[:c, :m].any(axis=0)
+        s_next[:, spec.contact_index] = touch[c:, m:].any(axis=0)
     if spec.uses_enemy:
         bit = np.zeros(m, dtype=bool)
         for e in range(snapshot.n_enemies):  # as enemy_sees(...).any(axis=-1), an enemy at a time
