@@ -77,7 +77,7 @@ Choices (why):
   or not. Our addition: the paper's agent predicts sight only from an enemy it has seen, so one
   that had not yet seen the guard walked into its view, and in hide two of ten never waited.
   Measured over 10 seeds (contact component on): hide 10 of 10 full controllers out of sight
-  until the skull left, then arriving, with it; 6 of 9 without it.
+  until the skull left, then arriving, with it; 5 of 9 without it.
 - gamma = 0.98 per frame (half-life 1.1 s): the score is about what happens soon after s_0,
   which is what alpha(s_0) controls, while the 4-s horizon still shows the cost of a dead end.
 - State layout: control.state's bins with an extra inner ring at 0.25 m (`RING_EDGES`; 4 rings
