@@ -82,7 +82,7 @@ def one_enemy_sees(snapshot, enemy: int, points: np.ndarray) -> np.ndarray:
     asks this for one agent and its few alternatives)."""
     if not snapshot.enemy_present[enemy] or len(points) == 0:
         return np.zeros(len(points), dtype=bool)
-    if len(points) == 1:  # the agent itself at a decision: plain floats, a third of the time
+    if len(points) == 1:  # the deciding agent itself: plain floats beat a dozen numpy calls
         return np.full(1, _one_sees_floats(snapshot, enemy, *points[0].tolist()))
     eye = snapshot.enemy_position[enemy]
     d = points - eye
