@@ -449,10 +449,9 @@ class Simulation:
     def current_state(self, idx: np.ndarray) -> np.ndarray:
         """s_t (m, D) of agents idx (m,) now."""
         r = self.root[idx]
-        out = current_state(self.spec, self.snapshot, r[:, :2], r[:, 2], self.standing[idx])
-        if self.spec.has_patience:
-            set_patience(self.spec, out, alert(self.snapshot, self.memory[idx]), self.standing[idx])
-        return out
+        return current_state(
+            self.spec, self.snapshot, r[:, :2], r[:, 2], self.standing[idx], self.memory[idx]
+        )
 
     def alternatives(self, idx: np.ndarray) -> Alternatives:
         """Predictions for the alternatives of agents idx (m,) waiting at branch nodes."""

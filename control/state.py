@@ -25,9 +25,9 @@ alternative whose own annotated way stands at the look-ahead with the enemy bit 
 continuations: a walk that could stop later is not waiting). The paper's state cannot tell "an
 enemy I cannot see" from "no enemy", and a two-second prediction cannot see that a guard will
 come back: with this component alpha(s) can pay for waiting in hiding (the paper's Figure 5).
-It needs the agent's memory, so `current_state` and `predicted_state` leave it 0 and
-`set_patience` fills it from `alert(snapshot, memory)`, as control.simulate does
-(`Simulation.current_state`, `Simulation.alternatives`).
+It needs the agent's memory: `current_state` fills it when given `memory`, `predicted_state`
+leaves it 0 and `set_patience` fills it from `alert(snapshot, memory)`, as control.simulate
+does (`Simulation.alternatives`).
 
 The contact component (`StateSpec.contact`, last; our addition, in the modes with bins) is 1 when
 the agent's disc at the state's place touches a crate: the I(p) of Eq. 1 itself, now and at the
@@ -65,6 +65,7 @@ import numpy as np
 from mocap.errors import ConfigError
 
 from .geometry import box_frame, joined_boxes, point_box_distance
+from .reward import intersects
 from .sight import enemy_sees, enemy_sees_one, one_enemy_sees
 
 MODES = ("full", "no-obstacles", "no-enemies")
@@ -255,38 +256,14 @@ class StateSpec:
 _DENSE_PAIRS = 64
 
 
-def _local(bx: np.ndarray, bz: np.ndarray, crates) -> tuple[np.ndarray, np.ndarray]:
-    """|lx|, |lz| (..., B, C): points (bx, bz) (..., B) in every crate's frame, every pair at once
-    (the operations of control.geometry's box-frame tests, so the same answers)."""
+def _inside(bx: np.ndarray, bz: np.ndarray, crates) -> np.ndarray:
+    """(..., B, C) bool: bin centre (bx, bz) (..., B) inside crate c, every pair at once."""
     frame = box_frame(crates)
     dx = bx[..., None] - crates.centers[:, 0]
     dz = bz[..., None] - crates.centers[:, 1]
-    return np.abs(dx * frame.cos - dz * frame.sin), np.abs(dx * frame.sin + dz * frame.cos)
-
-
-def _inside(bx: np.ndarray, bz: np.ndarray, crates) -> np.ndarray:
-    """(..., B, C) bool: bin centre (bx, bz) (..., B) inside crate c, every pair at once."""
-    ax, az = _local(bx, bz, crates)
-    return (ax <= crates.halves[:, 0]) & (az <= crates.halves[:, 1])
-
-
-def _touch(ax: np.ndarray, az: np.ndarray, crates, radius: float) -> np.ndarray:
-    """(..., C) bool: the disc at box-frame |lx|, |lz| (..., C) meets the crate (the operations of
-    control.geometry.discs_hit_boxes, so the reward's I(p) exactly)."""
-    qx = np.maximum(ax - crates.halves[:, 0], 0.0)
-    qz = np.maximum(az - crates.halves[:, 1], 0.0)
-    return qx * qx + qz * qz <= radius * radius
-
-
-def contact(snapshot, positions: np.ndarray) -> np.ndarray:
-    """(...) bool: the agent's disc at positions (..., 2) touches a crate (control.reward's I(p)),
-    with the crate constants computed once per snapshot."""
-    positions = np.asarray(positions, dtype=float)
-    crates = snapshot.crates
-    if crates.n == 0:
-        return np.zeros(positions.shape[:-1], dtype=bool)
-    ax, az = _local(positions[..., 0], positions[..., 1], crates)
-    return _touch(ax, az, crates, snapshot.agent_radius).any(axis=-1)
+    inside = np.abs(dx * frame.cos - dz * frame.sin) <= crates.halves[:, 0]
+    inside &= np.abs(dx * frame.sin + dz * frame.cos) <= crates.halves[:, 1]
+    return inside
 
 
 def occupancy(spec: StateSpec, snapshot, positions: np.ndarray, headings: np.ndarray) -> np.ndarray:
@@ -316,19 +293,17 @@ def occupancy(spec: StateSpec, snapshot, positions: np.ndarray, headings: np.nda
     return out
 
 
-def _assemble(
-    spec: StateSpec, snapshot, positions, headings, enemy_bit, standing, touch: bool = True
-) -> np.ndarray:
-    """The state vectors (..., D): occupancy bins, the enemy bit, the standing bit and (`touch`)
-    the contact component, in one array."""
+def _assemble(spec: StateSpec, snapshot, positions, headings, enemy_bit, standing) -> np.ndarray:
+    """The state vectors (..., D): occupancy bins, the enemy bit, the standing bit and the contact
+    component, in one array."""
     out = np.zeros(np.shape(positions)[:-1] + (spec.dim,))
     if spec.uses_bins:
         out[..., : spec.n_bins] = occupancy(spec, snapshot, positions, headings)
     if spec.uses_enemy:
         out[..., spec.enemy_index] = enemy_bit
     _set_standing(spec, out, standing)
-    if spec.has_contact and touch:
-        out[..., spec.contact_index] = contact(snapshot, positions)
+    if spec.has_contact:
+        out[..., spec.contact_index] = intersects(snapshot, positions)
     return out
 
 
@@ -362,12 +337,17 @@ def current_state(
     positions: np.ndarray,
     headings: np.ndarray,
     standing: np.ndarray | bool | None = None,
+    memory: np.ndarray | None = None,
 ) -> np.ndarray:
     """s_t (..., D): bins around agents at positions (..., 2), headings (...), the enemy bit, and
-    (when the layout has it) the standing bit `standing` (...) bool."""
+    (when the layout has them) the standing bit `standing` (...) bool, the contact component and,
+    given the agents' `memory` ((...) int, control.sight.nearest_seen_enemy), patience."""
     positions = np.asarray(positions, dtype=float)
     bit = enemy_sees(snapshot, positions).any(axis=-1) if spec.uses_enemy else None
-    return _assemble(spec, snapshot, positions, headings, bit, standing)
+    out = _assemble(spec, snapshot, positions, headings, bit, standing)
+    if memory is not None and spec.has_patience:
+        set_patience(spec, out, alert(snapshot, memory), standing)
+    return out
 
 
 def predicted_state(
@@ -422,30 +402,22 @@ def decision_states(
     agents of a run-time decision the bins of both are tested in one pass over the crates of both
     snapshots side by side, which halves the numpy calls of the largest part of a decision."""
     m, n, c = len(positions), len(future_positions), snapshot.crates.n
-    places = np.concatenate([positions, future_positions])
     if not spec.uses_bins or c == 0 or (m + n) * c > _DENSE_PAIRS:
-        now_bits, ahead_bits = (None, None) if standing is None else standing
-        bit_now = bit_next = None
-        if spec.uses_enemy:
-            bit_now = enemy_sees(snapshot, positions).any(axis=-1)
-            bit_next = enemy_sees_one(ahead, future_positions, last_seen)
-        s_now = _assemble(spec, snapshot, positions, headings, bit_now, now_bits, False)
-        s_next = _assemble(
-            spec, ahead, future_positions, future_headings, bit_next, ahead_bits, False
+        now, ahead_bits = (None, None) if standing is None else standing
+        return (
+            current_state(spec, snapshot, positions, headings, now),
+            predicted_state(
+                spec, ahead, future_positions, future_headings, last_seen, standing=ahead_bits
+            ),
         )
-        if spec.has_contact and c:  # now and ahead in one pass over both snapshots' crates
-            both = joined_boxes(snapshot.crates, ahead.crates)
-            touch = _touch(*_local(places[:, 0], places[:, 1], both), both, snapshot.agent_radius)
-            s_now[:, spec.contact_index] = touch[:m, :c].any(axis=-1)
-            s_next[:, spec.contact_index] = touch[m:, c:].any(axis=-1)
-        return s_now, s_next
     s_now, s_next = np.zeros((m, spec.dim)), np.zeros((n, spec.dim))
+    places = np.concatenate([positions, future_positions])
     bx, bz = spec.bin_xz(places, np.concatenate([headings, future_headings]))
     b = spec.n_bins
     if spec.has_contact:  # the agents' own places ride along as one more point
         bx = np.concatenate([bx, places[:, :1]], axis=1)
         bz = np.concatenate([bz, places[:, 1:]], axis=1)
-    # Crates first, (2C, m + n, B (+ 1)): the same numbers as _local's, with the reductions over
+    # Crates first, (2C, m + n, B (+ 1)): the same numbers as _inside's, with the reductions over
     # crates running along rows (a third of the time of reducing a short last axis).
     cx, cz, cos, sin, hx, hz = box_frame(joined_boxes(snapshot.crates, ahead.crates)).columns
     dx, dz = bx - cx, bz - cz

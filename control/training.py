@@ -121,7 +121,7 @@ from .reward import RewardWeights
 from .scenario import ScenarioSpec, random_scenario
 from .sight import nearest_seen_enemy, seen
 from .simulate import AlphaChooser, SimGraph, rollout
-from .state import CONTINUATIONS, MODES, StateSpec, alert, current_state, set_patience
+from .state import CONTINUATIONS, MODES, StateSpec, current_state
 
 CHECKPOINT_KIND = "training-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -325,11 +325,9 @@ def train_sample(sim: SimGraph, settings: TrainSettings, index: int) -> SampleRe
     scene, root, node, t0 = make_sample(sim, settings, index)
     snap0 = scene.world.at(t0)
     standing0 = sim.standing_at(np.array([node]))
-    s0 = current_state(spec, snap0, root[None, :2], root[None, 2], standing0)
     # The rollout's first frame remembers the enemy in sight, or knows the nearest (aware).
     memory0 = nearest_seen_enemy(snap0, root[None, :2], aware=spec.aware)
-    set_patience(spec, s0, alert(snap0, memory0), standing0)
-    s0 = s0[0]
+    s0 = current_state(spec, snap0, root[None, :2], root[None, 2], standing0, memory0)[0]
     s, c = divmod(index, b.configurations)
     rng = _rng(settings.seed, s, 1 + c, 1)
     alphas = settings.prior.sample(rng, b.alphas, spec)
