@@ -203,6 +203,7 @@ class Controller:
                 "patience": np.array(self.spec.patience),
                 "contact": np.array(self.spec.contact),
                 "aware": np.array(self.spec.aware),
+                "sight_margin": np.array(self.spec.sight_margin),
                 "state_names": np.array(self.spec.names, dtype=str).reshape(-1),
                 "k": np.array(-1 if self.k is None else self.k, dtype=np.int64),
                 "eps": np.array(self.eps),
@@ -245,6 +246,8 @@ class Controller:
         patience = _flag(p, d, "patience")  # ... or the patience component
         contact = _flag(p, d, "contact")  # ... or the contact component
         aware = _flag(p, d, "aware")  # ... or aware agents
+        # ... or the sight margin (0: the centre point only).
+        margin = _scalar(p, d, "sight_margin", "fiu") if "sight_margin" in d else 0.0
         sectors = _scalar(p, d, "sectors", "iu")
         k = _scalar(p, d, "k", "iu")
         eps = _scalar(p, d, "eps", "fiu")
@@ -263,6 +266,7 @@ class Controller:
                 patience,
                 contact,
                 aware,
+                margin,
             )
         except (ConfigError, TypeError, ValueError) as exc:
             raise ArtifactError(p, f"bad state layout: {exc}") from None

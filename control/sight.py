@@ -12,6 +12,11 @@ Two directions are distinguished:
 - `agent_sees`: the agent notices a present enemy it has an unobstructed line to, all around and at
   any range (what updates the agent's memory of its last seen enemy).
 With the default enemies (all around, unlimited range) the two agree.
+
+Predictions may ask for the agent's width too (`margin`, control.state.StateSpec.sight_margin):
+the agent then also counts as seen when a point `margin` m to either side of its centre, across
+the enemy's line of sight, is seen. A predicted place is an estimate, so a place hidden by a few
+centimetres (a sight line grazing a crate's corner) is not a place to hide in.
 """
 
 from __future__ import annotations
@@ -75,11 +80,26 @@ def agent_sees(snapshot, points: np.ndarray) -> np.ndarray:
     return _sight(snapshot, points, present)
 
 
-def one_enemy_sees(snapshot, enemy: int, points: np.ndarray) -> np.ndarray:
+def one_enemy_sees(snapshot, enemy: int, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
     """(M,) bool: enemy `enemy` (an index) sees the agents at points (M, 2); the same test as
     `enemy_sees` for one column, with the enemy's presence, range and field of view as plain
     numbers (an absent enemy or a full field of view costs no array work: a run-time decision
-    asks this for one agent and its few alternatives)."""
+    asks this for one agent and its few alternatives). margin m > 0: also seen where a point
+    `margin` to either side across the enemy's sight line is (the module docstring)."""
+    ok = _centre_seen(snapshot, enemy, points)
+    if margin > 0 and not ok.all() and snapshot.enemy_present[enemy]:
+        k = np.flatnonzero(~ok)
+        d = points[k] - snapshot.enemy_position[enemy]
+        dist = np.hypot(d[:, 0], d[:, 1])
+        # Unit normals of the sight lines (none for an agent on the enemy's eye: seen anyway).
+        side = margin * np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(dist, 1e-12)[:, None]
+        both = np.concatenate([points[k] + side, points[k] - side])
+        ok[k] = _centre_seen(snapshot, enemy, both).reshape(2, -1).any(axis=0)
+    return ok
+
+
+def _centre_seen(snapshot, enemy: int, points: np.ndarray) -> np.ndarray:
+    """`one_enemy_sees` of the centre points (M, 2) alone."""
     if not snapshot.enemy_present[enemy] or len(points) == 0:
         return np.zeros(len(points), dtype=bool)
     if len(points) == 1:  # the deciding agent itself: plain floats beat a dozen numpy calls
@@ -116,8 +136,11 @@ def _one_sees_floats(snapshot, enemy: int, x: float, z: float) -> bool:
     return crates.n == 0 or not segment_blocked_floats(ex, ez, x, z, box_frame(crates).rows)
 
 
-def enemy_sees_one(snapshot, points: np.ndarray, enemy: np.ndarray) -> np.ndarray:
-    """(...) bool: enemy `enemy` ((...) int, -1 = none) sees the agent at point (..., 2)."""
+def enemy_sees_one(
+    snapshot, points: np.ndarray, enemy: np.ndarray, margin: float = 0.0
+) -> np.ndarray:
+    """(...) bool: enemy `enemy` ((...) int, -1 = none) sees the agent at point (..., 2); margin
+    m: across its width too (`one_enemy_sees`)."""
     points = np.asarray(points, dtype=float)
     idx = np.asarray(enemy, dtype=np.int64)
     if idx.shape != points.shape[:-1]:
@@ -127,9 +150,9 @@ def enemy_sees_one(snapshot, points: np.ndarray, enemy: np.ndarray) -> np.ndarra
     for e in range(snapshot.n_enemies):  # enemies are few, agents many
         on = np.flatnonzero(flat_i == e)
         if len(on) == len(flat_i):  # one agent's alternatives all remember the same enemy
-            flat_o[:] = one_enemy_sees(snapshot, e, flat_p)
+            flat_o[:] = one_enemy_sees(snapshot, e, flat_p, margin)
         elif len(on):
-            flat_o[on] = one_enemy_sees(snapshot, e, flat_p[on])
+            flat_o[on] = one_enemy_sees(snapshot, e, flat_p[on], margin)
     return out
 
 

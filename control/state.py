@@ -57,6 +57,7 @@ the run-time path.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from functools import cached_property
 
@@ -88,7 +89,10 @@ class StateSpec:
     contact: a last component, 1 when the agent's disc at the state's place touches a crate (the
     I(p) of Eq. 1 there; our addition, in the layouts with bins; False: none); aware: the agent
     knows every present enemy, seen or not, and its memory (control.sight.nearest_seen_enemy) is
-    the nearest present one (our addition; False is the paper's last seen enemy)."""
+    the nearest present one (our addition; False is the paper's last seen enemy); sight_margin:
+    the enemy bit of s_{t+1} is also 1 when the enemy would see a point that many meters to
+    either side of the predicted place, across its line of sight (control.sight; our addition,
+    0 is the paper's centre point)."""
 
     mode: str = "full"
     ring_edges: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
@@ -99,6 +103,7 @@ class StateSpec:
     patience: bool = False
     contact: bool = False
     aware: bool = False
+    sight_margin: float = 0.0
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -127,6 +132,10 @@ class StateSpec:
         object.__setattr__(self, "patience", bool(self.patience))
         object.__setattr__(self, "contact", bool(self.contact))
         object.__setattr__(self, "aware", bool(self.aware))
+        margin = float(self.sight_margin)
+        if not (math.isfinite(margin) and margin >= 0):
+            raise ConfigError(f"state sight_margin must be a finite number >= 0 m, got {margin}")
+        object.__setattr__(self, "sight_margin", margin)
 
     @classmethod
     def log_polar(
@@ -372,9 +381,13 @@ def predicted_state(
     bit = None
     if spec.uses_enemy:
         if enemies == "all":
-            bit = enemy_sees(ahead, positions).any(axis=-1)
+            flat = positions.reshape(-1, 2)
+            bit = np.zeros(len(flat), dtype=bool)
+            for e in range(ahead.n_enemies):
+                bit |= one_enemy_sees(ahead, e, flat, spec.sight_margin)
+            bit = bit.reshape(positions.shape[:-1])
         elif enemies == "last-seen":
-            bit = enemy_sees_one(ahead, positions, last_seen)
+            bit = enemy_sees_one(ahead, positions, last_seen, spec.sight_margin)
         else:
             raise ConfigError(
                 f"predicted_state: enemies must be 'last-seen' or 'all', got {enemies!r}"
@@ -437,7 +450,9 @@ def decision_states(
         for e in range(snapshot.n_enemies):  # as enemy_sees(...).any(axis=-1), an enemy at a time
             bit |= one_enemy_sees(snapshot, e, positions)
         s_now[:, spec.enemy_index] = bit
-        s_next[:, spec.enemy_index] = enemy_sees_one(ahead, future_positions, last_seen)
+        s_next[:, spec.enemy_index] = enemy_sees_one(
+            ahead, future_positions, last_seen, spec.sight_margin
+        )
     if spec.standing:
         _set_standing(spec, s_now, None if standing is None else standing[0])
         _set_standing(spec, s_next, None if standing is None else standing[1])

@@ -197,6 +197,7 @@ class TrainSettings:
     patience: bool = True
     contact: bool = True
     aware: bool = True
+    sight_margin: float = 0.3
     prior: AlphaPrior = AlphaPrior()
     temperature: float = 0.05
     elite: int = 30
@@ -231,6 +232,7 @@ class TrainSettings:
             self.patience,
             self.contact,
             self.aware,
+            self.sight_margin,
         )
 
     def to_json(self) -> str:
@@ -245,6 +247,7 @@ class TrainSettings:
         d.setdefault("patience", False)  # ... or the patience component
         d.setdefault("contact", False)  # ... or the contact component
         d.setdefault("aware", False)  # ... or aware agents
+        d.setdefault("sight_margin", 0.0)  # ... or the sight margin
         sc = d.pop("scenario")
         return cls(
             budget=Budget(**d.pop("budget")),
