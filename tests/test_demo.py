@@ -78,3 +78,32 @@ def test_demo_bad_units_flags(flag, message, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_demo_names_the_unreadable_clip_and_writes_nothing(tmp_path, capsys):
+    clips = tmp_path / "clips"
+    clips.mkdir()
+    (clips / "cut.bvh").write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n")
+    assert main(["demo", str(clips), "-o", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no usable clips" in err[0] and "cut.bvh" in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_demo_refuses_an_artifact_in_place_of_clips(tmp_path, capsys):
+    np.savez(tmp_path / "motions.npz", x=np.zeros(3))
+    assert main(["demo", str(tmp_path / "motions.npz"), "-o", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "motions.npz" in err[0] and "folder of BVH clips" in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_demo_on_clips_with_no_branch_points_writes_nothing(tmp_path, capsys):
+    from mocap.synth import write_synthetic_clips
+
+    stand = [p for p in write_synthetic_clips(tmp_path / "all") if "stand_000" in p.name][0]
+    assert main(["demo", str(stand), "-o", str(tmp_path / "o"), "--quick"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()  # progress lines, then the error
+    assert stand.name in err[-1] and "branch points" in err[-1] and "ingested" in err[0]
+    assert not any("Traceback" in line for line in err) and len(err) == 2
+    assert not (tmp_path / "o").exists()

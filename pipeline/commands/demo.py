@@ -82,11 +82,18 @@ def _clips(args, t0):
     folder = Path(args.clips_dir) if args.clips_dir else default_clips_dir()
     if not folder.exists():
         raise ConfigError(f"{folder}: no such clips folder")
+    if folder.is_file() and folder.suffix.lower() != ".bvh":
+        raise ConfigError(f"{folder}: expected a folder of BVH clips or one .bvh file")
     clips, skipped = load_folder(folder, fps=fps_of(args), scale=scale_of(args))
     patterns = [p for p in (args.exclude if args.exclude is not None else DEFAULT_EXCLUDE) if p]
     kept = [c for c in clips if not any(fnmatch.fnmatch(c.name, p) for p in patterns)]
     if not kept:
-        raise ConfigError(f"{folder}: no usable clips (read {len(clips)}, all excluded or bad)")
+        why = f"{len(clips)} read, all excluded by --exclude" if clips else "none readable"
+        if skipped:  # the first unreadable file's reason, as ingest reports it
+            why += f"; {skipped[0][0]}: {skipped[0][1]}"
+            if len(skipped) > 1:
+                why += f" (and {len(skipped) - 1} more)"
+        raise ConfigError(f"{folder}: no usable clips ({why})")
     _log(
         t0,
         f"ingested {len(kept)} clips from {folder} ({len(clips) - len(kept)} excluded, "
@@ -103,16 +110,21 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     out = args.out_dir
     output_folder(out)
-    # Read the clips first: bad input leaves no output folder behind.
+    # Read the clips and build the graph first: bad input leaves no output folder behind.
     folder, clips, skipped, excluded = _clips(args, t0)
+    try:
+        g = build_graph(clips).graph
+    except ConfigError as exc:
+        raise ConfigError(f"{folder}: {exc}") from None
+    if g.n_edges == 0 or len(g.branch_nodes) == 0:
+        raise ConfigError(
+            f"{folder}: the clips give a motion graph with no branch points, nothing to decide "
+            "(add clips that walk, turn and stop)"
+        )
     out.mkdir(parents=True, exist_ok=True)
     art = out / "artifacts"
     art.mkdir(exist_ok=True)
     save_motions(art / "motions.npz", clips)
-    g = build_graph(clips).graph
-    if g.n_edges == 0 or len(g.branch_nodes) == 0:
-        print("the clips give no motion graph with branch points", file=sys.stderr)
-        return 1
     save_graph(art / "graph.npz", g)
     _log(
         t0,
