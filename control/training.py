@@ -78,14 +78,14 @@ Choices (why):
   that had not yet seen the guard walked into its view, and in hide two of ten never waited.
   Measured over 10 seeds (contact component on): hide 10 of 10 full controllers out of sight
   until the skull left, then arriving, with it; 5 of 9 without it.
-- Sight margin (`sight_margin` = 0.3 m, control.state.StateSpec): an alternative's enemy bit is
-  also 1 when the enemy would see a point 0.3 m (the agent's radius) to either side of its
-  predicted place, across the line of sight. Our addition: predicted places are estimates, and
-  in patrol the places predicted out of sight by a few centimetres (sight lines grazing the
-  wall's south end) were where the agents that were caught went to hide, then walked on from.
-  Measured over 10 seeds (default budget, default start pose), trained in: patrol full -5.76
-  reward per frame with it, -14.39 without (no-enemies -31.92), 8 of 10 seen 0 frames (without:
-  2); hide 10 of 10 out of sight until the skull left, then arriving, either way.
+- Sight margin (`sight_margin`, control.state.StateSpec): off (0 m, the paper's centre point).
+  With 0.3 m an alternative's enemy bit is also 1 when the enemy would see a point 0.3 m to
+  either side of its predicted place, across the line of sight. Measured (default budget): from
+  the default start pose, trained in, patrol full -5.76 reward per frame over 10 seeds (off:
+  -14.39; no-enemies -31.92: 5.5x), hide 10 of 10 unseen and arriving either way; but from ten
+  start poses (seeds 0-4) patrol -41.8 (off: -33.4, 178 seen frames against 143): it turns a
+  hiding place by the opening into a predicted-seen one as often as it turns a grazing corner
+  into one, and the run-time margin alone does this (docs/results/notes.md, session 9).
 - gamma = 0.98 per frame (half-life 1.1 s): the score is about what happens soon after s_0,
   which is what alpha(s_0) controls, while the 4-s horizon still shows the cost of a dead end.
 - State layout: control.state's bins with an extra inner ring at 0.25 m (`RING_EDGES`; 4 rings
@@ -205,7 +205,7 @@ class TrainSettings:
     patience: bool = True
     contact: bool = True
     aware: bool = True
-    sight_margin: float = 0.3
+    sight_margin: float = 0.0
     prior: AlphaPrior = AlphaPrior()
     temperature: float = 0.05
     elite: int = 30

@@ -105,7 +105,6 @@ def test_reduced_state_controller_layout(toy):
         patience=True,
         contact=True,
         aware=True,
-        sight_margin=0.3,
     )
     assert ctl.spec.dim == 3 and ctl.alphas.shape == (2, 4)
 

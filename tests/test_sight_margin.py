@@ -95,14 +95,15 @@ def test_margin_is_validated_saved_and_defaults_to_the_paper(tmp_path):
     for bad in (-0.1, float("nan"), float("inf")):
         with pytest.raises(ConfigError, match="sight_margin"):
             StateSpec(sight_margin=bad)
-    spec = TrainSettings().spec
-    assert spec.sight_margin == 0.3 and StateSpec().sight_margin == 0.0
+    assert TrainSettings().spec.sight_margin == 0.0 == StateSpec().sight_margin  # off: the paper's
+    spec = TrainSettings(sight_margin=0.3).spec
+    assert spec.sight_margin == 0.3
     ctl = Controller(spec, np.zeros((1, spec.dim)), np.zeros((1, spec.dim + 1)), np.zeros(1))
     assert Controller.load(ctl.save(tmp_path / "c.npz")).spec == spec
     with np.load(tmp_path / "c.npz") as z:  # written before the margin existed: 0
         arrays = {k: z[k] for k in z.files if k != "sight_margin"}
     np.savez(tmp_path / "old.npz", **arrays)
     assert Controller.load(tmp_path / "old.npz").spec.sight_margin == 0.0
-    old = json.loads(TrainSettings().to_json())
+    old = json.loads(TrainSettings(sight_margin=0.3).to_json())
     del old["sight_margin"]
     assert TrainSettings.from_json(json.dumps(old)).spec.sight_margin == 0.0
