@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 from mocap.errors import ConfigError
 
@@ -47,6 +48,18 @@ def workers(text: str) -> int:
     if v < -1:
         raise argparse.ArgumentTypeError(f"expected -1, 0 or a positive count, got {v}")
     return v
+
+
+def check_workers(value: int | None, more: str = "") -> None:
+    """A ConfigError unless `value` local Dask workers (None: one per core) fit this machine: a
+    worker process per core at most (more only compete for the cores, and thousands hang the
+    start); `more` says how to get more workers, e.g. through a scheduler."""
+    cores = os.cpu_count() or 1
+    if value is not None and value > cores:
+        raise ConfigError(
+            f"--workers {value}: more than this machine's {cores} cores (at most {cores} local "
+            f"workers{'; ' + more if more else ''})"
+        )
 
 
 def check_range(flag: str, value: float, lo: float, hi: float, unit: str = "") -> float:

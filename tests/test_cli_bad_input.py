@@ -37,6 +37,9 @@ CASES = [
     (["evaluate", "greedy-path", "--graph", "toy.npz", "--seed", "-1"], "argument --seed"),
     (["table1", "toy.npz", "--cache-dir", "afile/c"], "afile is not a folder"),
     (["table1", "toy.npz", "--workers", "-1"], "argument --workers"),
+    (["table1", "toy.npz", "--workers", "100000"], "--workers 100000: more than this machine's"),
+    (["train", "toy.npz", "--workers", "100000"], "give --scheduler ADDRESS"),
+    (["train", "toy.npz", "--workers", "100000", "--scheduler", "bogus"], "bogus: cannot connect"),
     (["scene", "hide", "-o", "afile/s.png"], "afile is not a folder"),
     (["scene", "hide", "--t=1e308"], "--t must be a time in seconds in [0, 86400]"),
     (["scene", "hide", "--heading=nan"], "--heading must be a finite number"),
@@ -80,3 +83,12 @@ def test_an_os_error_while_writing_is_one_line(place, capsys, monkeypatch):
     assert main(["walk", "toy.npz", "--seconds", "2", "-o", "walk.bvh"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["pipeline walk: error: walk.bvh: No space left on device"]
+
+
+def test_more_local_workers_than_cores(place, capsys, monkeypatch):
+    """One worker process per core at most (a thousand hang the start): named with the count."""
+    monkeypatch.setattr("os.cpu_count", lambda: 2)
+    assert main(["train", "toy.npz", "-o", "c.npz", "--budget", "small", "--workers", "3"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--workers 3: more than this machine's 2 cores" in err[0]
+    assert not (place / "c.npz").exists()

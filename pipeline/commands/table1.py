@@ -20,7 +20,7 @@ from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings
 from graph.io import load_graph
 from mocap.errors import ConfigError
-from pipeline.argtypes import count, positive_int
+from pipeline.argtypes import check_workers, count, positive_int
 from pipeline.outputs import output_folder
 
 HELP = "train full / no-obstacles / no-enemies controllers over seeds; Table 1 and Figure 4"
@@ -92,6 +92,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_workers(args.workers)
     if not args.graph.is_file():
         raise ConfigError(f"{args.graph}: no such motion graph")
     cache = args.cache_dir or args.graph.resolve().parent / "table1-controllers"

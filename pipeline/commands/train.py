@@ -14,7 +14,7 @@ from control.state import MODES
 from control.training import BUDGETS, TrainSettings, train
 from graph.io import load_graph
 from mocap.errors import ConfigError
-from pipeline.argtypes import count, positive_int, seed
+from pipeline.argtypes import check_workers, count, positive_int, seed
 from pipeline.outputs import output_file
 
 HELP = "learn a controller by sampling control parameters for random sample states (Dask)"
@@ -106,6 +106,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.output.suffix != ".npz":
         raise ConfigError(f"{args.output}: the controller artifact must be a .npz file")
+    if args.scheduler is None:  # a scheduler's workers are its own; --workers is then unused
+        check_workers(args.workers, "for more, start a Dask cluster and give --scheduler ADDRESS")
     checkpoint = args.checkpoint or args.output.with_suffix(".ckpt.npz")
     output_file(args.output)
     output_file(checkpoint)
