@@ -23,6 +23,19 @@ def positive_int(text: str) -> int:
     return v
 
 
+MAX_FRAMES = 86400 * 30  # a day at 30 fps: walk --seconds and scene --t stop at a day too
+
+
+def frame_count(text: str) -> int:
+    """A number of frames to run: 1 to MAX_FRAMES (more would run for days or run out of memory)."""
+    v = positive_int(text)
+    if v > MAX_FRAMES:
+        raise argparse.ArgumentTypeError(
+            f"expected at most {MAX_FRAMES} frames (a day at 30 fps), got {v}"
+        )
+    return v
+
+
 def count(text: str) -> int:
     """A whole number >= 0."""
     v = _whole(text)

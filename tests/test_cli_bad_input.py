@@ -7,6 +7,7 @@ import pytest
 
 from control.simulate import toy_graph
 from graph.io import save_graph
+from mocap.errors import ConfigError
 from pipeline.cli import main
 
 
@@ -39,10 +40,13 @@ CASES = [
     (["table1", "toy.npz", "--workers", "-1"], "argument --workers"),
     (["table1", "toy.npz", "--workers", "100000"], "--workers 100000: more than this machine's"),
     (["train", "toy.npz", "--workers", "100000"], "give --scheduler ADDRESS"),
-    (["train", "toy.npz", "--workers", "100000", "--scheduler", "bogus"], "bogus: cannot connect"),
     (["scene", "hide", "-o", "afile/s.png"], "afile is not a folder"),
     (["scene", "hide", "--t=1e308"], "--t must be a time in seconds in [0, 86400]"),
     (["scene", "hide", "--heading=nan"], "--heading must be a finite number"),
+    (["scene", "hide", "--frame", "99999999999"], "--frame must be a frame number in [0, 2592000]"),
+    (["evaluate", "greedy-path", "--graph", "toy.npz", "--frames", "99999999999"], "--frames: exp"),
+    (["evaluate", "greedy-path", "--graph", "toy.npz", "--frames", "2592001"], "at most 2592000"),
+    (["play", "toy.npz", "--graph", "toy.npz", "--frames", "100000000"], "argument --frames"),
     (["distances", "--fps=1e5"], "--fps 100000: expected a number in (0, 1000]"),
     (["build-graph", "--threshold=1e300"], "--threshold 1e+300: expected a number in (0, 10] m"),
     (["build-graph", "--plot-dir", "afile"], "afile: afile is not a folder"),
@@ -92,3 +96,12 @@ def test_more_local_workers_than_cores(place, capsys, monkeypatch):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--workers 3: more than this machine's 2 cores" in err[0]
     assert not (place / "c.npz").exists()
+
+    # With --scheduler the workers are the scheduler's own: no local limit.
+    def no_training(*args, **kwargs):
+        raise ConfigError(f"training with scheduler {kwargs['scheduler']}")
+
+    monkeypatch.setattr("pipeline.commands.train.train", no_training)
+    argv = ["train", "toy.npz", "-o", "c.npz", "--workers", "3", "--scheduler", "tcp://a:1"]
+    assert main(argv) == 2
+    assert "training with scheduler tcp://a:1" in capsys.readouterr().err

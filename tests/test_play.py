@@ -195,6 +195,30 @@ def test_pipeline_play_offscreen_writes_frames_and_a_movie(trained, tmp_path, ca
     assert not list(tmp_path.glob(".*tmp*"))  # no half-written movie left behind
 
 
+def test_pipeline_play_stopped_by_sigterm_leaves_no_temporary_movie(trained, tmp_path):
+    """A `kill` ends the session as Ctrl-C does: exit 130, the half-written movie removed."""
+    import signal
+    import time
+
+    _, _, _, gpath, cpath = trained
+    movie = tmp_path / "x.mp4"
+    cmd = [sys.executable, "-m", "pipeline", "play", str(cpath), "--graph", str(gpath)]
+    cmd += ["--offscreen", "--frames", "2592000", "--record", str(movie), "--window", "320x200"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not list(tmp_path.glob(".x.tmp*")) and time.monotonic() < deadline:
+            assert proc.poll() is None, proc.stderr.read()
+            time.sleep(0.2)
+        assert list(tmp_path.glob(".x.tmp*")), "no movie was being written"
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130 and err.rstrip().endswith("pipeline play: interrupted")
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize(
     "extra, problem",
     [

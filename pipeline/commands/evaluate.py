@@ -14,7 +14,7 @@ from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from graph.io import load_graph
 from mocap.errors import ConfigError
-from pipeline.argtypes import positive_int, seed
+from pipeline.argtypes import frame_count, positive_int, seed
 from pipeline.outputs import output_folder
 
 HELP = "run controllers greedily in a scene; table of average reward per frame and its parts"
@@ -54,7 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"a shipped scene ({', '.join(list_scenes())}) or a scene .toml file (default hide)",
     )
     parser.add_argument(
-        "--frames", type=positive_int, default=None, help="frames to run (default: the scene's own)"
+        "--frames", type=frame_count, default=None, help="frames to run (default: the scene's own)"
     )
     parser.add_argument(
         "--out-dir",

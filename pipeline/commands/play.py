@@ -15,11 +15,14 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 from pathlib import Path
 
 from mocap.errors import ConfigError
-from pipeline.argtypes import positive_int
+from pipeline.argtypes import frame_count, positive_int
 from pipeline.outputs import output_folder, writable_folder
 
 HELP = "live demo: drag crates into the agent's way while the controller replans in real time"
@@ -71,7 +74,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--frames",
-        type=positive_int,
+        type=frame_count,
         default=None,
         help="frames to play off-screen (default: the scene's length); in the window: quit after",
     )
@@ -146,9 +149,25 @@ def _check_outputs(args) -> Path | None:
     return movie
 
 
-def run(args: argparse.Namespace) -> int:
-    import numpy as np
+@contextmanager
+def _term_as_interrupt():
+    """SIGTERM (a `kill`, a time limit) ends the session as Ctrl-C does, through the cleanup that
+    removes the movie's temporary file, instead of killing the process and leaving it behind."""
+    if threading.current_thread() is not threading.main_thread():  # handlers: main thread only
+        yield
+        return
 
+    def interrupt(_signum, _frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def run(args: argparse.Namespace) -> int:
     from control.controller import Controller
     from control.evaluation import start_node
     from control.live import LiveSession, load_script
@@ -183,6 +202,16 @@ def run(args: argparse.Namespace) -> int:
         session.schedule(events)
     except ConfigError as exc:
         raise ConfigError(f"{args.script}: {exc}") from None
+    with _term_as_interrupt():
+        frame_ms, out = _play(args, session, scene, movie)
+    _report(session, frame_ms, out)
+    return 0
+
+
+def _play(args, session, scene, movie):
+    """Play the session off-screen or in the window: (frame times in ms, written files)."""
+    import numpy as np
+
     if args.offscreen:
         from tqdm import tqdm
 
@@ -215,8 +244,7 @@ def run(args: argparse.Namespace) -> int:
         frame_ms = np.array(view.frame_ms)
         frames = sorted(args.frames_dir.glob("frame_*.png")) if args.frames_dir else []
         out = {"frames": frames, "movie": movie if movie is not None and movie.exists() else None}
-    _report(session, frame_ms, out)
-    return 0
+    return frame_ms, out
 
 
 def _report(session, frame_ms, out) -> None:

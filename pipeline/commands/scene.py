@@ -116,8 +116,9 @@ def run(args: argparse.Namespace) -> int:
     output_file(args.output)
     scene = _scene(args.scene)
     if args.frame is not None:
-        if args.frame < 0:
-            raise ConfigError(f"--frame must be >= 0, got {args.frame}")
+        last = int(86400 * scene.fps)  # a day, as for --t
+        if not 0 <= args.frame <= last:
+            raise ConfigError(f"--frame must be a frame number in [0, {last}], got {args.frame}")
         t = args.frame / scene.fps
     else:
         t = 0.0 if args.t is None else args.t
