@@ -105,3 +105,29 @@ def test_more_local_workers_than_cores(place, capsys, monkeypatch):
     argv = ["train", "toy.npz", "-o", "c.npz", "--workers", "3", "--scheduler", "tcp://a:1"]
     assert main(argv) == 2
     assert "training with scheduler tcp://a:1" in capsys.readouterr().err
+
+
+def test_a_graph_without_branch_points_is_refused_where_something_is_decided(place, capsys):
+    """build-graph writes it (with a warning): a walk can use it; a controller would never
+    decide, so train, evaluate, play and table1 refuse it, writing nothing."""
+    from mocap.synth import synth_clips
+    from mocap.writer import write_bvh
+
+    write_bvh(synth_clips()[0], place / "stand.bvh")  # one standing clip: a loop, no branches
+    assert main(["build-graph", "stand.bvh", "-o", "single.npz"]) == 0
+    warn = [ln for ln in capsys.readouterr().err.splitlines() if "warning" in ln]
+    assert len(warn) == 1 and "single.npz: the motion graph has no branch points" in warn[0]
+    before = sorted(p.name for p in place.iterdir())
+    for argv in (
+        ["train", "single.npz", "-o", "c.npz", "--budget", "small", "--workers", "0"],
+        ["evaluate", "greedy-path", "--graph", "single.npz", "--out-dir", "ev"],
+        ["play", "toy.npz", "--graph", "single.npz", "--offscreen", "--frames", "2"],
+        ["table1", "single.npz", "-o", "t1", "--budget", "small", "--workers", "0"],
+    ):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [
+            f"pipeline {argv[0]}: error: single.npz: the motion graph has no branch points: "
+            "nothing to decide"
+        ]
+        assert sorted(p.name for p in place.iterdir()) == before, argv

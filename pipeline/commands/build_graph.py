@@ -72,6 +72,12 @@ def run(args) -> int:
         print("no strongly connected graph: no transitions under the threshold", file=sys.stderr)
         return 1
     save_graph(args.output, g)
+    if len(g.branch_nodes) == 0:  # kept (a graph to walk), but no controller can use it
+        print(
+            f"pipeline build-graph: warning: {args.output}: the motion graph has no branch "
+            "points: train, evaluate, play and table1 will refuse it",
+            file=sys.stderr,
+        )
     dt = time.perf_counter() - t0
     thr = np.asarray(r.threshold)
     print(

@@ -12,9 +12,9 @@ from control.controller import Controller, greedy_path_following, random_walk
 from control.evaluation import compare, markdown_table, run_counts, start_nodes
 from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
-from graph.io import load_graph
 from mocap.errors import ConfigError
 from pipeline.argtypes import frame_count, positive_int, seed
+from pipeline.inputs import decision_graph
 from pipeline.outputs import output_folder
 
 HELP = "run controllers greedily in a scene; table of average reward per frame and its parts"
@@ -125,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     if not args.graph.is_file():
         raise ConfigError(f"{args.graph}: no such motion graph (give --graph graph.npz)")
-    graph = load_graph(args.graph)
+    graph = decision_graph(args.graph)
     sim = SimGraph.from_graph(graph)
     ctls = load_controllers(args.controllers, sim)
     names = unique_names(args.controllers, ctls)

@@ -173,7 +173,7 @@ def run(args: argparse.Namespace) -> int:
     from control.live import LiveSession, load_script
     from control.scenes import load_scene
     from control.simulate import SimGraph
-    from graph.io import load_graph
+    from pipeline.inputs import decision_graph
 
     if not args.controller.is_file():
         raise ConfigError(f"{args.controller}: no such controller file")
@@ -185,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     events = load_script(args.script) if args.script is not None else []
     movie = _check_outputs(args)
-    graph = load_graph(args.graph)
+    graph = decision_graph(args.graph)
     sim = SimGraph.from_graph(graph)
     controller = Controller.load(args.controller, graph=sim)
     kinds = ("walk", "standing") if args.start == "walk" else ("standing", "walk")

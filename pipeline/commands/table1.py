@@ -18,9 +18,9 @@ from control.evaluation import (
 from control.scenes import load_scene
 from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings
-from graph.io import load_graph
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int
+from pipeline.inputs import decision_graph
 from pipeline.outputs import output_folder
 
 HELP = "train full / no-obstacles / no-enemies controllers over seeds; Table 1 and Figure 4"
@@ -98,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
     cache = args.cache_dir or args.graph.resolve().parent / "table1-controllers"
     output_folder(args.out_dir)
     output_folder(cache)
-    graph = load_graph(args.graph)
+    graph = decision_graph(args.graph)
     sim = SimGraph.from_graph(graph)
     budget = BUDGETS[args.budget]
     if args.states is not None:

@@ -12,9 +12,9 @@ from control.controller import Controller
 from control.simulate import SimGraph
 from control.state import MODES
 from control.training import BUDGETS, TrainSettings, train
-from graph.io import load_graph
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int, seed
+from pipeline.inputs import decision_graph
 from pipeline.outputs import output_file
 
 HELP = "learn a controller by sampling control parameters for random sample states (Dask)"
@@ -112,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
     output_file(args.output)
     output_file(checkpoint)
     settings = settings_from_args(args)
-    graph = load_graph(args.graph)
+    graph = decision_graph(args.graph)
     sim = SimGraph.from_graph(graph)
     n = settings.budget.states
     bar = None  # made at the first finished state: an early error stays one line

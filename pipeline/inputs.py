@@ -1,0 +1,18 @@
+"""Checks of input files the commands share: one line naming the file and what is wrong."""
+
+from __future__ import annotations
+
+import os
+
+from mocap.errors import ConfigError
+
+
+def decision_graph(path: str | os.PathLike):
+    """The motion graph at `path`, refused (ConfigError) when it has no branch points: a
+    controller trained, evaluated or played on it would never decide anything."""
+    from graph.io import load_graph
+
+    graph = load_graph(path)
+    if len(graph.branch_nodes) == 0:
+        raise ConfigError(f"{path}: the motion graph has no branch points: nothing to decide")
+    return graph
