@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 from mocap.errors import ConfigError
@@ -29,10 +30,23 @@ def writable_folder(folder: Path, what: Path) -> None:
         raise ConfigError(f"{what}: cannot write in {folder} ({exc.strerror or exc})") from None
 
 
-def output_file(path: str | os.PathLike | None, suffix: str | None = None) -> None:
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Whether paths `a` and `b` name one file (through links, `..` or another spelling; for a
+    path that does not exist yet: the same absolute path once links are followed)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist (yet)
+        return Path(a).resolve() == Path(b).resolve()
+
+
+def output_file(
+    path: str | os.PathLike | None,
+    suffix: str | None = None,
+    inputs: Iterable[str | os.PathLike | None] = (),
+) -> None:
     """Raise ConfigError unless a file can be written at `path` (None: nothing to check), named
-    with `suffix` (".npz", ".png", ...) when given; missing parent folders are fine when they can
-    be made."""
+    with `suffix` (".npz", ".png", ...) when given, and not one of the command's `inputs` (None
+    entries are skipped); missing parent folders are fine when they can be made."""
     if path is None:
         return
     p = Path(path)
@@ -40,6 +54,11 @@ def output_file(path: str | os.PathLike | None, suffix: str | None = None) -> No
         raise ConfigError(f"{p}: is a folder, expected a file name")
     if suffix is not None and p.suffix.lower() != suffix:
         raise ConfigError(f"{p}: expected a {suffix} file name")
+    for source in inputs:
+        if source is not None and same_file(p, source):
+            raise ConfigError(
+                f"{p}: the output would overwrite the input {source}: give another name"
+            )
     if p.exists() and not os.access(p, os.W_OK):
         raise ConfigError(f"{p}: cannot overwrite (permission denied)")
     writable_folder(_existing_ancestor(p), p)

@@ -131,3 +131,26 @@ def test_a_graph_without_branch_points_is_refused_where_something_is_decided(pla
             "nothing to decide"
         ]
         assert sorted(p.name for p in place.iterdir()) == before, argv
+
+
+SAME_FILE = [
+    ["train", "toy.npz", "-o", "toy.npz", "--budget", "small", "--workers", "0"],
+    ["train", "toy.npz", "-o", "c.npz", "--checkpoint", "./toy.npz", "--workers", "0"],
+    ["train", "link.npz", "-o", "toy.npz", "--budget", "small", "--workers", "0"],
+    ["build-graph", "toy.npz", "-o", "toy.npz"],
+    ["distances", "toy.npz", "-o", "adir/../toy.npz"],
+    ["ingest", "toy.npz", "-o", "toy.npz", "--no-plot"],
+]
+
+
+@pytest.mark.parametrize("argv", SAME_FILE, ids=[" ".join(a[:4]) for a in SAME_FILE])
+def test_an_output_that_is_an_input_is_refused(argv, place, capsys):
+    """Another spelling or a link of the input is the same file: refused, the input kept."""
+    (place / "link.npz").symlink_to(place / "toy.npz")
+    data = (place / "toy.npz").read_bytes()
+    before = sorted(p.name for p in place.iterdir())
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "toy.npz: the output would overwrite the input " in err[0], err
+    assert (place / "toy.npz").read_bytes() == data
+    assert sorted(p.name for p in place.iterdir()) == before

@@ -60,7 +60,7 @@ def quality_table(g, quality: dict | None = None) -> pd.DataFrame:
 def run(args) -> int:
     if args.threshold is not None:
         check_range("--threshold", args.threshold, 0.0, 10.0, " m")
-    output_file(args.output, ".npz")
+    output_file(args.output, ".npz", inputs=[args.input])
     output_folder(args.plot_dir)
     clips = load(args)
     t0 = time.perf_counter()

@@ -86,8 +86,8 @@ def load(args) -> list:
 def run(args) -> int:
     if args.threshold is not None:
         check_range("--threshold", args.threshold, 0.0, 10.0, " m")
-    output_file(args.output, ".npz")
-    output_file(args.plot, ".png")
+    output_file(args.output, ".npz", inputs=[args.input])
+    output_file(args.plot, ".png", inputs=[args.input])
     clips = load(args)
     t0 = time.perf_counter()
     baked, _ = prepare(clips)

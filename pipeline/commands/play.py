@@ -23,7 +23,7 @@ from pathlib import Path
 
 from mocap.errors import ConfigError
 from pipeline.argtypes import frame_count, positive_int
-from pipeline.outputs import output_folder, writable_folder
+from pipeline.outputs import output_file, output_folder, writable_folder
 
 HELP = "live demo: drag crates into the agent's way while the controller replans in real time"
 EXAMPLE = (
@@ -143,6 +143,7 @@ def _check_outputs(args) -> Path | None:
         if not folder.exists():
             raise ConfigError(f"{movie}: folder {folder} does not exist")
         writable_folder(folder, movie)
+        output_file(movie, inputs=[args.controller, args.graph, args.script])
     if args.frames_dir is not None and args.frames_dir.exists() and not args.frames_dir.is_dir():
         raise ConfigError(f"{args.frames_dir}: exists and is not a folder")
     output_folder(args.frames_dir)

@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("give a scene name, random-SEED or a .toml path (see --list)")
     if args.output is not None and args.output.suffix.lower() != ".png":
         raise ConfigError(f"{args.output}: the picture must be a .png file")
-    output_file(args.output)
+    output_file(args.output, inputs=[args.scene])
     scene = _scene(args.scene)
     if args.frame is not None:
         last = int(86400 * scene.fps)  # a day, as for --t

@@ -109,8 +109,8 @@ def run(args: argparse.Namespace) -> int:
     if args.scheduler is None:  # a scheduler's workers are its own; --workers is then unused
         check_workers(args.workers, "for more, start a Dask cluster and give --scheduler ADDRESS")
     checkpoint = args.checkpoint or args.output.with_suffix(".ckpt.npz")
-    output_file(args.output)
-    output_file(checkpoint)
+    output_file(args.output, inputs=[args.graph])
+    output_file(checkpoint, inputs=[args.graph])
     settings = settings_from_args(args)
     graph = decision_graph(args.graph)
     sim = SimGraph.from_graph(graph)

@@ -31,8 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     if not (np.isfinite(args.seconds) and 0 < args.seconds <= 24 * 3600):
         raise ConfigError(f"--seconds must be between 0 and 86400, got {args.seconds}")
-    output_file(args.output, ".bvh")
-    output_file(args.plot, ".png")
+    output_file(args.output, ".bvh", inputs=[args.graph])
+    output_file(args.plot, ".png", inputs=[args.graph])
     g = load_graph(args.graph)
     edges = random_walk(g, args.seconds, args.seed)
     clip = walk_clip(g, edges, name=f"walk_seed{args.seed}")
