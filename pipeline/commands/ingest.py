@@ -89,9 +89,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"-o {output}: is a folder")
     output_file(output, inputs=[args.clips_dir])
     if not args.no_plot:
-        output_file(
-            Path(args.plot) if args.plot else output.with_suffix(".png"), inputs=[args.clips_dir]
-        )
+        png = Path(args.plot) if args.plot else output.with_suffix(".png")
+        output_file(png, ".png", inputs=[args.clips_dir])
     folder = Path(args.clips_dir) if args.clips_dir else _default_clips_dir()
     n_files = len(bvh_files(folder))
     progress = None
