@@ -10,7 +10,7 @@ import numpy as np
 from graph.branches import LOOK_AHEAD, annotate
 from graph.io import load_graph, save_graph
 from graph.report import branch_table
-from pipeline.argtypes import check_range
+from pipeline.argtypes import check_range, positive_int
 from pipeline.outputs import output_file
 
 HELP = "recompute branch points and where each alternative takes the root after --seconds"
@@ -26,7 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=LOOK_AHEAD,
         help=f"look-ahead of the annotation (default {LOOK_AHEAD:g} s; the paper's is 1 s)",
     )
-    parser.add_argument("--rows", type=int, default=12, help="branch alternatives to print")
+    parser.add_argument(
+        "--rows", type=positive_int, default=12, help="branch alternatives to print"
+    )
 
 
 def run(args) -> int:
