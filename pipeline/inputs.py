@@ -16,3 +16,13 @@ def decision_graph(path: str | os.PathLike):
     if len(graph.branch_nodes) == 0:
         raise ConfigError(f"{path}: the motion graph has no branch points: nothing to decide")
     return graph
+
+
+def start_nodes_of(graph, starts: int, path: str | os.PathLike) -> list[int]:
+    """control.evaluation.start_nodes for --starts, a shortage named by the flag and the file."""
+    from control.evaluation import start_nodes
+
+    try:
+        return start_nodes(graph, starts)
+    except ConfigError as exc:
+        raise ConfigError(f"--starts {starts}: {path}: {exc}") from None

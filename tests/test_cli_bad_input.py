@@ -41,6 +41,8 @@ CASES = [
     (["evaluate", "greedy-path", "--graph", "toy.npz", "--seed", "-1"], "argument --seed"),
     (["table1", "toy.npz", "--cache-dir", "afile/c"], "afile is not a folder"),
     (["table1", "toy.npz", "--workers", "-1"], "argument --workers"),
+    (["table1", "toy.npz", "--starts", "1000"], "--starts 1000: toy.npz: the graph has only"),
+    (["evaluate", "random", "--graph", "toy.npz", "--starts", "1000"], "--starts 1000: toy.npz"),
     (["table1", "toy.npz", "--workers", "100000"], "--workers 100000: more than this machine's"),
     (["train", "toy.npz", "--workers", "100000"], "give --scheduler ADDRESS"),
     (["scene", "hide", "-o", "afile/s.png"], "afile is not a folder"),

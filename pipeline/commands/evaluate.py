@@ -9,12 +9,12 @@ from pathlib import Path
 import pandas as pd
 
 from control.controller import Controller, greedy_path_following, random_walk
-from control.evaluation import compare, markdown_table, run_counts, start_nodes
+from control.evaluation import compare, markdown_table, run_counts
 from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from mocap.errors import ConfigError
 from pipeline.argtypes import frame_count, positive_int, seed
-from pipeline.inputs import decision_graph
+from pipeline.inputs import decision_graph, start_nodes_of
 from pipeline.outputs import output_folder
 
 HELP = "run controllers greedily in a scene; table of average reward per frame and its parts"
@@ -126,12 +126,13 @@ def run(args: argparse.Namespace) -> int:
     if not args.graph.is_file():
         raise ConfigError(f"{args.graph}: no such motion graph (give --graph graph.npz)")
     graph = decision_graph(args.graph)
+    nodes = start_nodes_of(graph, args.starts, args.graph)
     sim = SimGraph.from_graph(graph)
     ctls = load_controllers(args.controllers, sim)
     names = unique_names(args.controllers, ctls)
     print(f"evaluating {len(ctls)} controller(s) on {scene.name}", file=sys.stderr)
     tables, runs = [], None
-    for node in start_nodes(graph, args.starts):
+    for node in nodes:
         table, node_runs = compare(
             ctls, sim, scene, args.frames, names=names, node=node, seed=args.seed
         )

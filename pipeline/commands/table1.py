@@ -20,7 +20,7 @@ from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int
-from pipeline.inputs import decision_graph
+from pipeline.inputs import decision_graph, start_nodes_of
 from pipeline.outputs import output_folder
 
 HELP = "train full / no-obstacles / no-enemies controllers over seeds; Table 1 and Figure 4"
@@ -99,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
     output_folder(args.out_dir)
     output_folder(cache)
     graph = decision_graph(args.graph)
+    start_nodes_of(graph, args.starts, args.graph)  # a shortage named by the flag and the file
     sim = SimGraph.from_graph(graph)
     budget = BUDGETS[args.budget]
     if args.states is not None:
