@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from mocap.errors import ConfigError
+from mocap.errors import ConfigError, absent
 from mocap.skeleton import Clip
 
 FPS = 30.0
@@ -32,7 +32,7 @@ def load_clips(
     """
     path = default_input() if source is None else Path(source)
     if not path.exists():
-        raise ConfigError(f"{path}: no such file or folder")
+        raise ConfigError(f"{path}: {absent(path, 'no such file or folder')}")
     from mocap.resample import resample
 
     if path.is_dir():

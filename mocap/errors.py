@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 
 class SkulkError(Exception):
     """Base class of every error skulk reports to a user as one line."""
@@ -29,3 +32,12 @@ class ArtifactError(SkulkError):
 
 class ConfigError(SkulkError):
     """A bad scene file, option value or parameter."""
+
+
+def absent(path: str | os.PathLike, nothing: str = "no such file") -> str:
+    """What is at `path`, where nothing can be read: a broken link (and where it points), or
+    `nothing`; for messages `f"{path}: {absent(path)}"`."""
+    p = Path(path)
+    if p.is_symlink() and not p.exists():
+        return f"a broken link (to {os.readlink(p)})"
+    return nothing

@@ -30,7 +30,7 @@ import numpy as np
 
 from .artifacts import load_npz, save_npz
 from .bvh import MAX_FRAME_TIME, MIN_FRAME_TIME, read_bvh
-from .errors import ArtifactError, BVHError, ConfigError
+from .errors import ArtifactError, BVHError, ConfigError, absent
 from .resample import resample
 from .skeleton import Clip, Skeleton, skeleton_problem
 
@@ -59,7 +59,8 @@ def bvh_files(folder: str | os.PathLike) -> list[Path]:
     """Every `.bvh` file (any letter case) under `folder`, recursively, in sorted path order."""
     folder = Path(folder)
     if not folder.exists():
-        raise ConfigError(f"{folder}: no such folder")
+        nothing = "no such file" if folder.suffix.lower() == ".bvh" else "no such folder"
+        raise ConfigError(f"{folder}: {absent(folder, nothing)}")
     if folder.is_file():
         return [folder]
     return sorted(p for p in folder.rglob("*") if p.suffix.lower() == ".bvh" and p.is_file())

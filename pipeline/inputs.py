@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
-from mocap.errors import ConfigError
+from mocap.errors import ConfigError, absent
 
 
 def decision_graph(path: str | os.PathLike):
@@ -26,3 +27,14 @@ def start_nodes_of(graph, starts: int, path: str | os.PathLike) -> list[int]:
         return start_nodes(graph, starts)
     except ConfigError as exc:
         raise ConfigError(f"--starts {starts}: {path}: {exc}") from None
+
+
+def input_file(path: str | os.PathLike, what: str, hint: str = "") -> None:
+    """ConfigError unless `path` is a file: it is a folder, a broken link or nothing (then
+    "no such {what} file" and the `hint`)."""
+    p = Path(path)
+    if p.is_file():
+        return
+    if p.is_dir():
+        raise ConfigError(f"{p}: is a folder, expected a {what} file")
+    raise ConfigError(f"{p}: {absent(p, f'no such {what} file{hint}')}")

@@ -13,10 +13,12 @@ from pipeline.cli import main
 
 @pytest.fixture()
 def place(tmp_path, monkeypatch):
-    """A folder with a toy graph, a plain file `afile` and a folder `adir`; cwd is the folder."""
+    """A folder with a toy graph, a plain file `afile`, a folder `adir` and a broken link
+    `gone.bvh`; cwd is the folder."""
     save_graph(tmp_path / "toy.npz", toy_graph())
     (tmp_path / "afile").write_text("a file, not a folder")
     (tmp_path / "adir").mkdir()
+    (tmp_path / "gone.bvh").symlink_to(tmp_path / "nowhere.bvh")
     monkeypatch.chdir(tmp_path)
     return tmp_path
 
@@ -59,6 +61,20 @@ CASES = [
     (["demo", "--workers", "-5"], "argument --workers"),
     (["synth", "-o", "afile/clips"], "afile is not a folder"),
     (["play", "toy.npz", "--graph", "toy.npz", "--frames-dir", "afile/f"], "afile is not a"),
+    # A folder or a broken link where a file is expected: said so, not "no such file".
+    (["train", "adir"], "adir: is a folder, expected a graph file"),
+    (["walk", "adir"], "adir: is a folder, expected a graph file"),
+    (["annotate", "adir"], "adir: is a folder, expected a motion graph file"),
+    (["table1", "adir"], "adir: is a folder, expected a motion graph file"),
+    (["evaluate", "greedy-path", "--graph", "adir"], "adir: is a folder, expected a motion graph"),
+    (["evaluate", "adir", "--graph", "toy.npz"], "adir: is a folder, expected a controller file"),
+    (["play", "toy.npz", "--graph", "adir"], "adir: is a folder, expected a motion graph file"),
+    (["play", "adir", "--graph", "toy.npz"], "adir: is a folder, expected a controller file"),
+    (["play", "toy.npz", "--graph", "toy.npz", "--script", "adir"], "adir: is a folder, expected"),
+    (["ingest", "gone.bvh", "-o", "m.npz"], "gone.bvh: a broken link (to "),
+    (["build-graph", "gone.bvh", "-o", "g.npz"], "gone.bvh: a broken link (to "),
+    (["train", "gone.bvh"], "gone.bvh: a broken link (to "),
+    (["ingest", "nowhere.bvh", "-o", "m.npz"], "nowhere.bvh: no such file"),
 ]
 
 

@@ -11,6 +11,7 @@ from graph.branches import LOOK_AHEAD, annotate
 from graph.io import load_graph, save_graph
 from graph.report import branch_table
 from pipeline.argtypes import check_range, positive_int
+from pipeline.inputs import input_file
 from pipeline.outputs import output_file
 
 HELP = "recompute branch points and where each alternative takes the root after --seconds"
@@ -33,6 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     check_range("--seconds", args.seconds, 0.0, 30.0, " s")
+    input_file(args.graph, "motion graph")  # before -o: by default the same path
     out = args.output or args.graph
     output_file(out, ".npz")
     g = load_graph(args.graph)

@@ -12,9 +12,8 @@ from control.controller import Controller, greedy_path_following, random_walk
 from control.evaluation import compare, markdown_table, run_counts
 from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
-from mocap.errors import ConfigError
 from pipeline.argtypes import frame_count, positive_int, seed
-from pipeline.inputs import decision_graph, start_nodes_of
+from pipeline.inputs import decision_graph, input_file, start_nodes_of
 from pipeline.outputs import output_folder
 
 HELP = "run controllers greedily in a scene; table of average reward per frame and its parts"
@@ -102,12 +101,8 @@ def load_controllers(names: list[str], graph) -> list[Controller]:
         elif name == "random":
             out.append(random_walk())
         else:
-            p = Path(name)
-            if not p.is_file():
-                raise ConfigError(
-                    f"{p}: no such controller file (or baseline: {', '.join(BASELINES)})"
-                )
-            out.append(Controller.load(p, graph=graph))
+            input_file(name, "controller", f" (or baseline: {', '.join(BASELINES)})")
+            out.append(Controller.load(name, graph=graph))
     return out
 
 
@@ -123,8 +118,7 @@ def unique_names(names: list[str], controllers: list[Controller]) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     output_folder(args.out_dir)
     scene = load_scene(args.scene)
-    if not args.graph.is_file():
-        raise ConfigError(f"{args.graph}: no such motion graph (give --graph graph.npz)")
+    input_file(args.graph, "motion graph", " (give --graph graph.npz)")
     graph = decision_graph(args.graph)
     nodes = start_nodes_of(graph, args.starts, args.graph)
     sim = SimGraph.from_graph(graph)

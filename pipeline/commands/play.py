@@ -174,15 +174,14 @@ def run(args: argparse.Namespace) -> int:
     from control.live import LiveSession, load_script
     from control.scenes import load_scene
     from control.simulate import SimGraph
-    from pipeline.inputs import decision_graph
+    from pipeline.inputs import decision_graph, input_file
 
-    if not args.controller.is_file():
-        raise ConfigError(f"{args.controller}: no such controller file")
-    if not args.graph.is_file():
-        raise ConfigError(
-            f"{args.graph}: no such motion graph (pass the one the controller was trained on "
-            "with --graph)"
-        )
+    input_file(args.controller, "controller")
+    input_file(
+        args.graph, "motion graph", " (pass the one the controller was trained on with --graph)"
+    )
+    if args.script is not None:
+        input_file(args.script, "script")
     scene = load_scene(args.scene)
     events = load_script(args.script) if args.script is not None else []
     movie = _check_outputs(args)

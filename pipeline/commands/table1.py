@@ -18,9 +18,8 @@ from control.evaluation import (
 from control.scenes import load_scene
 from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings
-from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int
-from pipeline.inputs import decision_graph, start_nodes_of
+from pipeline.inputs import decision_graph, input_file, start_nodes_of
 from pipeline.outputs import output_folder
 
 HELP = "train full / no-obstacles / no-enemies controllers over seeds; Table 1 and Figure 4"
@@ -93,8 +92,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_workers(args.workers)
-    if not args.graph.is_file():
-        raise ConfigError(f"{args.graph}: no such motion graph")
+    input_file(args.graph, "motion graph")
     cache = args.cache_dir or args.graph.resolve().parent / "table1-controllers"
     output_folder(args.out_dir)
     output_folder(cache)
