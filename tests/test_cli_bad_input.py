@@ -61,6 +61,7 @@ CASES = [
     (["demo", "--workers", "-5"], "argument --workers"),
     (["synth", "-o", "afile/clips"], "afile is not a folder"),
     (["play", "toy.npz", "--graph", "toy.npz", "--frames-dir", "afile/f"], "afile is not a"),
+    (["play", "toy.npz", "--graph", "toy.npz", "--record", "afile/x.mp4"], "afile is not a"),
     # A folder or a broken link where a file is expected: said so, not "no such file".
     (["train", "adir"], "adir: is a folder, expected a graph file"),
     (["walk", "adir"], "adir: is a folder, expected a graph file"),

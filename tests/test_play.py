@@ -201,22 +201,22 @@ def test_pipeline_play_stopped_by_sigterm_leaves_no_temporary_movie(trained, tmp
     import time
 
     _, _, _, gpath, cpath = trained
-    movie = tmp_path / "x.mp4"
+    movie = tmp_path / "new" / "x.mp4"  # a missing folder is made, as for other outputs
     cmd = [sys.executable, "-m", "pipeline", "play", str(cpath), "--graph", str(gpath)]
     cmd += ["--offscreen", "--frames", "2592000", "--record", str(movie), "--window", "320x200"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
-        while not list(tmp_path.glob(".x.tmp*")) and time.monotonic() < deadline:
+        while not list(movie.parent.glob(".x.tmp*")) and time.monotonic() < deadline:
             assert proc.poll() is None, proc.stderr.read()
             time.sleep(0.2)
-        assert list(tmp_path.glob(".x.tmp*")), "no movie was being written"
+        assert list(movie.parent.glob(".x.tmp*")), "no movie was being written"
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
     assert proc.returncode == 130 and err.rstrip().endswith("pipeline play: interrupted")
-    assert list(tmp_path.iterdir()) == []
+    assert list(movie.parent.iterdir()) == []
 
 
 @pytest.mark.parametrize(

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from mocap.errors import ConfigError
 from pipeline.argtypes import frame_count, positive_int
-from pipeline.outputs import output_file, output_folder, writable_folder
+from pipeline.outputs import output_file, output_folder
 
 HELP = "live demo: drag crates into the agent's way while the controller replans in real time"
 EXAMPLE = (
@@ -127,8 +127,8 @@ def _use_x_window() -> None:
 
 
 def _check_outputs(args) -> Path | None:
-    """The movie path, checked before anything is played: a .mp4 or .gif name, in an existing
-    folder where a file can be created (tried: permissions alone do not tell, e.g. for root)."""
+    """The movie path, checked before anything is played: a .mp4 or .gif name where a file can
+    be created (missing folders are made, as for every output; pipeline.outputs)."""
     from pipeline.plots.live import movie_format
 
     movie = None
@@ -137,12 +137,8 @@ def _check_outputs(args) -> Path | None:
             movie = movie_format(args.record)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
-        folder = movie.parent
         if movie.is_dir():
             raise ConfigError(f"{movie}: is a folder, not a movie file name")
-        if not folder.exists():
-            raise ConfigError(f"{movie}: folder {folder} does not exist")
-        writable_folder(folder, movie)
         output_file(movie, inputs=[args.controller, args.graph, args.script])
     if args.frames_dir is not None and args.frames_dir.exists() and not args.frames_dir.is_dir():
         raise ConfigError(f"{args.frames_dir}: exists and is not a folder")
