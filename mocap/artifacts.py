@@ -101,6 +101,17 @@ def load_npz(
     return data
 
 
+def stored_kind(path: str | os.PathLike) -> str | None:
+    """The kind of the skulk artifact at `path` (read alone, without the arrays), or None when
+    the file is not one."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            raw = z["__kind__"]
+    except Exception:  # noqa: BLE001 (any unreadable file or non-artifact alike: not one)
+        return None
+    return str(raw) if raw.ndim == 0 and raw.dtype.kind == "U" else None
+
+
 def _whole_number(a: np.ndarray) -> int | None:
     """The int held by a 0-d integer array (or a float one holding a whole number), else None."""
     if a.ndim != 0:

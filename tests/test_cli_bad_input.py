@@ -37,6 +37,8 @@ CASES = [
     (["annotate", "toy.npz", "--rows", "0"], "argument --rows: expected a positive whole number"),
     (["train", "toy.npz", "-o", "afile/c.npz"], "afile is not a folder"),
     (["train", "toy.npz", "--checkpoint", "adir"], "adir: is a folder"),
+    (["train", "toy.npz", "--checkpoint", "c.ckpt.txt"], "c.ckpt.txt: expected a .npz file name"),
+    (["train", "toy.npz", "-o", "c.npz", "--checkpoint", "c.npz"], "c.npz: is the -o file too"),
     (["train", "toy.npz", "--seed", "18446744073709551616"], "argument --seed"),
     (["train", "toy.npz", "--scheduler", "bogus"], "--scheduler bogus: cannot connect"),
     (["evaluate", "greedy-path", "--graph", "toy.npz", "--out-dir", "afile"], "afile is not a"),
@@ -176,3 +178,27 @@ def test_an_output_that_is_an_input_is_refused(argv, place, capsys):
     assert len(err) == 1 and "toy.npz: the output would overwrite the input " in err[0], err
     assert (place / "toy.npz").read_bytes() == data
     assert sorted(p.name for p in place.iterdir()) == before
+
+
+def test_train_checkpoint_only_over_a_checkpoint_and_resume_without_one(place, capsys):
+    """--checkpoint is rewritten after every state: an existing file that is no checkpoint is
+    refused; --resume with no checkpoint says it starts from the beginning."""
+    (place / "other.npz").write_bytes((place / "toy.npz").read_bytes())
+    (place / "notes.npz").write_text("not an artifact")
+    train = ["train", "toy.npz", "-o", "c.npz", "--states", "2", "--alphas", "8", "--workers", "0"]
+    for name, what in (("other.npz", "a graph artifact"), ("notes.npz", "not a skulk artifact")):
+        data = (place / name).read_bytes()
+        assert main(train + ["--checkpoint", name]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [
+            f"pipeline train: error: {name}: exists and is not a training checkpoint ({what}): "
+            "give another --checkpoint"
+        ]
+        assert (place / name).read_bytes() == data and not (place / "c.npz").exists()
+
+    assert main(train + ["--resume"]) == 0
+    err = capsys.readouterr().err
+    assert "pipeline train: no checkpoint at c.ckpt.npz: training starts from the beginning" in err
+    assert (place / "c.npz").exists() and (place / "c.ckpt.npz").exists()
+    assert main(train + ["--resume"]) == 0  # from its checkpoint now: no such line
+    assert "no checkpoint" not in capsys.readouterr().err

@@ -11,11 +11,12 @@ from pathlib import Path
 from control.controller import Controller
 from control.simulate import SimGraph
 from control.state import MODES
-from control.training import BUDGETS, TrainSettings, train
+from control.training import BUDGETS, CHECKPOINT_KIND, TrainSettings, train
+from mocap.artifacts import stored_kind
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int, seed
 from pipeline.inputs import decision_graph
-from pipeline.outputs import output_file
+from pipeline.outputs import output_file, same_file
 
 HELP = "learn a controller by sampling control parameters for random sample states (Dask)"
 EXAMPLE = (
@@ -110,7 +111,22 @@ def run(args: argparse.Namespace) -> int:
         check_workers(args.workers, "for more, start a Dask cluster and give --scheduler ADDRESS")
     checkpoint = args.checkpoint or args.output.with_suffix(".ckpt.npz")
     output_file(args.output, inputs=[args.graph])
-    output_file(checkpoint, inputs=[args.graph])
+    output_file(checkpoint, ".npz", inputs=[args.graph])
+    if same_file(checkpoint, args.output):  # the controller would replace the checkpoint
+        raise ConfigError(f"--checkpoint {checkpoint}: is the -o file too: give another name")
+    if checkpoint.exists():  # rewritten after the first state: only ever over a checkpoint
+        kind = stored_kind(checkpoint)
+        if kind != CHECKPOINT_KIND:
+            what = f"a {kind} artifact" if kind else "not a skulk artifact"
+            raise ConfigError(
+                f"{checkpoint}: exists and is not a training checkpoint ({what}): give another "
+                "--checkpoint"
+            )
+    elif args.resume:
+        print(
+            f"pipeline train: no checkpoint at {checkpoint}: training starts from the beginning",
+            file=sys.stderr,
+        )
     settings = settings_from_args(args)
     graph = decision_graph(args.graph)
     sim = SimGraph.from_graph(graph)
