@@ -50,6 +50,12 @@ def output_file(
     if path is None:
         return
     p = Path(path)
+    _writable_name(p, suffix, inputs)
+    writable_folder(_existing_ancestor(p), p)
+
+
+def _writable_name(p: Path, suffix: str | None, inputs: Iterable) -> None:
+    """output_file's checks of the file itself (its folder aside)."""
     if p.is_dir():
         raise ConfigError(f"{p}: is a folder, expected a file name")
     if suffix is not None and p.suffix.lower() != suffix:
@@ -61,7 +67,6 @@ def output_file(
             )
     if p.exists() and not os.access(p, os.W_OK):
         raise ConfigError(f"{p}: cannot overwrite (permission denied)")
-    writable_folder(_existing_ancestor(p), p)
 
 
 def output_folder(path: str | os.PathLike | None) -> None:
@@ -73,3 +78,18 @@ def output_folder(path: str | os.PathLike | None) -> None:
         writable_folder(p, p)
     else:
         writable_folder(_existing_ancestor(p), p)
+
+
+def output_files(
+    folder: str | os.PathLike | None,
+    names: Iterable[str],
+    inputs: Iterable[str | os.PathLike | None] = (),
+) -> None:
+    """output_folder(folder), and output_file's checks of every file `names` in it, all before
+    the first is written: one blocked name must not fail a command halfway through its files."""
+    if folder is None:
+        return
+    output_folder(folder)
+    inputs = list(inputs)
+    for name in names:
+        _writable_name(Path(folder) / name, None, inputs)

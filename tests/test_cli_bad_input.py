@@ -202,3 +202,27 @@ def test_train_checkpoint_only_over_a_checkpoint_and_resume_without_one(place, c
     assert (place / "c.npz").exists() and (place / "c.ckpt.npz").exists()
     assert main(train + ["--resume"]) == 0  # from its checkpoint now: no such line
     assert "no checkpoint" not in capsys.readouterr().err
+
+
+BLOCKED = [
+    (["evaluate", "greedy-path", "--graph", "toy.npz", "--out-dir", "out"], "evaluation.md"),
+    (["evaluate", "random", "--graph", "toy.npz", "--out-dir", "out", "--plot"],
+     "trajectories.png"),
+    (["table1", "toy.npz", "-o", "out", "--workers", "0"], "table1.csv"),
+    (["table1", "toy.npz", "-o", "t1", "--cache-dir", "out", "--seeds", "2"],
+     "no-enemies-seed1.npz"),
+    (["synth", "-o", "out"], "synth_walk_000.bvh"),
+    (["build-graph", "toy.npz", "-o", "g.npz", "--plot-dir", "out"], "walk.png"),
+]
+
+
+@pytest.mark.parametrize("argv, name", BLOCKED, ids=[f"{a[0]} {n}" for a, n in BLOCKED])
+def test_a_blocked_file_name_in_an_output_folder_fails_before_any_file(argv, name, place, capsys):
+    """A folder where one of a command's fixed output names goes: refused before the first file
+    is written (not after writing the others)."""
+    (place / "out" / name).mkdir(parents=True)
+    before = sorted(str(p.relative_to(place)) for p in place.rglob("*"))
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"out/{name}: is a folder, expected a" in err[0], err
+    assert sorted(str(p.relative_to(place)) for p in place.rglob("*")) == before

@@ -15,10 +15,11 @@ from graph.io import save_graph
 from graph.quality import transition_quality
 from graph.report import clip_table, kind_table, motion_table, summary_table
 from pipeline.argtypes import check_range
-from pipeline.outputs import output_file, output_folder
+from pipeline.outputs import output_file, output_files
 
 from .distances import add_input_arguments, load, progress
 
+PLOTS = ("distances.png", "graph.png", "walk.png")  # what --plot-dir gets (write_plots)
 HELP = "motion graph from clips: distances, transitions, blends, pruning, branch annotations"
 EXAMPLE = "pipeline build-graph ../shared/mocap/bandai-namco -o graph.npz --plot-dir plots/"
 
@@ -61,7 +62,7 @@ def run(args) -> int:
     if args.threshold is not None:
         check_range("--threshold", args.threshold, 0.0, 10.0, " m")
     output_file(args.output, ".npz", inputs=[args.input])
-    output_folder(args.plot_dir)
+    output_files(args.plot_dir, PLOTS, inputs=[args.input])
     clips = load(args)
     t0 = time.perf_counter()
     r = build_graph(

@@ -14,7 +14,7 @@ from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from pipeline.argtypes import frame_count, positive_int, seed
 from pipeline.inputs import decision_graph, input_file, start_nodes_of
-from pipeline.outputs import output_folder
+from pipeline.outputs import output_files, output_folder
 
 HELP = "run controllers greedily in a scene; table of average reward per frame and its parts"
 EXAMPLE = (
@@ -115,6 +115,20 @@ def unique_names(names: list[str], controllers: list[Controller]) -> list[str]:
     ]
 
 
+def output_names(args: argparse.Namespace, scene: str, stems: list[str]) -> list[str]:
+    """The files `run` writes in --out-dir, for the controllers' file name stems."""
+    names = ["evaluation.csv", "evaluation.md"]
+    if args.starts > 1:
+        names.append("evaluation-runs.csv")
+    if args.bvh:
+        names += [f"{scene}-{s}.bvh" for s in stems]
+    if args.plot:
+        names += ["trajectories.png", *(f"{scene}-{s}-strip.png" for s in stems)]
+    if args.animate:
+        names += [f"{scene}-{s}.gif" for s in stems]
+    return names
+
+
 def run(args: argparse.Namespace) -> int:
     output_folder(args.out_dir)
     scene = load_scene(args.scene)
@@ -124,6 +138,9 @@ def run(args: argparse.Namespace) -> int:
     sim = SimGraph.from_graph(graph)
     ctls = load_controllers(args.controllers, sim)
     names = unique_names(args.controllers, ctls)
+    stems = [n.replace(" ", "-").replace("(", "").replace(")", "") for n in names]
+    inputs = [*args.controllers, args.graph, args.scene]
+    output_files(args.out_dir, output_names(args, scene.name, stems), inputs)
     print(f"evaluating {len(ctls)} controller(s) on {scene.name}", file=sys.stderr)
     tables, runs = [], None
     for node in nodes:
@@ -146,7 +163,6 @@ def run(args: argparse.Namespace) -> int:
     if args.starts > 1:
         every.to_csv(out / "evaluation-runs.csv", index=False)
     (out / "evaluation.md").write_text(f"# {head}\n\n" + markdown_table(shown) + "\n")
-    stems = [n.replace(" ", "-").replace("(", "").replace(")", "") for n in names]
     if args.bvh:
         from control.export import write_run_bvh
 

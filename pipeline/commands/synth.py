@@ -16,7 +16,7 @@ from mocap.skeleton import Clip
 from mocap.synth import SYNTH_UNIT, default_clips_dir, synth_clips, write_synthetic_clips
 from mocap.writer import WRITE_UNITS
 from pipeline.argtypes import seed
-from pipeline.outputs import output_folder
+from pipeline.outputs import output_files, output_folder
 
 HELP = "write procedural stand/walk/run/turn clips as BVH files (the default data of every stage)"
 EXAMPLE = "pipeline synth -o clips/ --seed 0"
@@ -83,8 +83,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         if args.output.exists() and not args.output.is_dir():
             raise ConfigError(f"{args.output}: exists and is not a folder")
-        output_folder(args.output)
+        output_folder(args.output)  # at once, before the clips are made
         clips = synth_clips(seed=args.seed)
+        output_files(args.output, [f"{c.name}.bvh" for c in clips])  # all before the first
         paths = write_synthetic_clips(args.output, seed=args.seed, unit=args.unit)
         folder = args.output
     table = clip_table(clips, paths)

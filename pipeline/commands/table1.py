@@ -18,9 +18,10 @@ from control.evaluation import (
 from control.scenes import load_scene
 from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings
+from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int
 from pipeline.inputs import decision_graph, input_file, start_nodes_of
-from pipeline.outputs import output_folder
+from pipeline.outputs import output_files, output_folder, same_file
 
 HELP = "train full / no-obstacles / no-enemies controllers over seeds; Table 1 and Figure 4"
 EXAMPLE = (
@@ -94,8 +95,18 @@ def run(args: argparse.Namespace) -> int:
     check_workers(args.workers)
     input_file(args.graph, "motion graph")
     cache = args.cache_dir or args.graph.resolve().parent / "table1-controllers"
-    output_folder(args.out_dir)
+    scenes = tuple((s, max(1, int(round(f * args.frames_scale)))) for s, f in TABLE1_SCENES)
+    figures = [f"figure4{'' if name == 'hide' else '-' + name}.png" for name, _ in scenes]
+    results = ["table1-runs.csv", "table1.csv", "table1.md", *figures]
+    output_files(args.out_dir, results, inputs=[args.graph])
     output_folder(cache)
+    for name in (f"{m}-seed{s}.npz" for m in TABLE1_MODES for s in range(args.seeds)):
+        # Reused when its settings match, else replaced (atomically: read-only files are fine).
+        kept = cache / name
+        if kept.is_dir():
+            raise ConfigError(f"{kept}: is a folder, expected a controller file")
+        if same_file(kept, args.graph):
+            raise ConfigError(f"{kept}: is the motion graph, not a controller: give --cache-dir")
     graph = decision_graph(args.graph)
     start_nodes_of(graph, args.starts, args.graph)  # a shortage named by the flag and the file
     sim = SimGraph.from_graph(graph)
@@ -105,7 +116,6 @@ def run(args: argparse.Namespace) -> int:
     if args.alphas is not None:
         budget = replace(budget, alphas=args.alphas)
     settings = TrainSettings(budget=budget)
-    scenes = tuple((s, max(1, int(round(f * args.frames_scale)))) for s, f in TABLE1_SCENES)
     t0 = time.perf_counter()
 
     def progress(msg: str) -> None:
@@ -131,14 +141,13 @@ def run(args: argparse.Namespace) -> int:
     )
     from pipeline.plots.evaluation import plot_trajectories
 
-    for name, _ in scenes:
+    for (name, _), figure in zip(scenes, figures, strict=True):
         scene = load_scene(name)
         shown = {m: runs[(name, m, 0)] for m in TABLE1_MODES}
-        suffix = "" if name == "hide" else f"-{name}"
         plot_trajectories(
             scene,
             shown,
-            out / f"figure4{suffix}.png",
+            out / figure,
             title=f"Figure 4 ({name}): full and reduced-state controllers, seed 0",
         )
     print(markdown_table(summary))
