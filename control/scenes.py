@@ -59,6 +59,7 @@ SCENES_DIR = Path(__file__).with_name("scenes")
 # scenarios at most ScenarioSpec.crates[1], 8 by default), far below what makes the planner's
 # per-crate arrays run out of memory (the audit's 5000 crates asked for TiBs).
 MAX_CRATES = 256
+MAX_FRAMES = 86400 * 30  # frames of a run: a day at 30 fps
 
 
 @dataclass
@@ -336,6 +337,8 @@ def parse_scene(data: dict, source: str = "<scene>") -> Scene:
     frames = r.number("frames", required=True, positive=True)
     if frames != int(frames):
         r.fail("frames", f"expected a whole number of frames, got {frames}")
+    if frames > MAX_FRAMES:  # longer runs go on for days (the --frames flags stop there too)
+        r.fail("frames", f"at most {MAX_FRAMES} (a day at 30 fps), got {frames:g}")
     fps = r.number("fps", DEFAULT_FPS, positive=True)
     radius = r.number("agent_radius", DEFAULT_AGENT_RADIUS, positive=True)
     view = r.numbers("view", length=4)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from control.scenes import MAX_FRAMES  # a day at 30 fps, as walk --seconds and scene --t
 from mocap.errors import ConfigError
 
 
@@ -23,7 +24,6 @@ def positive_int(text: str) -> int:
     return v
 
 
-MAX_FRAMES = 86400 * 30  # a day at 30 fps: walk --seconds and scene --t stop at a day too
 
 
 def frame_count(text: str) -> int:

@@ -182,6 +182,7 @@ position = [2.5, 4.0]
     "change, message",
     [
         (("frames = 300", 'frames = "many"'), "mine.toml: frames: expected a finite number"),
+        (("frames = 300", "frames = 1e12"), "mine.toml: frames: at most 2592000 (a day"),
         (("size = [1.0, 1.0]", "size = [1.0]"), "mine.toml: crates[0].size: expected [x, z]"),
         (
             ("size = [1.0, 1.0]", "size = [1.0, -1.0]"),
