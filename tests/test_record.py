@@ -112,7 +112,7 @@ def test_odd_window_sizes_are_made_even_by_repeating_the_edge(tmp_path):
 
 
 def test_gif_is_kept_for_gif_names(trained, tmp_path):
-    movie = tmp_path / "play.gif"
+    movie = tmp_path / "new" / "play.gif"  # a missing folder is made, as for every output
     assert main(_play(trained, tmp_path, "--record", str(movie), "--window", "640x400")) == 0
     assert iio.imread(movie, index=None).shape == (FRAMES // 2, 400, 640, 3)  # every 2nd frame
 
@@ -142,7 +142,6 @@ def _unwritable_folder(tmp_path):
     [
         ("movie.avi", "needs a .mp4 or .gif file name (got '.avi')"),
         ("movie", "needs a .mp4 or .gif file name (got no suffix)"),
-        ("missing/movie.mp4", "folder"),
         ("a-file/movie.mp4", "is not a folder"),
         ("a-folder.mp4", "is a folder, not a movie file name"),
         ("UNWRITABLE/movie.mp4", "cannot write in"),
