@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ArtifactError
+from .errors import ArtifactError, absent
 
 
 def save_npz(
@@ -55,7 +55,8 @@ def load_npz(
     except OSError as exc:
         raise ArtifactError(str(path), f"cannot read file ({exc.strerror or exc})") from None
     if not is_file:
-        raise ArtifactError(str(path), "no such file")
+        problem = f"is a folder, expected a {kind} file" if path.is_dir() else absent(path)
+        raise ArtifactError(str(path), problem)
     try:
         z = np.load(path, allow_pickle=False)
         if not isinstance(z, np.lib.npyio.NpzFile):
@@ -98,6 +99,17 @@ def load_npz(
     if missing:
         raise ArtifactError(str(path), f"{kind} artifact is missing {', '.join(missing)}")
     return data
+
+
+def stored_kind(path: str | os.PathLike) -> str | None:
+    """The kind of the skulk artifact at `path` (read alone, without the arrays), or None when
+    the file is not one."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            raw = z["__kind__"]
+    except Exception:  # noqa: BLE001 (any unreadable file or non-artifact alike: not one)
+        return None
+    return str(raw) if raw.ndim == 0 and raw.dtype.kind == "U" else None
 
 
 def _whole_number(a: np.ndarray) -> int | None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 from mocap.errors import ConfigError
@@ -29,20 +30,43 @@ def writable_folder(folder: Path, what: Path) -> None:
         raise ConfigError(f"{what}: cannot write in {folder} ({exc.strerror or exc})") from None
 
 
-def output_file(path: str | os.PathLike | None, suffix: str | None = None) -> None:
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Whether paths `a` and `b` name one file (through links, `..` or another spelling; for a
+    path that does not exist yet: the same absolute path once links are followed)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist (yet)
+        return Path(a).resolve() == Path(b).resolve()
+
+
+def output_file(
+    path: str | os.PathLike | None,
+    suffix: str | None = None,
+    inputs: Iterable[str | os.PathLike | None] = (),
+) -> None:
     """Raise ConfigError unless a file can be written at `path` (None: nothing to check), named
-    with `suffix` (".npz", ".png", ...) when given; missing parent folders are fine when they can
-    be made."""
+    with `suffix` (".npz", ".png", ...) when given, and not one of the command's `inputs` (None
+    entries are skipped); missing parent folders are fine when they can be made."""
     if path is None:
         return
     p = Path(path)
+    _writable_name(p, suffix, inputs)
+    writable_folder(_existing_ancestor(p), p)
+
+
+def _writable_name(p: Path, suffix: str | None, inputs: Iterable) -> None:
+    """output_file's checks of the file itself (its folder aside)."""
     if p.is_dir():
         raise ConfigError(f"{p}: is a folder, expected a file name")
     if suffix is not None and p.suffix.lower() != suffix:
         raise ConfigError(f"{p}: expected a {suffix} file name")
+    for source in inputs:
+        if source is not None and same_file(p, source):
+            raise ConfigError(
+                f"{p}: the output would overwrite the input {source}: give another name"
+            )
     if p.exists() and not os.access(p, os.W_OK):
         raise ConfigError(f"{p}: cannot overwrite (permission denied)")
-    writable_folder(_existing_ancestor(p), p)
 
 
 def output_folder(path: str | os.PathLike | None) -> None:
@@ -54,3 +78,18 @@ def output_folder(path: str | os.PathLike | None) -> None:
         writable_folder(p, p)
     else:
         writable_folder(_existing_ancestor(p), p)
+
+
+def output_files(
+    folder: str | os.PathLike | None,
+    names: Iterable[str],
+    inputs: Iterable[str | os.PathLike | None] = (),
+) -> None:
+    """output_folder(folder), and output_file's checks of every file `names` in it, all before
+    the first is written: one blocked name must not fail a command halfway through its files."""
+    if folder is None:
+        return
+    output_folder(folder)
+    inputs = list(inputs)
+    for name in names:
+        _writable_name(Path(folder) / name, None, inputs)

@@ -15,10 +15,11 @@ from graph.io import save_graph
 from graph.quality import transition_quality
 from graph.report import clip_table, kind_table, motion_table, summary_table
 from pipeline.argtypes import check_range
-from pipeline.outputs import output_file, output_folder
+from pipeline.outputs import output_file, output_files
 
 from .distances import add_input_arguments, load, progress
 
+PLOTS = ("distances.png", "graph.png", "walk.png")  # what --plot-dir gets (write_plots)
 HELP = "motion graph from clips: distances, transitions, blends, pruning, branch annotations"
 EXAMPLE = "pipeline build-graph ../shared/mocap/bandai-namco -o graph.npz --plot-dir plots/"
 
@@ -60,8 +61,8 @@ def quality_table(g, quality: dict | None = None) -> pd.DataFrame:
 def run(args) -> int:
     if args.threshold is not None:
         check_range("--threshold", args.threshold, 0.0, 10.0, " m")
-    output_file(args.output, ".npz")
-    output_folder(args.plot_dir)
+    output_file(args.output, ".npz", inputs=[args.input])
+    output_files(args.plot_dir, PLOTS, inputs=[args.input])
     clips = load(args)
     t0 = time.perf_counter()
     r = build_graph(
@@ -72,6 +73,12 @@ def run(args) -> int:
         print("no strongly connected graph: no transitions under the threshold", file=sys.stderr)
         return 1
     save_graph(args.output, g)
+    if len(g.branch_nodes) == 0:  # kept (a graph to walk), but no controller can use it
+        print(
+            f"pipeline build-graph: warning: {args.output}: the motion graph has no branch "
+            "points: train, evaluate, play and table1 will refuse it",
+            file=sys.stderr,
+        )
     dt = time.perf_counter() - t0
     thr = np.asarray(r.threshold)
     print(

@@ -9,13 +9,12 @@ from pathlib import Path
 import pandas as pd
 
 from control.controller import Controller, greedy_path_following, random_walk
-from control.evaluation import compare, markdown_table, run_counts, start_nodes
+from control.evaluation import compare, markdown_table, run_counts
 from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
-from graph.io import load_graph
-from mocap.errors import ConfigError
-from pipeline.argtypes import positive_int, seed
-from pipeline.outputs import output_folder
+from pipeline.argtypes import frame_count, positive_int, seed
+from pipeline.inputs import decision_graph, input_file, start_nodes_of
+from pipeline.outputs import output_files, output_folder
 
 HELP = "run controllers greedily in a scene; table of average reward per frame and its parts"
 EXAMPLE = (
@@ -54,7 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"a shipped scene ({', '.join(list_scenes())}) or a scene .toml file (default hide)",
     )
     parser.add_argument(
-        "--frames", type=positive_int, default=None, help="frames to run (default: the scene's own)"
+        "--frames", type=frame_count, default=None, help="frames to run (default: the scene's own)"
     )
     parser.add_argument(
         "--out-dir",
@@ -102,12 +101,8 @@ def load_controllers(names: list[str], graph) -> list[Controller]:
         elif name == "random":
             out.append(random_walk())
         else:
-            p = Path(name)
-            if not p.is_file():
-                raise ConfigError(
-                    f"{p}: no such controller file (or baseline: {', '.join(BASELINES)})"
-                )
-            out.append(Controller.load(p, graph=graph))
+            input_file(name, "controller", f" (or baseline: {', '.join(BASELINES)})")
+            out.append(Controller.load(name, graph=graph))
     return out
 
 
@@ -120,18 +115,35 @@ def unique_names(names: list[str], controllers: list[Controller]) -> list[str]:
     ]
 
 
+def output_names(args: argparse.Namespace, scene: str, stems: list[str]) -> list[str]:
+    """The files `run` writes in --out-dir, for the controllers' file name stems."""
+    names = ["evaluation.csv", "evaluation.md"]
+    if args.starts > 1:
+        names.append("evaluation-runs.csv")
+    if args.bvh:
+        names += [f"{scene}-{s}.bvh" for s in stems]
+    if args.plot:
+        names += ["trajectories.png", *(f"{scene}-{s}-strip.png" for s in stems)]
+    if args.animate:
+        names += [f"{scene}-{s}.gif" for s in stems]
+    return names
+
+
 def run(args: argparse.Namespace) -> int:
     output_folder(args.out_dir)
     scene = load_scene(args.scene)
-    if not args.graph.is_file():
-        raise ConfigError(f"{args.graph}: no such motion graph (give --graph graph.npz)")
-    graph = load_graph(args.graph)
+    input_file(args.graph, "motion graph", " (give --graph graph.npz)")
+    graph = decision_graph(args.graph)
+    nodes = start_nodes_of(graph, args.starts, args.graph)
     sim = SimGraph.from_graph(graph)
     ctls = load_controllers(args.controllers, sim)
     names = unique_names(args.controllers, ctls)
+    stems = [n.replace(" ", "-").replace("(", "").replace(")", "") for n in names]
+    inputs = [*args.controllers, args.graph, args.scene]
+    output_files(args.out_dir, output_names(args, scene.name, stems), inputs)
     print(f"evaluating {len(ctls)} controller(s) on {scene.name}", file=sys.stderr)
     tables, runs = [], None
-    for node in start_nodes(graph, args.starts):
+    for node in nodes:
         table, node_runs = compare(
             ctls, sim, scene, args.frames, names=names, node=node, seed=args.seed
         )
@@ -151,7 +163,6 @@ def run(args: argparse.Namespace) -> int:
     if args.starts > 1:
         every.to_csv(out / "evaluation-runs.csv", index=False)
     (out / "evaluation.md").write_text(f"# {head}\n\n" + markdown_table(shown) + "\n")
-    stems = [n.replace(" ", "-").replace("(", "").replace(")", "") for n in names]
     if args.bvh:
         from control.export import write_run_bvh
 

@@ -15,12 +15,15 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 from pathlib import Path
 
 from mocap.errors import ConfigError
-from pipeline.argtypes import positive_int
-from pipeline.outputs import output_folder, writable_folder
+from pipeline.argtypes import frame_count, positive_int
+from pipeline.outputs import output_file, output_folder
 
 HELP = "live demo: drag crates into the agent's way while the controller replans in real time"
 EXAMPLE = (
@@ -71,7 +74,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--frames",
-        type=positive_int,
+        type=frame_count,
         default=None,
         help="frames to play off-screen (default: the scene's length); in the window: quit after",
     )
@@ -124,8 +127,8 @@ def _use_x_window() -> None:
 
 
 def _check_outputs(args) -> Path | None:
-    """The movie path, checked before anything is played: a .mp4 or .gif name, in an existing
-    folder where a file can be created (tried: permissions alone do not tell, e.g. for root)."""
+    """The movie path, checked before anything is played: a .mp4 or .gif name where a file can
+    be created (missing folders are made, as for every output; pipeline.outputs)."""
     from pipeline.plots.live import movie_format
 
     movie = None
@@ -134,39 +137,51 @@ def _check_outputs(args) -> Path | None:
             movie = movie_format(args.record)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
-        folder = movie.parent
         if movie.is_dir():
             raise ConfigError(f"{movie}: is a folder, not a movie file name")
-        if not folder.exists():
-            raise ConfigError(f"{movie}: folder {folder} does not exist")
-        writable_folder(folder, movie)
+        output_file(movie, inputs=[args.controller, args.graph, args.script])
     if args.frames_dir is not None and args.frames_dir.exists() and not args.frames_dir.is_dir():
         raise ConfigError(f"{args.frames_dir}: exists and is not a folder")
     output_folder(args.frames_dir)
     return movie
 
 
-def run(args: argparse.Namespace) -> int:
-    import numpy as np
+@contextmanager
+def _term_as_interrupt():
+    """SIGTERM (a `kill`, a time limit) ends the session as Ctrl-C does, through the cleanup that
+    removes the movie's temporary file, instead of killing the process and leaving it behind."""
+    if threading.current_thread() is not threading.main_thread():  # handlers: main thread only
+        yield
+        return
 
+    def interrupt(_signum, _frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def run(args: argparse.Namespace) -> int:
     from control.controller import Controller
     from control.evaluation import start_node
     from control.live import LiveSession, load_script
     from control.scenes import load_scene
     from control.simulate import SimGraph
-    from graph.io import load_graph
+    from pipeline.inputs import decision_graph, input_file
 
-    if not args.controller.is_file():
-        raise ConfigError(f"{args.controller}: no such controller file")
-    if not args.graph.is_file():
-        raise ConfigError(
-            f"{args.graph}: no such motion graph (pass the one the controller was trained on "
-            "with --graph)"
-        )
+    input_file(args.controller, "controller")
+    input_file(
+        args.graph, "motion graph", " (pass the one the controller was trained on with --graph)"
+    )
+    if args.script is not None:
+        input_file(args.script, "script")
     scene = load_scene(args.scene)
     events = load_script(args.script) if args.script is not None else []
     movie = _check_outputs(args)
-    graph = load_graph(args.graph)
+    graph = decision_graph(args.graph)
     sim = SimGraph.from_graph(graph)
     controller = Controller.load(args.controller, graph=sim)
     kinds = ("walk", "standing") if args.start == "walk" else ("standing", "walk")
@@ -183,6 +198,16 @@ def run(args: argparse.Namespace) -> int:
         session.schedule(events)
     except ConfigError as exc:
         raise ConfigError(f"{args.script}: {exc}") from None
+    with _term_as_interrupt():
+        frame_ms, out = _play(args, session, scene, movie)
+    _report(session, frame_ms, out)
+    return 0
+
+
+def _play(args, session, scene, movie):
+    """Play the session off-screen or in the window: (frame times in ms, written files)."""
+    import numpy as np
+
     if args.offscreen:
         from tqdm import tqdm
 
@@ -215,8 +240,7 @@ def run(args: argparse.Namespace) -> int:
         frame_ms = np.array(view.frame_ms)
         frames = sorted(args.frames_dir.glob("frame_*.png")) if args.frames_dir else []
         out = {"frames": frames, "movie": movie if movie is not None and movie.exists() else None}
-    _report(session, frame_ms, out)
-    return 0
+    return frame_ms, out
 
 
 def _report(session, frame_ms, out) -> None:

@@ -113,11 +113,12 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("give a scene name, random-SEED or a .toml path (see --list)")
     if args.output is not None and args.output.suffix.lower() != ".png":
         raise ConfigError(f"{args.output}: the picture must be a .png file")
-    output_file(args.output)
+    output_file(args.output, inputs=[args.scene])
     scene = _scene(args.scene)
     if args.frame is not None:
-        if args.frame < 0:
-            raise ConfigError(f"--frame must be >= 0, got {args.frame}")
+        last = int(86400 * scene.fps)  # a day, as for --t
+        if not 0 <= args.frame <= last:
+            raise ConfigError(f"--frame must be a frame number in [0, {last}], got {args.frame}")
         t = args.frame / scene.fps
     else:
         t = 0.0 if args.t is None else args.t
