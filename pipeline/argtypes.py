@@ -24,8 +24,6 @@ def positive_int(text: str) -> int:
     return v
 
 
-
-
 def frame_count(text: str) -> int:
     """A number of frames to run: 1 to MAX_FRAMES (more would run for days or run out of memory)."""
     v = positive_int(text)

@@ -107,3 +107,10 @@ def test_demo_on_clips_with_no_branch_points_writes_nothing(tmp_path, capsys):
     assert stand.name in err[-1] and "branch points" in err[-1] and "ingested" in err[0]
     assert not any("Traceback" in line for line in err) and len(err) == 2
     assert not (tmp_path / "o").exists()
+
+
+def test_demo_refuses_more_workers_than_cores(tmp_path, capsys):
+    assert main(["demo", "-o", str(tmp_path / "o"), "--workers", "100000"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--workers 100000" in err[0] and "cores" in err[0]
+    assert not (tmp_path / "o").exists()

@@ -20,7 +20,7 @@ from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings, train
 from mocap.errors import ConfigError
-from pipeline.argtypes import seed, workers
+from pipeline.argtypes import check_workers, seed, workers
 from pipeline.commands.distances import add_units_arguments, fps_of, scale_of
 from pipeline.commands.evaluate import TABLE_COLUMNS
 from pipeline.outputs import output_folder
@@ -110,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     out = args.out_dir
     output_folder(out)
+    check_workers(None if args.workers < 0 else args.workers)
     # Read the clips and build the graph first: bad input leaves no output folder behind.
     folder, clips, skipped, excluded = _clips(args, t0)
     try:
