@@ -283,6 +283,27 @@ def test_pipeline_evaluate_writes_tables_motion_and_pictures(toy, tmp_path, caps
         assert (out / name).stat().st_size > 10_000
 
 
+def test_pipeline_evaluate_gives_each_of_two_same_named_controllers_its_own_files(toy, tmp_path):
+    import pandas as pd
+
+    from graph.io import save_graph
+    from pipeline.cli import main
+
+    g, sim = toy
+    gp = save_graph(tmp_path / "toy.npz", g)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a = _learned(sim).save(tmp_path / "a" / "mine.npz")
+    b = _learned(sim).save(tmp_path / "b" / "mine.npz")  # the same stem, in another folder
+    out = tmp_path / "eval"
+    argv = ["evaluate", str(a), str(b), str(a), "--graph", str(gp), "--scene", "hide"]
+    assert main([*argv, "--frames", "60", "--out-dir", str(out), "--bvh"]) == 0
+    table = pd.read_csv(out / "evaluation.csv")
+    assert list(table.controller) == ["full (mine)", "full (mine) 2", "full (mine) 3"]
+    bvh = sorted(p.name for p in out.glob("*.bvh"))
+    assert bvh == ["hide-full-mine-2.bvh", "hide-full-mine-3.bvh", "hide-full-mine.bvh"]
+
+
 def test_pipeline_evaluate_writes_into_evaluation_by_default(toy, tmp_path, monkeypatch):
     import pandas as pd
 

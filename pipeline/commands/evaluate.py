@@ -107,12 +107,15 @@ def load_controllers(names: list[str], graph) -> list[Controller]:
 
 
 def unique_names(names: list[str], controllers: list[Controller]) -> list[str]:
-    """Row names: the controller's own name, with the file stem when two would clash."""
+    """Row names: the controller's own name, with the file stem when two would clash, and a
+    count when even those do (one file given twice, or a/full.npz and b/full.npz): every row
+    and every file written for it must be its own."""
     own = [c.name for c in controllers]
-    return [
+    out = [
         own[i] if own.count(own[i]) == 1 else f"{own[i]} ({Path(n).stem})"
         for i, n in enumerate(names)
     ]
+    return [f"{n} {out[:i].count(n) + 1}" if n in out[:i] else n for i, n in enumerate(out)]
 
 
 def output_names(args: argparse.Namespace, scene: str, stems: list[str]) -> list[str]:
