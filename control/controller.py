@@ -204,6 +204,7 @@ class Controller:
                 "contact": np.array(self.spec.contact),
                 "aware": np.array(self.spec.aware),
                 "sight_margin": np.array(self.spec.sight_margin),
+                "sight_spread": np.array(self.spec.sight_spread),
                 "state_names": np.array(self.spec.names, dtype=str).reshape(-1),
                 "k": np.array(-1 if self.k is None else self.k, dtype=np.int64),
                 "eps": np.array(self.eps),
@@ -248,6 +249,7 @@ class Controller:
         aware = _flag(p, d, "aware")  # ... or aware agents
         # ... or the sight margin (0: the centre point only).
         margin = _scalar(p, d, "sight_margin", "fiu") if "sight_margin" in d else 0.0
+        spread = _scalar(p, d, "sight_spread", "fiu") if "sight_spread" in d else 0.0
         sectors = _scalar(p, d, "sectors", "iu")
         k = _scalar(p, d, "k", "iu")
         eps = _scalar(p, d, "eps", "fiu")
@@ -267,6 +269,7 @@ class Controller:
                 contact,
                 aware,
                 margin,
+                spread,
             )
         except (ConfigError, TypeError, ValueError) as exc:
             raise ArtifactError(p, f"bad state layout: {exc}") from None

@@ -13,10 +13,11 @@ Two directions are distinguished:
   any range (what updates the agent's memory of its last seen enemy).
 With the default enemies (all around, unlimited range) the two agree.
 
-Predictions may ask for the agent's width too (`margin`, control.state.StateSpec.sight_margin):
-the agent then also counts as seen when a point `margin` m to either side of its centre, across
-the enemy's line of sight, is seen. A predicted place is an estimate, so a place hidden by a few
-centimetres (a sight line grazing a crate's corner) is not a place to hide in.
+Predictions may ask for a margin (control.state.StateSpec.sight_margin and sight_spread): the
+agent then also counts as seen when a point `margin` m to either side of its centre, across the
+enemy's line of sight, is seen. A predicted place is an estimate, less sure the further it is
+from where the agent stands, so a place hidden by a few centimetres (a sight line grazing a
+crate's corner) two meters on is not a place to walk to in order to hide.
 """
 
 from __future__ import annotations
@@ -80,22 +81,36 @@ def agent_sees(snapshot, points: np.ndarray) -> np.ndarray:
     return _sight(snapshot, points, present)
 
 
-def one_enemy_sees(snapshot, enemy: int, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
+def one_enemy_sees(
+    snapshot, enemy: int, points: np.ndarray, margin: float | np.ndarray = 0.0
+) -> np.ndarray:
     """(M,) bool: enemy `enemy` (an index) sees the agents at points (M, 2); the same test as
     `enemy_sees` for one column, with the enemy's presence, range and field of view as plain
     numbers (an absent enemy or a full field of view costs no array work: a run-time decision
-    asks this for one agent and its few alternatives). margin m > 0: also seen where a point
-    `margin` to either side across the enemy's sight line is (the module docstring)."""
+    asks this for one agent and its few alternatives). margin m (a number, or (M,) one per
+    point) > 0: also seen where a point `margin` to either side across the enemy's sight line
+    is (the module docstring)."""
     ok = _centre_seen(snapshot, enemy, points)
-    if margin > 0 and not ok.all() and snapshot.enemy_present[enemy]:
+    if isinstance(margin, float | int) and margin <= 0:  # the paper's test: nothing more
+        return ok
+    wide = np.asarray(margin, dtype=float)
+    if np.any(wide > 0) and not ok.all() and snapshot.enemy_present[enemy]:
         k = np.flatnonzero(~ok)
         d = points[k] - snapshot.enemy_position[enemy]
         dist = np.hypot(d[:, 0], d[:, 1])
+        m = wide[k, None] if wide.ndim else wide
         # Unit normals of the sight lines (none for an agent on the enemy's eye: seen anyway).
-        side = margin * np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(dist, 1e-12)[:, None]
+        side = m * np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(dist, 1e-12)[:, None]
         both = np.concatenate([points[k] + side, points[k] - side])
-        ok[k] = _centre_seen(snapshot, enemy, both).reshape(2, -1).any(axis=0)
+        if len(both) <= _FEW_SIDES:  # a point or two: plain floats beat the array calls
+            hit = [_one_sees_floats(snapshot, enemy, x, z) for x, z in both.tolist()]
+            ok[k] = np.array(hit).reshape(2, -1).any(axis=0)
+        else:
+            ok[k] = _centre_seen(snapshot, enemy, both).reshape(2, -1).any(axis=0)
     return ok
+
+
+_FEW_SIDES = 4  # side points tested in plain floats, one at a time (measured: benchmarks/runtime)
 
 
 def _centre_seen(snapshot, enemy: int, points: np.ndarray) -> np.ndarray:
@@ -137,22 +152,24 @@ def _one_sees_floats(snapshot, enemy: int, x: float, z: float) -> bool:
 
 
 def enemy_sees_one(
-    snapshot, points: np.ndarray, enemy: np.ndarray, margin: float = 0.0
+    snapshot, points: np.ndarray, enemy: np.ndarray, margin: float | np.ndarray = 0.0
 ) -> np.ndarray:
     """(...) bool: enemy `enemy` ((...) int, -1 = none) sees the agent at point (..., 2); margin
-    m: across its width too (`one_enemy_sees`)."""
+    m (a number or (...) one per point): across its width too (`one_enemy_sees`)."""
     points = np.asarray(points, dtype=float)
     idx = np.asarray(enemy, dtype=np.int64)
     if idx.shape != points.shape[:-1]:
         idx = np.broadcast_to(idx, points.shape[:-1])
     out = np.zeros(idx.shape, dtype=bool)
     flat_i, flat_p, flat_o = idx.reshape(-1), points.reshape(-1, 2), out.reshape(-1)
+    scalar = np.ndim(margin) == 0
+    flat_m = float(margin) if scalar else np.broadcast_to(margin, idx.shape).reshape(-1)
     for e in range(snapshot.n_enemies):  # enemies are few, agents many
         on = np.flatnonzero(flat_i == e)
         if len(on) == len(flat_i):  # one agent's alternatives all remember the same enemy
-            flat_o[:] = one_enemy_sees(snapshot, e, flat_p, margin)
+            flat_o[:] = one_enemy_sees(snapshot, e, flat_p, flat_m)
         elif len(on):
-            flat_o[on] = one_enemy_sees(snapshot, e, flat_p[on], margin)
+            flat_o[on] = one_enemy_sees(snapshot, e, flat_p[on], flat_m if scalar else flat_m[on])
     return out
 
 

@@ -487,6 +487,13 @@ class Simulation:
         memory = np.repeat(self.memory[idx[rows]], w)
         # Whether each prediction stands at the horizon (layouts with the standing bit only).
         still = still_at[nodes[rows], cols].reshape(-1) if self.spec.standing else None
+        travelled = None  # how far each prediction is from its agent (a sight spread widens it)
+        if self.spec.sight_spread and self.spec.uses_enemy:
+            if (memory >= 0).any():
+                gap = p[:, :2] - np.repeat(root[rows, :2], w, axis=0)
+                travelled = np.hypot(gap[:, 0], gap[:, 1])
+            else:  # no enemy to be seen by: no sight test, no margin to size
+                travelled = np.zeros(len(p))
         if now:
             now_at = (root[:, :2], root[:, 2])
             s_now, s_pairs = decision_states(
@@ -498,11 +505,13 @@ class Simulation:
                 p[:, 2],
                 memory,
                 standing=(self.standing[idx], still),
+                travelled=travelled,
             )
         else:
             s_now = None
             s_pairs = predicted_state(
-                self.spec, self.ahead, p[:, :2], p[:, 2], memory, standing=still
+                self.spec, self.ahead, p[:, :2], p[:, 2], memory, standing=still,
+                travelled=travelled,
             )
         if self.spec.midway and self.spec.uses_enemy:
             # Seen on the way there counts too: a walk across a sight line through a gap can end

@@ -89,10 +89,11 @@ class StateSpec:
     contact: a last component, 1 when the agent's disc at the state's place touches a crate (the
     I(p) of Eq. 1 there; our addition, in the layouts with bins; False: none); aware: the agent
     knows every present enemy, seen or not, and its memory (control.sight.nearest_seen_enemy) is
-    the nearest present one (our addition; False is the paper's last seen enemy); sight_margin:
-    the enemy bit of s_{t+1} is also 1 when the enemy would see a point that many meters to
+    the nearest present one (our addition; False is the paper's last seen enemy); sight_margin
+    and sight_spread: the enemy bit of s_{t+1} is also 1 when the enemy would see a point
+    sight_margin + sight_spread x (the distance from the agent to the predicted place) meters to
     either side of the predicted place, across its line of sight (control.sight; our addition,
-    0 is the paper's centre point)."""
+    0 and 0 are the paper's centre point)."""
 
     mode: str = "full"
     ring_edges: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
@@ -104,6 +105,7 @@ class StateSpec:
     contact: bool = False
     aware: bool = False
     sight_margin: float = 0.0
+    sight_spread: float = 0.0
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -132,10 +134,20 @@ class StateSpec:
         object.__setattr__(self, "patience", bool(self.patience))
         object.__setattr__(self, "contact", bool(self.contact))
         object.__setattr__(self, "aware", bool(self.aware))
-        margin = float(self.sight_margin)
-        if not (math.isfinite(margin) and margin >= 0):
-            raise ConfigError(f"state sight_margin must be a finite number >= 0 m, got {margin}")
-        object.__setattr__(self, "sight_margin", margin)
+        for name, unit in (("sight_margin", " m"), ("sight_spread", " m per m")):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"state {name} must be a finite number >= 0{unit}, got {v}")
+            object.__setattr__(self, name, v)
+
+    def margin(self, travelled: np.ndarray | None) -> float | np.ndarray:
+        """The sight margin (m) of predicted places `travelled` (...) m from the agent (None:
+        not known, allowed only without a spread)."""
+        if self.sight_spread == 0:
+            return self.sight_margin
+        if travelled is None:
+            raise ConfigError("this state layout has a sight spread: pass travelled=")
+        return self.sight_margin + self.sight_spread * np.asarray(travelled, dtype=float)
 
     @classmethod
     def log_polar(
@@ -368,9 +380,12 @@ def predicted_state(
     *,
     enemies: str = "last-seen",
     standing: np.ndarray | bool | None = None,
+    travelled: np.ndarray | None = None,
 ) -> np.ndarray:
     """s_{t+1} (..., D) of agents predicted at positions (..., 2) with headings (...); `standing`
-    (...) bool: the alternative stands at the look-ahead (layouts with the standing bit).
+    (...) bool: the alternative stands at the look-ahead (layouts with the standing bit);
+    `travelled` (...) m: how far each predicted place is from the agent (layouts with a sight
+    spread).
 
     `ahead` is the current snapshot extrapolated over the look-ahead
     (`snapshot.extrapolate(horizon)`). The enemy bit tests sight from the agent's remembered
@@ -380,14 +395,16 @@ def predicted_state(
     positions = np.asarray(positions, dtype=float)
     bit = None
     if spec.uses_enemy:
+        margin = spec.margin(travelled)
         if enemies == "all":
             flat = positions.reshape(-1, 2)
+            wide = np.broadcast_to(margin, positions.shape[:-1]).reshape(-1)
             bit = np.zeros(len(flat), dtype=bool)
             for e in range(ahead.n_enemies):
-                bit |= one_enemy_sees(ahead, e, flat, spec.sight_margin)
+                bit |= one_enemy_sees(ahead, e, flat, wide)
             bit = bit.reshape(positions.shape[:-1])
         elif enemies == "last-seen":
-            bit = enemy_sees_one(ahead, positions, last_seen, spec.sight_margin)
+            bit = enemy_sees_one(ahead, positions, last_seen, margin)
         else:
             raise ConfigError(
                 f"predicted_state: enemies must be 'last-seen' or 'all', got {enemies!r}"
@@ -405,11 +422,13 @@ def decision_states(
     future_headings: np.ndarray,
     last_seen: np.ndarray,
     standing: tuple[np.ndarray, np.ndarray] | None = None,
+    travelled: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The states of one decision: s_t (m, D) of agents at positions (m, 2), headings (m,) in
     `snapshot`, and s_{t+1} (n, D) of predicted places future_positions (n, 2), future_headings
     (n,) in `ahead` (`snapshot.extrapolate(horizon)`) with remembered enemies last_seen (n,);
-    standing: the standing bits (m,) now and (n,) ahead, for layouts with the standing bit.
+    standing: the standing bits (m,) now and (n,) ahead, for layouts with the standing bit;
+    travelled (n,) m: as for `predicted_state`.
 
     The same numbers as `current_state` and `predicted_state` (last-seen enemies); for the few
     agents of a run-time decision the bins of both are tested in one pass over the crates of both
@@ -420,7 +439,13 @@ def decision_states(
         return (
             current_state(spec, snapshot, positions, headings, now),
             predicted_state(
-                spec, ahead, future_positions, future_headings, last_seen, standing=ahead_bits
+                spec,
+                ahead,
+                future_positions,
+                future_headings,
+                last_seen,
+                standing=ahead_bits,
+                travelled=travelled,
             ),
         )
     s_now, s_next = np.zeros((m, spec.dim)), np.zeros((n, spec.dim))
@@ -451,7 +476,7 @@ def decision_states(
             bit |= one_enemy_sees(snapshot, e, positions)
         s_now[:, spec.enemy_index] = bit
         s_next[:, spec.enemy_index] = enemy_sees_one(
-            ahead, future_positions, last_seen, spec.sight_margin
+            ahead, future_positions, last_seen, spec.margin(travelled)
         )
     if spec.standing:
         _set_standing(spec, s_now, None if standing is None else standing[0])

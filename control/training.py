@@ -206,6 +206,7 @@ class TrainSettings:
     contact: bool = True
     aware: bool = True
     sight_margin: float = 0.0
+    sight_spread: float = 0.2
     prior: AlphaPrior = AlphaPrior()
     temperature: float = 0.05
     elite: int = 30
@@ -241,6 +242,7 @@ class TrainSettings:
             self.contact,
             self.aware,
             self.sight_margin,
+            self.sight_spread,
         )
 
     def to_json(self) -> str:
@@ -256,6 +258,7 @@ class TrainSettings:
         d.setdefault("contact", False)  # ... or the contact component
         d.setdefault("aware", False)  # ... or aware agents
         d.setdefault("sight_margin", 0.0)  # ... or the sight margin
+        d.setdefault("sight_spread", 0.0)  # ... or its spread
         sc = d.pop("scenario")
         return cls(
             budget=Budget(**d.pop("budget")),

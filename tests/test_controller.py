@@ -105,6 +105,7 @@ def test_reduced_state_controller_layout(toy):
         patience=True,
         contact=True,
         aware=True,
+        sight_spread=0.2,
     )
     assert ctl.spec.dim == 3 and ctl.alphas.shape == (2, 4)
 

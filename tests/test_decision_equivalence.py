@@ -21,6 +21,7 @@ from control.state import (
     occupancy,
     predicted_state,
 )
+from control.training import TrainSettings
 from control.world import Crate, Enemy, Track, World
 
 SPEC = StateSpec()
@@ -43,7 +44,7 @@ def _learned(sim, seed=0, m=200):
     return random_samples_controller(SPEC, m, seed, graph_checksum=sim.checksum)
 
 
-def _crowd(sim, scene, rng, n: int, t: float) -> Simulation:
+def _crowd(sim, scene, rng, n: int, t: float, spec: StateSpec = SPEC) -> Simulation:
     """n agents at random places around the scene's crates and enemies, random headings, branch
     nodes and remembered enemies, observed at time t s."""
     snap = scene.world.at(t)
@@ -51,7 +52,7 @@ def _crowd(sim, scene, rng, n: int, t: float) -> Simulation:
     xy = things[rng.integers(0, len(things), n)] + rng.uniform(-3.5, 3.5, (n, 2))
     root = np.column_stack([xy, rng.uniform(-np.pi, np.pi, n)])
     node = rng.choice(sim.branch_nodes, n)
-    s = Simulation(sim, scene.world, SPEC, scene.target, root, node, n, t)
+    s = Simulation(sim, scene.world, spec, scene.target, root, node, n, t)
     s.observe()
     s.memory = rng.integers(-1, snap.n_enemies, n) if snap.n_enemies else s.memory
     return s
@@ -69,16 +70,20 @@ def test_one_agent_decides_as_in_a_batch(bandai_sim, scene_name, monkeypatch):
     scene = load_scene(scene_name)
     rng = np.random.default_rng(7)
     decisions = 0
-    for ctl in (_learned(sim), greedy_path_following()):
+    trained_layout = random_samples_controller(
+        TrainSettings().spec, 200, 1, graph_checksum=sim.checksum
+    )  # the default training layout: patience, contact, awareness, the sight spread
+    for ctl in (_learned(sim), trained_layout, greedy_path_following()):
         for _ in range(6):
-            s = _crowd(sim, scene, rng, 60, float(rng.uniform(0, 40)))
+            s = _crowd(sim, scene, rng, 60, float(rng.uniform(0, 40)), ctl.spec)
             idx = np.flatnonzero(s.frame < 0)
             # The reference: every waiting agent decided together, through the batched paths
             # (distinct places predicted once, crates near each agent, numpy sight lines).
             alts, f, k = decide(ctl, s, idx)
             with monkeypatch.context() as mp:  # one agent: only the small-size paths
-                mp.setattr(control.state, "current_state", _not_the_fast_path)
-                mp.setattr(control.state, "predicted_state", _not_the_fast_path)
+                if ctl is not trained_layout:  # its four ways a branch may be too many for them
+                    mp.setattr(control.state, "current_state", _not_the_fast_path)
+                    mp.setattr(control.state, "predicted_state", _not_the_fast_path)
                 one = [decide(ctl, s, idx[j : j + 1]) for j in range(len(idx))]
             for j, (one_alts, one_f, one_k) in enumerate(one):
                 np.testing.assert_array_equal(one_alts.s_next[0], alts.s_next[j])
@@ -100,13 +105,17 @@ def test_decision_states_equal_the_states_now_and_ahead(bandai_sim, scene_name):
         root = s.root
         future = root + np.column_stack([rng.normal(0, 1.0, (3, 2)), rng.normal(0, 0.5, 3)])
         mem = s.memory
-        touch = StateSpec(contact=True)  # and the contact component of both, last
+        touch = StateSpec(contact=True, sight_spread=0.2)  # and contact, last; a sight spread
+        travelled = np.hypot(*(future[:, :2] - root[:, :2]).T)
         for spec in (touch, touch.with_mode("no-enemies"), SPEC, *map(SPEC.with_mode, MODES[1:])):
             now, nxt = decision_states(
-                spec, s.snapshot, s.ahead, root[:, :2], root[:, 2], future[:, :2], future[:, 2], mem
+                spec, s.snapshot, s.ahead, root[:, :2], root[:, 2], future[:, :2], future[:, 2],
+                mem, travelled=travelled,
             )
             want_now = current_state(spec, s.snapshot, root[:, :2], root[:, 2])
-            want_next = predicted_state(spec, s.ahead, future[:, :2], future[:, 2], mem)
+            want_next = predicted_state(
+                spec, s.ahead, future[:, :2], future[:, 2], mem, travelled=travelled
+            )
             np.testing.assert_array_equal(now, want_now)
             np.testing.assert_array_equal(nxt, want_next)
         seen += int(want_now[:, -1].sum() + want_next[:, -1].sum())

@@ -1,5 +1,6 @@
-"""The sight margin of the prediction (StateSpec.sight_margin): a predicted place counts as seen
-when the enemy sees its centre or a point `margin` m to either side across the line of sight."""
+"""The sight margin of the prediction (StateSpec.sight_margin, sight_spread): a predicted place
+counts as seen when the enemy sees its centre or a point `margin` m to either side across the line
+of sight, the margin growing with the distance from the agent to the place."""
 
 from __future__ import annotations
 
@@ -91,19 +92,67 @@ def test_the_prediction_uses_the_margin_and_the_present_state_does_not():
             assert nxt[:, wide.patience_index].tolist() == [0, 1]
 
 
+def test_the_spread_widens_the_margin_with_the_distance_travelled():
+    ahead = WORLD.at(0.0).extrapolate(2.0)
+    spec = StateSpec(sight_spread=0.2)
+    assert spec.margin(np.array([0.0, 1.5])).tolist() == [0.0, pytest.approx(0.3)]
+    assert StateSpec(sight_margin=0.1).margin(None) == 0.1
+    with pytest.raises(ConfigError, match="travelled"):
+        spec.margin(None)
+    p, h, mem = np.array([[4.0, 0.1], [4.0, 0.1]]), np.zeros(2), np.zeros(2, dtype=int)
+    # The same place hidden by 5 cm: 0.25 m away (margin 0.05 m) hidden, 1.5 m away (0.3 m) seen.
+    got = predicted_state(spec, ahead, p, h, mem, travelled=np.array([0.25, 1.5]))
+    assert got[:, spec.enemy_index].tolist() == [0, 1]
+    _, nxt = decision_states(spec, WORLD.at(0.0), ahead, p[:1], h[:1], p, h, mem,
+                             travelled=np.array([0.25, 1.5]))
+    assert nxt[:, spec.enemy_index].tolist() == [0, 1]
+
+
+def test_a_decision_widens_each_prediction_by_its_own_way():
+    from control.simulate import SimGraph, Simulation, toy_graph
+
+    # A guard at (0, 8) facing the agent near the origin; a wall at z = 4 hides it for |x| < 1.
+    world = World(
+        [Crate((2.0, 0.2), Track.static((0.0, 4.0)))], [Enemy(Track.static((0.0, 8.0)))]
+    )
+    spec = replace(TrainSettings().spec, midway=False)  # the bit at the end of each way only
+    plain = replace(spec, sight_spread=0.0)
+    sim = SimGraph.from_graph(toy_graph())
+    widened = 0
+    for x in np.linspace(-1.4, 1.4, 29):
+        for heading in (-0.6, 0.0, 0.6):
+            s = Simulation(sim, world, spec, (0, -9), (x, 0.0, heading), 0, 1)
+            alts, _ = s.decision(s.observe())
+            ok = alts.valid[0]
+            pred, n = alts.predicted[0, ok], int(ok.sum())
+            travelled = np.hypot(*(pred[:, :2] - [x, 0.0]).T)  # from where the agent stands
+            args = (s.ahead, pred[:, :2], pred[:, 2], np.zeros(n, int))
+            kw = {"standing": np.zeros(n, bool)}
+            want = predicted_state(spec, *args, **kw, travelled=travelled)[:, spec.enemy_index]
+            np.testing.assert_array_equal(alts.states[0, ok, 0, spec.enemy_index], want)
+            centre = predicted_state(plain, *args, **kw)[:, spec.enemy_index]
+            widened += int((want != centre).sum())
+    assert widened > 0  # some places hidden at the centre are seen with the spread
+
+
 def test_margin_is_validated_saved_and_defaults_to_the_paper(tmp_path):
     for bad in (-0.1, float("nan"), float("inf")):
         with pytest.raises(ConfigError, match="sight_margin"):
             StateSpec(sight_margin=bad)
+        with pytest.raises(ConfigError, match="sight_spread"):
+            StateSpec(sight_spread=bad)
     assert TrainSettings().spec.sight_margin == 0.0 == StateSpec().sight_margin  # off: the paper's
+    assert TrainSettings().spec.sight_spread == 0.2 and StateSpec().sight_spread == 0.0
     spec = TrainSettings(sight_margin=0.3).spec
     assert spec.sight_margin == 0.3
     ctl = Controller(spec, np.zeros((1, spec.dim)), np.zeros((1, spec.dim + 1)), np.zeros(1))
     assert Controller.load(ctl.save(tmp_path / "c.npz")).spec == spec
     with np.load(tmp_path / "c.npz") as z:  # written before the margin existed: 0
-        arrays = {k: z[k] for k in z.files if k != "sight_margin"}
+        arrays = {k: z[k] for k in z.files if k not in ("sight_margin", "sight_spread")}
     np.savez(tmp_path / "old.npz", **arrays)
-    assert Controller.load(tmp_path / "old.npz").spec.sight_margin == 0.0
+    back = Controller.load(tmp_path / "old.npz").spec
+    assert back.sight_margin == 0.0 == back.sight_spread
     old = json.loads(TrainSettings(sight_margin=0.3).to_json())
-    del old["sight_margin"]
-    assert TrainSettings.from_json(json.dumps(old)).spec.sight_margin == 0.0
+    del old["sight_margin"], old["sight_spread"]
+    back = TrainSettings.from_json(json.dumps(old)).spec
+    assert back.sight_margin == 0.0 == back.sight_spread
