@@ -94,23 +94,43 @@ def one_enemy_sees(
     if isinstance(margin, float | int) and margin <= 0:  # the paper's test: nothing more
         return ok
     wide = np.asarray(margin, dtype=float)
-    if np.any(wide > 0) and not ok.all() and snapshot.enemy_present[enemy]:
-        k = np.flatnonzero(~ok)
+    if ok.all() or not snapshot.enemy_present[enemy]:
+        return ok
+    k = np.flatnonzero(~ok)
+    if len(k) <= _FEW_SIDES:  # a run-time decision: a place or two, in plain floats
+        return _sides_floats(snapshot, enemy, points, wide, k, ok)
+    if np.any(wide > 0):
         d = points[k] - snapshot.enemy_position[enemy]
         dist = np.hypot(d[:, 0], d[:, 1])
         m = wide[k, None] if wide.ndim else wide
         # Unit normals of the sight lines (none for an agent on the enemy's eye: seen anyway).
         side = m * np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(dist, 1e-12)[:, None]
         both = np.concatenate([points[k] + side, points[k] - side])
-        if len(both) <= _FEW_SIDES:  # a point or two: plain floats beat the array calls
-            hit = [_one_sees_floats(snapshot, enemy, x, z) for x, z in both.tolist()]
-            ok[k] = np.array(hit).reshape(2, -1).any(axis=0)
-        else:
-            ok[k] = _centre_seen(snapshot, enemy, both).reshape(2, -1).any(axis=0)
+        ok[k] = _centre_seen(snapshot, enemy, both).reshape(2, -1).any(axis=0)
     return ok
 
 
-_FEW_SIDES = 4  # side points tested in plain floats, one at a time (measured: benchmarks/runtime)
+_FEW_SIDES = 3  # hidden places whose sides are tested in plain floats (benchmarks/runtime.py)
+
+
+def _sides_floats(snapshot, enemy: int, points, wide, k, ok) -> np.ndarray:
+    """one_enemy_sees' side test of the hidden places k in plain floats: the same operations in
+    the same order as the array path (so the same answers), and the second side only when the
+    first is hidden."""
+    ex, ez = snapshot.enemy_position[enemy].tolist()
+    each = wide.ndim > 0
+    for i in k.tolist():
+        m = float(wide[i]) if each else float(wide)
+        if m <= 0:
+            continue
+        x, z = points[i].tolist()
+        dx, dz = x - ex, z - ez
+        dist = max(math.hypot(dx, dz), 1e-12)
+        sx, sz = m * -dz / dist, m * dx / dist
+        ok[i] = _one_sees_floats(snapshot, enemy, x + sx, z + sz) or _one_sees_floats(
+            snapshot, enemy, x - sx, z - sz
+        )
+    return ok
 
 
 def _centre_seen(snapshot, enemy: int, points: np.ndarray) -> np.ndarray:
@@ -163,7 +183,12 @@ def enemy_sees_one(
     out = np.zeros(idx.shape, dtype=bool)
     flat_i, flat_p, flat_o = idx.reshape(-1), points.reshape(-1, 2), out.reshape(-1)
     scalar = np.ndim(margin) == 0
-    flat_m = float(margin) if scalar else np.broadcast_to(margin, idx.shape).reshape(-1)
+    if scalar:
+        flat_m = float(margin)
+    elif np.shape(margin) == idx.shape:
+        flat_m = np.asarray(margin, dtype=float).reshape(-1)
+    else:
+        flat_m = np.broadcast_to(margin, idx.shape).reshape(-1)
     for e in range(snapshot.n_enemies):  # enemies are few, agents many
         on = np.flatnonzero(flat_i == e)
         if len(on) == len(flat_i):  # one agent's alternatives all remember the same enemy

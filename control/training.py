@@ -78,14 +78,18 @@ Choices (why):
   that had not yet seen the guard walked into its view, and in hide two of ten never waited.
   Measured over 10 seeds (contact component on): hide 10 of 10 full controllers out of sight
   until the skull left, then arriving, with it; 5 of 9 without it.
-- Sight margin (`sight_margin`, control.state.StateSpec): off (0 m, the paper's centre point).
-  With 0.3 m an alternative's enemy bit is also 1 when the enemy would see a point 0.3 m to
-  either side of its predicted place, across the line of sight. Measured (default budget): from
-  the default start pose, trained in, patrol full -5.76 reward per frame over 10 seeds (off:
-  -14.39; no-enemies -31.92: 5.5x), hide 10 of 10 unseen and arriving either way; but from ten
-  start poses (seeds 0-4) patrol -41.8 (off: -33.4, 178 seen frames against 143): it turns a
-  hiding place by the opening into a predicted-seen one as often as it turns a grazing corner
-  into one, and the run-time margin alone does this (docs/results/notes.md, session 9).
+- Sight spread (`sight_spread` = 0.2 m per m, control.state.StateSpec): an alternative's enemy
+  bit is also 1 when the enemy would see a point 0.2 m per meter between the agent and its
+  predicted place to either side of that place, across the line of sight (a two-second walk:
+  about 0.5 m; standing: the centre only). Our addition: a predicted place is an estimate,
+  less sure the further it is, and in patrol the caught agents walked to places out of sight
+  by centimetres (sight lines grazing the wall's south end) and on from there. Measured over 10
+  seeds (default budget), trained in: patrol full -3.06 reward per frame from the default start
+  pose (off: -14.39; no-enemies -31.92), 9 of 10 seen 0 frames; hide 10 of 10 out of sight
+  until the skull left, then arriving, either way. A constant margin (`sight_margin` = 0.3 m,
+  off) also mended those seeds (-5.76) but from ten start poses lost (-41.8 against -33.4 off):
+  it also made a standing agent's hiding places by the opening look seen
+  (docs/results/notes.md, session 9).
 - gamma = 0.98 per frame (half-life 1.1 s): the score is about what happens soon after s_0,
   which is what alpha(s_0) controls, while the 4-s horizon still shows the cost of a dead end.
 - State layout: control.state's bins with an extra inner ring at 0.25 m (`RING_EDGES`; 4 rings
