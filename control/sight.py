@@ -99,15 +99,19 @@ def one_enemy_sees(
     k = np.flatnonzero(~ok)
     if len(k) <= _FEW_SIDES:  # a run-time decision: a place or two, in plain floats
         return _sides_floats(snapshot, enemy, points, wide, k, ok)
-    if np.any(wide > 0):
-        d = points[k] - snapshot.enemy_position[enemy]
-        dist = np.hypot(d[:, 0], d[:, 1])
-        m = wide[k, None] if wide.ndim else wide
-        # Unit normals of the sight lines (none for an agent on the enemy's eye: seen anyway).
-        side = m * np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(dist, 1e-12)[:, None]
-        both = np.concatenate([points[k] + side, points[k] - side])
-        ok[k] = _centre_seen(snapshot, enemy, both).reshape(2, -1).any(axis=0)
+    # (A zero margin puts both side points on the centre: the same answer, no check needed.)
+    pk = points[k]
+    d = pk - snapshot.enemy_position[enemy]
+    dist = np.hypot(d[:, 0], d[:, 1])
+    m = wide[k, None] if wide.ndim else wide
+    # Unit normals of the sight lines (none for an agent on the enemy's eye: seen anyway).
+    side = m * (d[:, ::-1] * _TURN) / np.maximum(dist, 1e-12)[:, None]
+    hit = _centre_seen(snapshot, enemy, np.concatenate([pk + side, pk - side]))
+    ok[k] = hit[: len(k)] | hit[len(k) :]
     return ok
+
+
+_TURN = np.array([-1.0, 1.0])  # (dx, dz) -> (-dz, dx) after the swap: a quarter turn
 
 
 _FEW_SIDES = 3  # hidden places whose sides are tested in plain floats (benchmarks/runtime.py)

@@ -147,7 +147,8 @@ class StateSpec:
             return self.sight_margin
         if travelled is None:
             raise ConfigError("this state layout has a sight spread: pass travelled=")
-        return self.sight_margin + self.sight_spread * np.asarray(travelled, dtype=float)
+        spread = self.sight_spread * np.asarray(travelled, dtype=float)
+        return self.sight_margin + spread if self.sight_margin else spread
 
     @classmethod
     def log_polar(
