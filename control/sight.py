@@ -93,9 +93,9 @@ def one_enemy_sees(
     ok = _centre_seen(snapshot, enemy, points)
     if isinstance(margin, float | int) and margin <= 0:  # the paper's test: nothing more
         return ok
-    wide = np.asarray(margin, dtype=float)
     if ok.all() or not snapshot.enemy_present[enemy]:
         return ok
+    wide = np.asarray(margin, dtype=float)
     k = np.flatnonzero(~ok)
     if len(k) <= _FEW_SIDES:  # a run-time decision: a place or two, in plain floats
         return _sides_floats(snapshot, enemy, points, wide, k, ok)

@@ -489,11 +489,8 @@ class Simulation:
         still = still_at[nodes[rows], cols].reshape(-1) if self.spec.standing else None
         travelled = None  # how far each prediction is from its agent (a sight spread widens it)
         if self.spec.sight_spread and self.spec.uses_enemy:
-            if (memory >= 0).any():
-                gap = p[:, :2].reshape(-1, w, 2) - root[rows, None, :2]
-                travelled = np.hypot(gap[..., 0], gap[..., 1]).reshape(-1)
-            else:  # no enemy to be seen by: no sight test, no margin to size
-                travelled = np.zeros(len(p))
+            gap = p[:, :2].reshape(-1, w, 2) - root[rows, None, :2]
+            travelled = np.hypot(gap[..., 0], gap[..., 1]).reshape(-1)
         if now:
             now_at = (root[:, :2], root[:, 2])
             s_now, s_pairs = decision_states(
