@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ArtifactError, absent
+from .errors import ArtifactError, not_a_file
 
 
 def save_npz(
@@ -55,8 +55,7 @@ def load_npz(
     except OSError as exc:
         raise ArtifactError(str(path), f"cannot read file ({exc.strerror or exc})") from None
     if not is_file:
-        problem = f"is a folder, expected a {kind} file" if path.is_dir() else absent(path)
-        raise ArtifactError(str(path), problem)
+        raise ArtifactError(str(path), not_a_file(path, kind))
     try:
         z = np.load(path, allow_pickle=False)
         if not isinstance(z, np.lib.npyio.NpzFile):

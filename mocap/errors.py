@@ -34,6 +34,14 @@ class ConfigError(SkulkError):
     """A bad scene file, option value or parameter."""
 
 
+def not_a_file(path: str | os.PathLike, what: str, nothing: str = "no such file") -> str:
+    """What is at `path` where a `what` file was expected: a folder, a broken link, or `nothing`;
+    for messages `f"{path}: {not_a_file(path, what)}"`."""
+    if Path(path).is_dir():
+        return f"is a folder, expected a {what} file"
+    return absent(path, nothing)
+
+
 def absent(path: str | os.PathLike, nothing: str = "no such file") -> str:
     """What is at `path`, where nothing can be read: a broken link (and where it points), or
     `nothing`; for messages `f"{path}: {absent(path)}"`."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from mocap.errors import ConfigError, absent
+from mocap.errors import ConfigError, not_a_file
 
 
 def decision_graph(path: str | os.PathLike):
@@ -13,9 +13,16 @@ def decision_graph(path: str | os.PathLike):
     controller trained, evaluated or played on it would never decide anything."""
     from graph.io import load_graph
 
-    graph = load_graph(path)
+    return with_decisions(load_graph(path), path)
+
+
+def with_decisions(graph, where: str | os.PathLike, hint: str = ""):
+    """`graph`, refused (ConfigError naming `where`, then the `hint`) when it has no branch
+    points: nothing for a controller to decide."""
     if len(graph.branch_nodes) == 0:
-        raise ConfigError(f"{path}: the motion graph has no branch points: nothing to decide")
+        raise ConfigError(
+            f"{where}: the motion graph has no branch points: nothing to decide{hint}"
+        )
     return graph
 
 
@@ -33,8 +40,5 @@ def input_file(path: str | os.PathLike, what: str, hint: str = "") -> None:
     """ConfigError unless `path` is a file: it is a folder, a broken link or nothing (then
     "no such {what} file" and the `hint`)."""
     p = Path(path)
-    if p.is_file():
-        return
-    if p.is_dir():
-        raise ConfigError(f"{p}: is a folder, expected a {what} file")
-    raise ConfigError(f"{p}: {absent(p, f'no such {what} file{hint}')}")
+    if not p.is_file():
+        raise ConfigError(f"{p}: {not_a_file(p, what, f'no such {what} file{hint}')}")

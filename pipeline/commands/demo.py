@@ -23,6 +23,7 @@ from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, seed, workers
 from pipeline.commands.distances import add_units_arguments, fps_of, scale_of
 from pipeline.commands.evaluate import TABLE_COLUMNS
+from pipeline.inputs import with_decisions
 from pipeline.outputs import output_folder
 
 HELP = "ingest, build the graph, train, evaluate on every scene; pictures and tables + index.md"
@@ -117,11 +118,7 @@ def run(args: argparse.Namespace) -> int:
         g = build_graph(clips).graph
     except ConfigError as exc:
         raise ConfigError(f"{folder}: {exc}") from None
-    if g.n_edges == 0 or len(g.branch_nodes) == 0:
-        raise ConfigError(
-            f"{folder}: the clips give a motion graph with no branch points, nothing to decide "
-            "(add clips that walk, turn and stop)"
-        )
+    with_decisions(g, folder, " (add clips that walk, turn and stop)")
     out.mkdir(parents=True, exist_ok=True)
     art = out / "artifacts"
     art.mkdir(exist_ok=True)
