@@ -159,19 +159,31 @@ class BoxFrame:
         self.cos, self.sin = np.cos(boxes.headings), np.sin(boxes.headings)
 
     @cached_property
-    def columns(self) -> tuple[np.ndarray, ...]:
-        """cx, cz, cos, sin, hx, hz as (B, 1, 1) arrays: the constants of a test laid out box-major
-        over two more axes (box first makes the reductions over boxes run along rows)."""
+    def columns(self) -> np.ndarray:
+        """(6, B, 1, 1): cx, cz, cos, sin, hx, hz, the constants of a test laid out box-major over
+        two more axes (box first makes the reductions over boxes run along rows); one array, so
+        that a subset of the boxes is one gather."""
         b = self.boxes
         cols = (*b.centers.T, self.cos, self.sin, *b.halves.T)
-        return tuple(np.ascontiguousarray(c).reshape(-1, 1, 1) for c in cols)
+        return np.stack([np.asarray(c, dtype=float) for c in cols]).reshape(6, -1, 1, 1)
+
+    @cached_property
+    def reach(self) -> np.ndarray:
+        """(B, 1) radius in meters of a disc around each box, grown far beyond rounding: a point
+        farther than this from the box's centre is outside it."""
+        h = self.boxes.halves
+        return (np.hypot(h[:, 0], h[:, 1]) * (1 + 1e-9) + 1e-9)[:, None]
+
+    @cached_property
+    def centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """cx, cz (B, 1) m of the box centres."""
+        return self.columns[0, :, :, 0], self.columns[1, :, :, 0]
 
     @cached_property
     def rows(self) -> list[tuple[float, ...]]:
         b = self.boxes
-        reach = np.hypot(b.halves[:, 0], b.halves[:, 1]) * (1 + 1e-9) + 1e-9
         cols = (*b.centers.T.tolist(), self.cos.tolist(), self.sin.tolist(), *b.halves.T.tolist())
-        return list(zip(*cols, reach.tolist(), strict=True))
+        return list(zip(*cols, self.reach[:, 0].tolist(), strict=True))
 
 
 _FRAMES: list[BoxFrame] = []  # the last few boxes asked for

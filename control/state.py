@@ -250,6 +250,11 @@ class StateSpec:
         return 2.0 * np.pi * np.arange(self.sectors) / self.sectors
 
     @cached_property
+    def outer_bin_radius(self) -> float:
+        """The largest distance in meters from the agent to a bin centre (the outer ring's)."""
+        return float(self.bin_radii[-1])
+
+    @cached_property
     def _bin_offsets(self) -> tuple[np.ndarray, np.ndarray]:
         """(R*S,) r cos(phi) and r sin(phi) of every bin: constants of the layout, computed once
         (the state is evaluated for every decision)."""
@@ -276,6 +281,11 @@ class StateSpec:
 # few agents of a run-time decision that is a dozen numpy calls, where selecting the crates near
 # each agent first costs more calls than it saves.
 _DENSE_PAIRS = 64
+
+
+# Up to this many (place, crate) pairs decision_states tests the places of both times side by
+# side, culling the crates far from them first.
+_SIDE_BY_SIDE_PAIRS = 256
 
 
 def _inside(bx: np.ndarray, bz: np.ndarray, crates) -> np.ndarray:
@@ -413,6 +423,44 @@ def predicted_state(
     return _assemble(spec, ahead, positions, headings, bit, standing)
 
 
+def _bins_near(
+    spec: StateSpec,
+    radius: float,
+    frame,
+    keep: np.ndarray,
+    c: int,
+    places: np.ndarray,
+    headings: np.ndarray,
+    s_now: np.ndarray,
+    s_next: np.ndarray,
+) -> None:
+    """decision_states' bins (and contact component, agent radius `radius` m) of the m agents
+    then n predictions at places (m + n, 2), headings (m + n,), side by side, against the crates
+    `keep` (K,) of `frame` (BoxFrame of the crates now then ahead; the first c of keep are
+    crates of now); filled into s_now (m, D) and s_next (n, D) in place."""
+    m = len(s_now)
+    bx, bz = spec.bin_xz(places, headings)
+    b = spec.n_bins
+    if spec.has_contact:  # the agents' own places ride along as one more point
+        bx = np.concatenate([bx, places[:, :1]], axis=1)
+        bz = np.concatenate([bz, places[:, 1:]], axis=1)
+    # Crates first, (K, m + n, B (+ 1)): the same numbers as _inside's, with the reductions over
+    # crates running along rows (a third of the time of reducing a short last axis).
+    cols = frame.columns if len(keep) == frame.columns.shape[1] else frame.columns[:, keep]
+    cx, cz, cos, sin, hx, hz = cols
+    dx, dz = bx - cx, bz - cz
+    ax, az = np.abs(dx * cos - dz * sin), np.abs(dx * sin + dz * cos)
+    inside = (ax[:, :, :b] <= hx) & (az[:, :, :b] <= hz)
+    s_now[:, :b] = inside[:c, :m].any(axis=0)
+    s_next[:, :b] = inside[c:, m:].any(axis=0)
+    if spec.has_contact:  # control.geometry.discs_hit_boxes, on the same numbers
+        qx = np.maximum(ax[:, :, b] - hx[:, :, 0], 0.0)
+        qz = np.maximum(az[:, :, b] - hz[:, :, 0], 0.0)
+        touch = qx * qx + qz * qz <= radius * radius  # (K, m + n)
+        s_now[:, spec.contact_index] = touch[:c, :m].any(axis=0)
+        s_next[:, spec.contact_index] = touch[c:, m:].any(axis=0)
+
+
 def decision_states(
     spec: StateSpec,
     snapshot,
@@ -433,9 +481,10 @@ def decision_states(
 
     The same numbers as `current_state` and `predicted_state` (last-seen enemies); for the few
     agents of a run-time decision the bins of both are tested in one pass over the crates of both
-    snapshots side by side, which halves the numpy calls of the largest part of a decision."""
+    snapshots side by side (which halves the numpy calls of the largest part of a decision), and
+    only against the crates near enough to hold a bin centre (most decisions have none)."""
     m, n, c = len(positions), len(future_positions), snapshot.crates.n
-    if not spec.uses_bins or c == 0 or (m + n) * c > _DENSE_PAIRS:
+    if not spec.uses_bins or c == 0 or (m + n) * c > _SIDE_BY_SIDE_PAIRS:
         now, ahead_bits = (None, None) if standing is None else standing
         return (
             current_state(spec, snapshot, positions, headings, now),
@@ -451,26 +500,27 @@ def decision_states(
         )
     s_now, s_next = np.zeros((m, spec.dim)), np.zeros((n, spec.dim))
     places = np.concatenate([positions, future_positions])
-    bx, bz = spec.bin_xz(places, np.concatenate([headings, future_headings]))
-    b = spec.n_bins
-    if spec.has_contact:  # the agents' own places ride along as one more point
-        bx = np.concatenate([bx, places[:, :1]], axis=1)
-        bz = np.concatenate([bz, places[:, 1:]], axis=1)
-    # Crates first, (2C, m + n, B (+ 1)): the same numbers as _inside's, with the reductions over
-    # crates running along rows (a third of the time of reducing a short last axis).
-    cx, cz, cos, sin, hx, hz = box_frame(joined_boxes(snapshot.crates, ahead.crates)).columns
-    dx, dz = bx - cx, bz - cz
-    ax, az = np.abs(dx * cos - dz * sin), np.abs(dx * sin + dz * cos)
-    inside = (ax[:, :, :b] <= hx) & (az[:, :, :b] <= hz)
-    s_now[:, :b] = inside[:c, :m].any(axis=0)
-    s_next[:, :b] = inside[c:, m:].any(axis=0)
-    if spec.has_contact:  # control.geometry.discs_hit_boxes, on the same numbers
-        qx = np.maximum(ax[:, :, b] - hx[:, :, 0], 0.0)
-        qz = np.maximum(az[:, :, b] - hz[:, :, 0], 0.0)
-        r = snapshot.agent_radius
-        touch = qx * qx + qz * qz <= r * r  # (2C, m + n)
-        s_now[:, spec.contact_index] = touch[:c, :m].any(axis=0)
-        s_next[:, spec.contact_index] = touch[c:, m:].any(axis=0)
+    frame = box_frame(joined_boxes(snapshot.crates, ahead.crates))
+    # A crate can hold a bin centre of a place only within the outer bins' radius plus its reach
+    # of it (and touch the agent's disc only within the agent's radius plus its reach): most
+    # decisions have no crate that near, the rest a few, and the crates left out change no
+    # answer. (Tested against the places of both times: fewer left out, one call less.)
+    far = max(spec.outer_bin_radius, snapshot.agent_radius if spec.has_contact else 0.0)
+    cx, cz = frame.centres  # (2C, 1)
+    near = np.hypot(places[:, 0] - cx, places[:, 1] - cz) <= frame.reach + far  # (2C, m + n)
+    keep = near.any(axis=1).nonzero()[0]
+    if len(keep):
+        _bins_near(
+            spec,
+            snapshot.agent_radius,
+            frame,
+            keep,
+            keep.searchsorted(c),
+            places,
+            np.concatenate([headings, future_headings]),
+            s_now,
+            s_next,
+        )
     if spec.uses_enemy:
         bit = np.zeros(m, dtype=bool)
         for e in range(snapshot.n_enemies):  # as enemy_sees(...).any(axis=-1), an enemy at a time

@@ -70,16 +70,17 @@ def test_a_decisions_states_side_by_side_tell_contact_the_same():
     snap, ahead = world.at(0.0), world.at(2.0)
     rng = np.random.default_rng(5)
     spec = StateSpec(ring_edges=RING_EDGES, contact=True)
-    touched = 0
+    touched = places = 0
     for i in range(30):
-        k = 3 if i % 2 else 70  # the dense pass and, past 64 (place, crate) pairs, the other
+        k = 3 if i % 2 else 300  # side by side and, past 256 (place, crate) pairs, apart
         now, nxt = rng.uniform(-1.5, 2.5, (2, 2)), rng.uniform(-1.5, 2.5, (k, 2))
         hn, hx = rng.uniform(-3, 3, 2), rng.uniform(-3, 3, k)
         s_now, s_next = decision_states(spec, snap, ahead, now, hn, nxt, hx, np.full(k, -1))
         np.testing.assert_array_equal(s_now, current_state(spec, snap, now, hn))
         np.testing.assert_array_equal(s_next, predicted_state(spec, ahead, nxt, hx))
         touched += int(s_now[:, -1].sum() + s_next[:, -1].sum())
-    assert 100 < touched < 1000  # both answers, many times
+        places += 2 + k
+    assert 100 < touched < places - 100  # both answers, many times
 
 
 def test_an_alternative_that_ends_against_a_crate_says_so(sim):

@@ -109,8 +109,15 @@ def test_decision_states_equal_the_states_now_and_ahead(bandai_sim, scene_name):
         travelled = np.hypot(*(future[:, :2] - root[:, :2]).T)
         for spec in (touch, touch.with_mode("no-enemies"), SPEC, *map(SPEC.with_mode, MODES[1:])):
             now, nxt = decision_states(
-                spec, s.snapshot, s.ahead, root[:, :2], root[:, 2], future[:, :2], future[:, 2],
-                mem, travelled=travelled,
+                spec,
+                s.snapshot,
+                s.ahead,
+                root[:, :2],
+                root[:, 2],
+                future[:, :2],
+                future[:, 2],
+                mem,
+                travelled=travelled,
             )
             want_now = current_state(spec, s.snapshot, root[:, :2], root[:, 2])
             want_next = predicted_state(
@@ -123,6 +130,50 @@ def test_decision_states_equal_the_states_now_and_ahead(bandai_sim, scene_name):
     assert occupied > 0
     if scene.world.enemies:
         assert seen > 0
+
+
+def test_crates_left_out_of_a_decision_change_no_state():
+    # decision_states tests only the crates within the outer bins' radius plus their reach of a
+    # place. Crates at random (one sliding, so the look-ahead's are elsewhere), places at random
+    # out to well beyond that distance, and bins put just inside a crate's corner from just inside
+    # the distance: the states equal the separate ones, which test every crate.
+    rng = np.random.default_rng(8)
+    spec = StateSpec(contact=True)
+    far = spec.outer_bin_radius
+    crates = [
+        Crate(
+            tuple(rng.uniform(0.3, 2.0, 2)), Track.static(rng.uniform(-6, 6, 2), rng.uniform(-3, 3))
+        )
+        for _ in range(4)
+    ]
+    crates.append(Crate((1.0, 0.6), Track.slide((-5.0, -5.0), (5.0, 5.0), 6.0, 0.3)))
+    world = World(crates, agent_radius=0.3)
+    left_out = edge = edge_hit = occupied = 0
+    for trial in range(300):
+        snap = world.at(float(rng.uniform(0, 6)))
+        ahead = snap.extrapolate(2.0)
+        now = rng.uniform(-12, 12, (1, 2))
+        nxt = now + rng.normal(0, 2.0, (int(rng.integers(2, 20)), 2))
+        hn, hx = rng.uniform(-np.pi, np.pi, 1), rng.uniform(-np.pi, np.pi, len(nxt))
+        if trial % 3 == 0:  # a bin of the outer ring 1 um inside a corner of the first crate
+            b = ahead.crates
+            c, s = np.cos(b.headings[0]), np.sin(b.headings[0])
+            hx_, hz_ = b.halves[0] * (1 - 1e-6)
+            corner = b.centers[0] + [hx_ * c + hz_ * s, -hx_ * s + hz_ * c]
+            u = (corner - b.centers[0]) / np.hypot(*(corner - b.centers[0]))
+            nxt[0] = corner + far * u  # sector 0 of the outer ring looks back along -u
+            hx[0] = np.arctan2(-u[0], -u[1])
+            edge += 1
+        s_now, s_next = decision_states(spec, snap, ahead, now, hn, nxt, hx, np.full(len(nxt), -1))
+        np.testing.assert_array_equal(s_now, current_state(spec, snap, now, hn))
+        np.testing.assert_array_equal(s_next, predicted_state(spec, ahead, nxt, hx))
+        if trial % 3 == 0:  # sector 0 of the outer ring is in the crate
+            edge_hit += int(s_next[0, (spec.rings - 1) * spec.sectors])
+        reach = np.hypot(*snap.crates.halves.T)
+        gap = np.hypot(*(nxt[:, None] - ahead.crates.centers).transpose(2, 0, 1))
+        left_out += int((gap.min(axis=0) > far + reach).any())
+        occupied += int(s_next[:, : spec.n_bins].any())
+    assert edge == edge_hit == 100 and left_out > 100 and occupied > 100
 
 
 def test_dense_bins_equal_the_crates_near_each_agent():
