@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mocap.errors import ConfigError
+from mocap.errors import ConfigError, not_a_file
 
 from .geometry import heading_of
 from .world import DEFAULT_AGENT_RADIUS, DEFAULT_FPS, WRAPS, Crate, Enemy, Track, World
@@ -127,7 +127,7 @@ def load_scene(name_or_path: str | os.PathLike) -> Scene:
     path = scene_path(name_or_path)
     try:
         if not path.is_file():  # (an unsearchable folder raises PermissionError here)
-            raise ConfigError(f"{path}: no such scene file")
+            raise ConfigError(f"{path}: {not_a_file(path, 'scene', 'no such scene file')}")
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(f"{path.name}: not valid TOML ({str(exc).splitlines()[0]})") from None

@@ -78,6 +78,9 @@ CASES = [
     (["build-graph", "gone.bvh", "-o", "g.npz"], "gone.bvh: a broken link (to "),
     (["train", "gone.bvh"], "gone.bvh: a broken link (to "),
     (["ingest", "nowhere.bvh", "-o", "m.npz"], "nowhere.bvh: no such file"),
+    (["play", "toy.npz", "--graph", "toy.npz", "--scene", "adir"], "adir: is a folder, expected a"),
+    (["play", "toy.npz", "--graph", "toy.npz", "--window", "9000x900"], "window too large: 9000"),
+    (["play", "toy.npz", "--graph", "toy.npz", "--replan-every", "inf"], "in (0, 3600], got inf"),
 ]
 
 
@@ -206,13 +209,31 @@ def test_train_checkpoint_only_over_a_checkpoint_and_resume_without_one(place, c
 
 BLOCKED = [
     (["evaluate", "greedy-path", "--graph", "toy.npz", "--out-dir", "out"], "evaluation.md"),
-    (["evaluate", "random", "--graph", "toy.npz", "--out-dir", "out", "--plot"],
-     "trajectories.png"),
+    (
+        ["evaluate", "random", "--graph", "toy.npz", "--out-dir", "out", "--plot"],
+        "trajectories.png",
+    ),
     (["table1", "toy.npz", "-o", "out", "--workers", "0"], "table1.csv"),
-    (["table1", "toy.npz", "-o", "t1", "--cache-dir", "out", "--seeds", "2"],
-     "no-enemies-seed1.npz"),
+    (
+        ["table1", "toy.npz", "-o", "t1", "--cache-dir", "out", "--seeds", "2"],
+        "no-enemies-seed1.npz",
+    ),
     (["synth", "-o", "out"], "synth_walk_000.bvh"),
     (["build-graph", "toy.npz", "-o", "g.npz", "--plot-dir", "out"], "walk.png"),
+    (
+        [
+            "play",
+            "toy.npz",
+            "--graph",
+            "toy.npz",
+            "--offscreen",
+            "--frames-dir",
+            "out",
+            "--frames",
+            "20",
+        ],
+        "frame_00010.png",
+    ),
 ]
 
 
@@ -226,3 +247,14 @@ def test_a_blocked_file_name_in_an_output_folder_fails_before_any_file(argv, nam
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"out/{name}: is a folder, expected a" in err[0], err
     assert sorted(str(p.relative_to(place)) for p in place.rglob("*")) == before
+
+
+def test_play_checks_only_the_frames_it_would_write(place, capsys):
+    """A folder named as a frame the session does not write (not every --every-th, or past the
+    last frame) is no obstacle: the command goes on to its next check."""
+    (place / "out" / "frame_00010.png").mkdir(parents=True)
+    play = ["play", "toy.npz", "--graph", "toy.npz", "--offscreen", "--frames-dir", "out"]
+    for more in (["--frames", "20", "--every", "3"], ["--frames", "10"]):
+        assert main(play + more) == 2
+        err = capsys.readouterr().err
+        assert "toy.npz: expected a controller artifact" in err and "frame_" not in err

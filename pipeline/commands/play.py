@@ -23,7 +23,7 @@ from pathlib import Path
 
 from mocap.errors import ConfigError
 from pipeline.argtypes import frame_count, positive_int
-from pipeline.outputs import output_file, output_folder
+from pipeline.outputs import output_file, output_files, output_folder
 
 HELP = "live demo: drag crates into the agent's way while the controller replans in real time"
 EXAMPLE = (
@@ -40,7 +40,15 @@ def _window(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT pixels, got {text!r}") from None
     if w < 200 or h < 150:
         raise argparse.ArgumentTypeError(f"window too small: {w}x{h} (at least 200x150)")
+    if w > _MAX_WINDOW[0] or h > _MAX_WINDOW[1]:
+        # Each off-screen frame is rendered at this size: 8K is already 100 MB a frame in flight.
+        raise argparse.ArgumentTypeError(
+            f"window too large: {w}x{h} (at most {_MAX_WINDOW[0]}x{_MAX_WINDOW[1]})"
+        )
     return w, h
+
+
+_MAX_WINDOW = (7680, 4320)
 
 
 def _seconds(text: str) -> float:
@@ -48,9 +56,14 @@ def _seconds(text: str) -> float:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {v}")
+    if not 0 < v <= _MAX_PERIOD:
+        raise argparse.ArgumentTypeError(
+            f"expected a number of seconds in (0, {_MAX_PERIOD:.0f}], got {v}"
+        )
     return v
+
+
+_MAX_PERIOD = 3600.0  # an hour; a longer planner period (or inf) is no period at all
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -126,9 +139,11 @@ def _use_x_window() -> None:
         del os.environ["VTK_DEFAULT_OPENGL_WINDOW"]
 
 
-def _check_outputs(args) -> Path | None:
+def _check_outputs(args, frames: int | None) -> Path | None:
     """The movie path, checked before anything is played: a .mp4 or .gif name where a file can
-    be created (missing folders are made, as for every output; pipeline.outputs)."""
+    be created (missing folders are made, as for every output; pipeline.outputs); and the PNG
+    frames' folder, with the names of the frames it holds already that the session would
+    overwrite (`frames` of them played; None: as many as the window is kept open)."""
     from pipeline.plots.live import movie_format
 
     movie = None
@@ -143,7 +158,28 @@ def _check_outputs(args) -> Path | None:
     if args.frames_dir is not None and args.frames_dir.exists() and not args.frames_dir.is_dir():
         raise ConfigError(f"{args.frames_dir}: exists and is not a folder")
     output_folder(args.frames_dir)
+    if args.frames_dir is not None and args.frames_dir.is_dir():
+        output_files(
+            args.frames_dir,
+            _frames_held(args.frames_dir, args.every, frames),
+            inputs=[args.controller, args.graph, args.script],
+        )
     return movie
+
+
+def _frames_held(folder: Path, every: int, frames: int | None) -> list[str]:
+    """Names in `folder` of the PNG frames a session would write (frame_NNNNN.png for every
+    `every`-th frame below `frames`) that are there already."""
+    held = []
+    for p in folder.glob("frame_*.png"):
+        digits = p.stem[len("frame_") :]
+        if (
+            digits.isdigit()
+            and int(digits) % every == 0
+            and (frames is None or int(digits) < frames)
+        ):
+            held.append(p.name)
+    return sorted(held)
 
 
 @contextmanager
@@ -180,7 +216,7 @@ def run(args: argparse.Namespace) -> int:
         input_file(args.script, "script")
     scene = load_scene(args.scene)
     events = load_script(args.script) if args.script is not None else []
-    movie = _check_outputs(args)
+    movie = _check_outputs(args, (args.frames or scene.frames) if args.offscreen else args.frames)
     graph = decision_graph(args.graph)
     sim = SimGraph.from_graph(graph)
     controller = Controller.load(args.controller, graph=sim)
