@@ -8,9 +8,11 @@
    prediction of every alternative at the look-ahead (root from the branch annotation, crates and
    the last seen enemy extrapolated, the predicted state), alpha(s_t) from the Eq. 3-4
    interpolator, Eq. 2 for every alternative and the argmax. Reference: the goal of 200 us.
-   Also printed: the median of the first decision at each point, cold (after the frame's
-   planning), which pays as well for what a frame computes once for all its decisions: the
-   snapshot extrapolated over the look-ahead and the crate constants (control.geometry.box_frame).
+   The scene is "hide" (the paper's Figure 2); the same median in "patrol" and "crate-push" is
+   printed too. Also printed: the median of the first decision at each point, cold (after the
+   frame's planning), which pays as well for what a frame computes once for all its decisions:
+   the snapshot extrapolated over the look-ahead and the crate constants
+   (control.geometry.box_frame).
 2. Crowd: the mean time of one frame of a batched evaluation (control.evaluation.batch:
    A agents of one controller in the scene "patrol", with world sampling, the shared planner,
    decisions and Eq. 1 reward) for several A; an A keeps real time at 30 fps when a frame takes
@@ -147,6 +149,11 @@ def main() -> None:
         f"first decision at a branch point, cold (with the frame's extrapolation over the "
         f"look-ahead and crate constants): median {cold:.0f} us CPU"
     )
+    others = []
+    for name in ("patrol", "crate-push"):  # the other scenes: more crates near, a moving enemy
+        other, _, count, _ = decision_cost(ctl, sim, load_scene(name), g)
+        others.append(f"{name} {other:.0f} us ({DECISION_GOAL_US / other:.2f}x, {count} timings)")
+    print(f"the same decision in the other scenes (median, CPU): {'; '.join(others)}")
     scene = load_scene(args.scene)
     budget = 1.0 / scene.fps
     best = 0
