@@ -13,7 +13,6 @@ as inside / intersecting, as in shapely's `covers` and `intersects`.
 
 from __future__ import annotations
 
-import math
 from functools import cached_property
 from typing import NamedTuple
 
@@ -136,19 +135,6 @@ def segments_hit_boxes(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray
     return _slab_xz(ax, az, bx - ax, bz - az, boxes.halves)
 
 
-def _slab_floats(a: float, d: float, h: float) -> tuple[float, float] | None:
-    """`_slab_axis` for one float: (entry, exit), or None where the array form gets NaN (which
-    makes its test false)."""
-    if d == 0.0:
-        return (-math.inf, math.inf) if abs(a) <= h else (math.inf, -math.inf)
-    inv = 1.0 / d
-    t1 = (-h - a) * inv
-    t2 = (h - a) * inv
-    if t1 != t1 or t2 != t2:
-        return None
-    return (t1, t2) if t1 <= t2 else (t2, t1)
-
-
 class BoxFrame:
     """Per-box constants of the box-frame tests, computed when first asked for: cos, sin (B,) of
     the headings; rows, one tuple (cx, cz, cos, sin, hx, hz, reach) of plain floats per box for
@@ -230,20 +216,44 @@ def _blocked_floats(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray:
 
 def segment_blocked_floats(px: float, pz: float, qx: float, qz: float, rows) -> bool:
     """One segment (px, pz) -> (qx, qz) against the boxes of `rows` (BoxFrame.rows), in plain
-    floats: the same operations as `segments_hit_boxes`, stopping at the first box hit."""
+    floats: the same operations as `segments_hit_boxes` (so the same answers), stopping at the
+    first box hit, and at the first axis whose slab the segment misses."""
     lo_x, hi_x = (px, qx) if px <= qx else (qx, px)
     lo_z, hi_z = (pz, qz) if pz <= qz else (qz, pz)
     for cx, cz, c, s, hx, hz, r in rows:
         if lo_x > cx + r or hi_x < cx - r or lo_z > cz + r or hi_z < cz - r:
             continue  # the segment's bounding box misses the disc around the box
         dx, dz = px - cx, pz - cz
-        ax, az = dx * c - dz * s, dx * s + dz * c
+        ax, az = dx * c - dz * s, dx * s + dz * c  # the start in the box's frame
         dx, dz = qx - cx, qz - cz
-        slab_x = _slab_floats(ax, (dx * c - dz * s) - ax, hx)
-        slab_z = _slab_floats(az, (dx * s + dz * c) - az, hz)
-        if slab_x is None or slab_z is None:
-            continue
-        if max(slab_x[0], slab_z[0], 0.0) <= min(slab_x[1], slab_z[1], 1.0):
+        ux, uz = (dx * c - dz * s) - ax, (dx * s + dz * c) - az  # the way to the end
+        # _slab_axis for each axis in turn: the segment's t in [0, 1] inside |x| <= h.
+        enter, leave = 0.0, 1.0
+        if ux == 0.0:  # parallel to the slab: inside it for every t, or never
+            if not abs(ax) <= hx:
+                continue
+        else:
+            inv = 1.0 / ux
+            t1, t2 = (-hx - ax) * inv, (hx - ax) * inv
+            if t1 != t1 or t2 != t2:  # NaN: the array form's test is false
+                continue
+            if t1 > t2:
+                t1, t2 = t2, t1
+            enter, leave = max(enter, t1), min(leave, t2)
+            if enter > leave:
+                continue
+        if uz == 0.0:
+            if not abs(az) <= hz:
+                continue
+        else:
+            inv = 1.0 / uz
+            t1, t2 = (-hz - az) * inv, (hz - az) * inv
+            if t1 != t1 or t2 != t2:
+                continue
+            if t1 > t2:
+                t1, t2 = t2, t1
+            enter, leave = max(enter, t1), min(leave, t2)
+        if enter <= leave:
             return True
     return False
 

@@ -425,7 +425,6 @@ def predicted_state(
 
 def _bins_near(
     spec: StateSpec,
-    radius: float,
     frame,
     keep: np.ndarray,
     c: int,
@@ -434,31 +433,47 @@ def _bins_near(
     s_now: np.ndarray,
     s_next: np.ndarray,
 ) -> None:
-    """decision_states' bins (and contact component, agent radius `radius` m) of the m agents
-    then n predictions at places (m + n, 2), headings (m + n,), side by side, against the crates
-    `keep` (K,) of `frame` (BoxFrame of the crates now then ahead; the first c of keep are
-    crates of now); filled into s_now (m, D) and s_next (n, D) in place."""
-    m = len(s_now)
+    """decision_states' bins of the m agents then n predictions at places (m + n, 2), headings
+    (m + n,), side by side, against the crates `keep` (K,) of `frame` (BoxFrame of the crates now
+    then ahead; the first c of keep are crates of now); filled into s_now (m, D) and s_next
+    (n, D) in place."""
+    m, b = len(s_now), spec.n_bins
     bx, bz = spec.bin_xz(places, headings)
-    b = spec.n_bins
-    if spec.has_contact:  # the agents' own places ride along as one more point
-        bx = np.concatenate([bx, places[:, :1]], axis=1)
-        bz = np.concatenate([bz, places[:, 1:]], axis=1)
-    # Crates first, (K, m + n, B (+ 1)): the same numbers as _inside's, with the reductions over
-    # crates running along rows (a third of the time of reducing a short last axis).
-    cols = frame.columns if len(keep) == frame.columns.shape[1] else frame.columns[:, keep]
-    cx, cz, cos, sin, hx, hz = cols
+    # Crates first, (K, m + n, B): the same numbers as _inside's, with the reductions over crates
+    # running along rows (a third of the time of reducing a short last axis).
+    cx, cz, cos, sin, hx, hz = _columns(frame, keep)
     dx, dz = bx - cx, bz - cz
-    ax, az = np.abs(dx * cos - dz * sin), np.abs(dx * sin + dz * cos)
-    inside = (ax[:, :, :b] <= hx) & (az[:, :, :b] <= hz)
+    inside = np.abs(dx * cos - dz * sin) <= hx
+    inside &= np.abs(dx * sin + dz * cos) <= hz
     s_now[:, :b] = inside[:c, :m].any(axis=0)
     s_next[:, :b] = inside[c:, m:].any(axis=0)
-    if spec.has_contact:  # control.geometry.discs_hit_boxes, on the same numbers
-        qx = np.maximum(ax[:, :, b] - hx[:, :, 0], 0.0)
-        qz = np.maximum(az[:, :, b] - hz[:, :, 0], 0.0)
-        touch = qx * qx + qz * qz <= radius * radius  # (K, m + n)
-        s_now[:, spec.contact_index] = touch[:c, :m].any(axis=0)
-        s_next[:, spec.contact_index] = touch[c:, m:].any(axis=0)
+
+
+def _contact_near(
+    spec: StateSpec,
+    radius: float,
+    frame,
+    keep: np.ndarray,
+    c: int,
+    places: np.ndarray,
+    s_now: np.ndarray,
+    s_next: np.ndarray,
+) -> None:
+    """decision_states' contact component (agent radius `radius` m; the numbers of
+    control.geometry.discs_hit_boxes), as `_bins_near` for the bins."""
+    m = len(s_now)
+    cx, cz, cos, sin, hx, hz = _columns(frame, keep)[..., 0]  # (K, 1) each
+    dx, dz = places[:, 0] - cx, places[:, 1] - cz  # (K, m + n)
+    qx = np.maximum(np.abs(dx * cos - dz * sin) - hx, 0.0)
+    qz = np.maximum(np.abs(dx * sin + dz * cos) - hz, 0.0)
+    touch = qx * qx + qz * qz <= radius * radius
+    s_now[:, spec.contact_index] = touch[:c, :m].any(axis=0)
+    s_next[:, spec.contact_index] = touch[c:, m:].any(axis=0)
+
+
+def _columns(frame, keep: np.ndarray) -> np.ndarray:
+    """(6, K, 1, 1) BoxFrame.columns of the boxes `keep` (K,)."""
+    return frame.columns if len(keep) == frame.columns.shape[1] else frame.columns[:, keep]
 
 
 def decision_states(
@@ -502,25 +517,20 @@ def decision_states(
     places = np.concatenate([positions, future_positions])
     frame = box_frame(joined_boxes(snapshot.crates, ahead.crates))
     # A crate can hold a bin centre of a place only within the outer bins' radius plus its reach
-    # of it (and touch the agent's disc only within the agent's radius plus its reach): most
+    # of it, and touch the agent's disc only within the agent's radius plus its reach: most
     # decisions have no crate that near, the rest a few, and the crates left out change no
     # answer. (Tested against the places of both times: fewer left out, one call less.)
-    far = max(spec.outer_bin_radius, snapshot.agent_radius if spec.has_contact else 0.0)
     cx, cz = frame.centres  # (2C, 1)
-    near = np.hypot(places[:, 0] - cx, places[:, 1] - cz) <= frame.reach + far  # (2C, m + n)
-    keep = near.any(axis=1).nonzero()[0]
+    dist = np.hypot(places[:, 0] - cx, places[:, 1] - cz)  # (2C, m + n)
+    keep = (dist <= frame.reach + spec.outer_bin_radius).any(axis=1).nonzero()[0]
     if len(keep):
-        _bins_near(
-            spec,
-            snapshot.agent_radius,
-            frame,
-            keep,
-            keep.searchsorted(c),
-            places,
-            np.concatenate([headings, future_headings]),
-            s_now,
-            s_next,
-        )
+        turned = np.concatenate([headings, future_headings])
+        _bins_near(spec, frame, keep, keep.searchsorted(c), places, turned, s_now, s_next)
+    if spec.has_contact:
+        r = snapshot.agent_radius
+        keep = (dist <= frame.reach + r).any(axis=1).nonzero()[0]
+        if len(keep):
+            _contact_near(spec, r, frame, keep, keep.searchsorted(c), places, s_now, s_next)
     if spec.uses_enemy:
         bit = np.zeros(m, dtype=bool)
         for e in range(snapshot.n_enemies):  # as enemy_sees(...).any(axis=-1), an enemy at a time
