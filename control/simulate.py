@@ -96,6 +96,7 @@ class SimGraph:
         speed = np.hypot(self.frame_delta[:, 0], self.frame_delta[:, 1]) * self.fps
         object.__setattr__(self, "frame_speed", speed)
         object.__setattr__(self, "_predictions", {})
+        object.__setattr__(self, "_lengths", {})
 
     def prediction_offsets(self, rules: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
         """(V, K, 1 + C, 3) roots at the look-ahead along each alternative, in the node's frame:
@@ -109,6 +110,15 @@ class SimGraph:
             )
             self._predictions[rules] = (off, self._stands(off))
         return self._predictions[rules]
+
+    def prediction_lengths(self, rules: tuple[str, ...] = ()) -> np.ndarray:
+        """(V, K, 1 + C) m: how far each prediction of `prediction_offsets(rules)` is from the
+        root where its agent waits (the ground length of its offset). Once per rule set."""
+        rules = tuple(rules)
+        if rules not in self._lengths:
+            off = self.prediction_offsets(rules)[0]
+            self._lengths[rules] = np.hypot(off[..., 0], off[..., 1])
+        return self._lengths[rules]
 
     def _stands(self, offsets: np.ndarray) -> np.ndarray:
         """(...) bool: roots offsets (..., 3) at the look-ahead travel under standing speed."""
@@ -484,13 +494,13 @@ class Simulation:
             inv = None
             rows, cols = np.nonzero(valid)
         p = pred[rows, cols].reshape(-1, 3)  # (n W, 3) distinct real predictions
-        memory = np.repeat(self.memory[idx[rows]], w)
+        memory = self.memory[idx[rows]].repeat(w)
         # Whether each prediction stands at the horizon (layouts with the standing bit only).
         still = still_at[nodes[rows], cols].reshape(-1) if self.spec.standing else None
         travelled = None  # how far each prediction is from its agent (a sight spread widens it)
         if self.spec.sight_spread and self.spec.uses_enemy:
-            gap = p[:, :2].reshape(-1, w, 2) - root[rows, None, :2]
-            travelled = np.hypot(gap[..., 0], gap[..., 1]).reshape(-1)
+            lengths = self.sim.prediction_lengths(self.spec.continuations)
+            travelled = lengths[nodes[rows], cols].reshape(-1)
         if now:
             now_at = (root[:, :2], root[:, 2])
             s_now, s_pairs = decision_states(
@@ -514,7 +524,7 @@ class Simulation:
             # Seen on the way there counts too: a walk across a sight line through a gap can end
             # out of sight. Halfway along the line to each predicted place, at half the look-ahead.
             e = self.spec.enemy_index
-            open_ = np.flatnonzero(s_pairs[:, e] == 0)  # seen at the end already: nothing to add
+            open_ = (s_pairs[:, e] == 0).nonzero()[0]  # seen at the end already: nothing to add
             if len(open_):
                 mid = 0.5 * (root[rows[open_ // w], :2] + p[open_, :2])
                 s_pairs[open_, e] = enemy_sees_one(self.halfway, mid, memory[open_])
