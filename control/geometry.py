@@ -239,7 +239,10 @@ def segment_blocked_floats(px: float, pz: float, qx: float, qz: float, rows) -> 
                 continue
             if t1 > t2:
                 t1, t2 = t2, t1
-            enter, leave = max(enter, t1), min(leave, t2)
+            if t1 > enter:
+                enter = t1
+            if t2 < leave:
+                leave = t2
             if enter > leave:
                 continue
         if uz == 0.0:
@@ -252,7 +255,10 @@ def segment_blocked_floats(px: float, pz: float, qx: float, qz: float, rows) -> 
                 continue
             if t1 > t2:
                 t1, t2 = t2, t1
-            enter, leave = max(enter, t1), min(leave, t2)
+            if t1 > enter:
+                enter = t1
+            if t2 < leave:
+                leave = t2
         if enter <= leave:
             return True
     return False
@@ -271,6 +277,17 @@ def segments_blocked(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray:
     if pairwise and a.ndim == 2 and len(a) * boxes.n <= _FEW_PAIRS:
         return _blocked_floats(a, b, boxes)
     return segments_hit_boxes(a, b, boxes).any(axis=-1)
+
+
+def lines_blocked(eye: np.ndarray, points: np.ndarray, boxes: Boxes) -> np.ndarray:
+    """(M,) bool: the segment from one eye (2,) to each point (M, 2) meets a box; the answers of
+    `segments_blocked`, for a few lines (one decision's) in plain floats with no array work."""
+    if boxes.n == 0 or len(points) * boxes.n > _FEW_PAIRS:
+        return segments_blocked(np.repeat(eye[None], len(points), axis=0), points, boxes)
+    ex, ez = eye.tolist()
+    rows = box_frame(boxes).rows
+    hit = [segment_blocked_floats(ex, ez, x, z, rows) for x, z in points.tolist()]
+    return np.array(hit, dtype=bool)
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:

@@ -26,7 +26,14 @@ import math
 
 import numpy as np
 
-from .geometry import Boxes, box_frame, segment_blocked_floats, segments_blocked, wrap_angle
+from .geometry import (
+    Boxes,
+    box_frame,
+    lines_blocked,
+    segment_blocked_floats,
+    segments_blocked,
+    wrap_angle,
+)
 
 
 def _unblocked(eyes: np.ndarray, points: np.ndarray, crates: Boxes) -> np.ndarray:
@@ -96,7 +103,7 @@ def one_enemy_sees(
     if ok.all() or not snapshot.enemy_present[enemy]:
         return ok
     wide = np.asarray(margin, dtype=float)
-    k = np.flatnonzero(~ok)
+    k = (~ok).nonzero()[0]
     if len(k) <= _FEW_SIDES:  # a run-time decision: a place or two, in plain floats
         return _sides_floats(snapshot, enemy, points, wide, k, ok)
     # (A zero margin puts both side points on the centre: the same answer, no check needed.)
@@ -152,8 +159,8 @@ def _centre_seen(snapshot, enemy: int, points: np.ndarray) -> np.ndarray:
         off = np.abs(wrap_angle(np.arctan2(d[:, 0], d[:, 1]) - snapshot.enemy_heading[enemy]))
         # An agent standing on the enemy's eye is seen whatever the direction.
         ok &= (off <= 0.5 * fov) | (dist == 0)
-    k = np.flatnonzero(ok)
-    ok[k] = _unblocked(np.repeat(eye[None], len(k), axis=0), points[k], snapshot.crates)
+    k = ok.nonzero()[0]
+    ok[k] = ~lines_blocked(eye, points[k], snapshot.crates)
     return ok
 
 
@@ -194,7 +201,7 @@ def enemy_sees_one(
     else:
         flat_m = np.broadcast_to(margin, idx.shape).reshape(-1)
     for e in range(snapshot.n_enemies):  # enemies are few, agents many
-        on = np.flatnonzero(flat_i == e)
+        on = (flat_i == e).nonzero()[0]
         if len(on) == len(flat_i):  # one agent's alternatives all remember the same enemy
             flat_o[:] = one_enemy_sees(snapshot, e, flat_p, flat_m)
         elif len(on):

@@ -10,7 +10,13 @@ import pytest
 
 from control.controller import greedy_path_following, random_samples_controller
 from control.evaluation import decide
-from control.geometry import _blocked_floats, box_corners, make_boxes, segments_hit_boxes
+from control.geometry import (
+    _blocked_floats,
+    box_corners,
+    lines_blocked,
+    make_boxes,
+    segments_hit_boxes,
+)
 from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph, Simulation
 from control.state import (
@@ -219,6 +225,11 @@ def test_plain_float_sight_lines_equal_the_slab_test():
         want = segments_hit_boxes(*segs, bx).any(axis=-1)
         np.testing.assert_array_equal(_blocked_floats(*segs, bx), want)
     assert 0.2 < want.mean() <= 1.0
+    # From one eye to many points, a few at a time (one decision's lines): the same answers.
+    for i, eye in enumerate((*a[:40], *c[:40], *corners)):
+        ends = b[rng.integers(0, len(b), 12 if i % 2 else 20)]  # 20 x 6 pairs: the array test
+        want = segments_hit_boxes(eye, ends, boxes).any(axis=-1)
+        np.testing.assert_array_equal(lines_blocked(eye, ends, boxes), want)
 
 
 def test_one_enemy_sight_equals_all_enemies():
