@@ -189,6 +189,13 @@ def enemy_sees_one(
     m (a number or (...) one per point): across its width too (`one_enemy_sees`)."""
     points = np.asarray(points, dtype=float)
     idx = np.asarray(enemy, dtype=np.int64)
+    if idx.ndim == 1 and len(idx) and points.shape == (len(idx), 2):
+        # One agent's places (a decision), all remembering one enemy: that enemy's test alone.
+        e = int(idx[0])
+        one = np.ndim(margin) == 0 or np.shape(margin) == idx.shape
+        if one and 0 <= e < snapshot.n_enemies and (idx == e).all():
+            wide = float(margin) if np.ndim(margin) == 0 else np.asarray(margin, dtype=float)
+            return one_enemy_sees(snapshot, e, points, wide)
     if idx.shape != points.shape[:-1]:
         idx = np.broadcast_to(idx, points.shape[:-1])
     out = np.zeros(idx.shape, dtype=bool)

@@ -529,11 +529,19 @@ class Simulation:
                 mid = 0.5 * (root[rows[open_ // w], :2] + p[open_, :2])
                 s_pairs[open_, e] = enemy_sees_one(self.halfway, mid, memory[open_])
         if self.spec.has_patience:
-            alerted = alert(self.snapshot, self.memory[idx])  # (m,), mostly all False: no work
-            if alerted.any():
+            if len(idx) == 1:  # one agent (run time): its alert as a plain bool
+                mem = int(self.memory[idx[0]])
+                snap = self.snapshot
+                alerted = some = 0 <= mem < snap.n_enemies and bool(snap.enemy_present[mem])
+                alerted_rows = alerted
+            else:
+                alerted = alert(self.snapshot, self.memory[idx])  # (m,), mostly all False
+                some = bool(alerted.any())
+                alerted_rows = alerted[rows]
+            if some:
                 # Waiting is the alternative itself standing, not a way past it that stops later:
                 # the annotated way of each real alternative only (a view: filled in place).
-                set_patience(self.spec, s_pairs[::w], alerted[rows], still[::w])
+                set_patience(self.spec, s_pairs[::w], alerted_rows, still[::w])
                 if s_now is not None:
                     set_patience(self.spec, s_now, alerted, self.standing[idx])
         states = np.zeros(valid.shape + (w, self.spec.dim))
