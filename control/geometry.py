@@ -162,8 +162,9 @@ class BoxFrame:
 
     @cached_property
     def centres(self) -> tuple[np.ndarray, np.ndarray]:
-        """cx, cz (B, 1) m of the box centres."""
-        return self.columns[0, :, :, 0], self.columns[1, :, :, 0]
+        """cx, cz (B, 1) m of the box centres (without `columns`: most decisions need no more)."""
+        c = np.asarray(self.boxes.centers, dtype=float)
+        return c[:, :1], c[:, 1:]
 
     @cached_property
     def rows(self) -> list[tuple[float, ...]]:
