@@ -230,14 +230,15 @@ def segment_blocked_floats(px: float, pz: float, qx: float, qz: float, rows) -> 
         ux, uz = (dx * c - dz * s) - ax, (dx * s + dz * c) - az  # the way to the end
         # _slab_axis for each axis in turn: the segment's t in [0, 1] inside |x| <= h.
         enter, leave = 0.0, 1.0
-        if ux == 0.0:  # parallel to the slab: inside it for every t, or never
-            if not abs(ax) <= hx:
+        for a, u, h in ((ax, ux, hx), (az, uz, hz)):
+            if u == 0.0:  # parallel to the slab: inside it for every t, or never
+                if not abs(a) <= h:
+                    break
                 continue
-        else:
-            inv = 1.0 / ux
-            t1, t2 = (-hx - ax) * inv, (hx - ax) * inv
+            inv = 1.0 / u
+            t1, t2 = (-h - a) * inv, (h - a) * inv
             if t1 != t1 or t2 != t2:  # NaN: the array form's test is false
-                continue
+                break
             if t1 > t2:
                 t1, t2 = t2, t1
             if t1 > enter:
@@ -245,22 +246,8 @@ def segment_blocked_floats(px: float, pz: float, qx: float, qz: float, rows) -> 
             if t2 < leave:
                 leave = t2
             if enter > leave:
-                continue
-        if uz == 0.0:
-            if not abs(az) <= hz:
-                continue
+                break
         else:
-            inv = 1.0 / uz
-            t1, t2 = (-hz - az) * inv, (hz - az) * inv
-            if t1 != t1 or t2 != t2:
-                continue
-            if t1 > t2:
-                t1, t2 = t2, t1
-            if t1 > enter:
-                enter = t1
-            if t2 < leave:
-                leave = t2
-        if enter <= leave:
             return True
     return False
 
