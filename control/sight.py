@@ -189,17 +189,9 @@ def enemy_sees_one(
     m (a number or (...) one per point): across its width too (`one_enemy_sees`)."""
     points = np.asarray(points, dtype=float)
     idx = np.asarray(enemy, dtype=np.int64)
-    if idx.ndim == 1 and len(idx) and points.shape == (len(idx), 2):
-        # One agent's places (a decision), all remembering one enemy: that enemy's test alone.
-        e = int(idx[0])
-        one = np.ndim(margin) == 0 or np.shape(margin) == idx.shape
-        if one and 0 <= e < snapshot.n_enemies and (idx == e).all():
-            wide = float(margin) if np.ndim(margin) == 0 else np.asarray(margin, dtype=float)
-            return one_enemy_sees(snapshot, e, points, wide)
     if idx.shape != points.shape[:-1]:
         idx = np.broadcast_to(idx, points.shape[:-1])
-    out = np.zeros(idx.shape, dtype=bool)
-    flat_i, flat_p, flat_o = idx.reshape(-1), points.reshape(-1, 2), out.reshape(-1)
+    flat_i, flat_p = idx.reshape(-1), points.reshape(-1, 2)
     scalar = np.ndim(margin) == 0
     if scalar:
         flat_m = float(margin)
@@ -207,11 +199,15 @@ def enemy_sees_one(
         flat_m = np.asarray(margin, dtype=float).reshape(-1)
     else:
         flat_m = np.broadcast_to(margin, idx.shape).reshape(-1)
+    first = int(flat_i[0]) if len(flat_i) else -1
+    if 0 <= first < snapshot.n_enemies and (flat_i == first).all():
+        # Every place remembers one enemy (one agent's alternatives): that enemy's test alone.
+        return one_enemy_sees(snapshot, first, flat_p, flat_m).reshape(idx.shape)
+    out = np.zeros(idx.shape, dtype=bool)
+    flat_o = out.reshape(-1)
     for e in range(snapshot.n_enemies):  # enemies are few, agents many
         on = (flat_i == e).nonzero()[0]
-        if len(on) == len(flat_i):  # one agent's alternatives all remember the same enemy
-            flat_o[:] = one_enemy_sees(snapshot, e, flat_p, flat_m)
-        elif len(on):
+        if len(on):
             flat_o[on] = one_enemy_sees(snapshot, e, flat_p[on], flat_m if scalar else flat_m[on])
     return out
 
