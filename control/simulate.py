@@ -92,37 +92,39 @@ class SimGraph:
     node_kind: np.ndarray | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "alt_still", self._stands(self.alt_offset))
+        object.__setattr__(self, "alt_still", self._stands(_ground_length(self.alt_offset)))
         speed = np.hypot(self.frame_delta[:, 0], self.frame_delta[:, 1]) * self.fps
         object.__setattr__(self, "frame_speed", speed)
         object.__setattr__(self, "_predictions", {})
-        object.__setattr__(self, "_lengths", {})
 
     def prediction_offsets(self, rules: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
         """(V, K, 1 + C, 3) roots at the look-ahead along each alternative, in the node's frame:
         [..., 0, :] the annotated one (alt_offset), [..., 1 + c, :] the one where every later
         branch point on the way takes the alternative of rule c (control.state.CONTINUATIONS);
         zeros for padding. And (V, K, 1 + C) whether each stands there. Once per rule set."""
+        return self._prediction(rules)[:2]
+
+    def prediction_lengths(self, rules: tuple[str, ...] = ()) -> np.ndarray:
+        """(V, K, 1 + C) m: how far each prediction of `prediction_offsets(rules)` is from the
+        root where its agent waits (the ground length of its offset). Once per rule set."""
+        return self._prediction(rules)[2]
+
+    def _prediction(self, rules: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The offsets, standing flags and lengths of `prediction_offsets` and
+        `prediction_lengths`, made together once per rule set."""
         rules = tuple(rules)
         if rules not in self._predictions:
             off = np.concatenate(
                 [self.alt_offset[:, :, None, :], _continuation_offsets(self, rules)], axis=2
             )
-            self._predictions[rules] = (off, self._stands(off))
+            lengths = _ground_length(off)
+            self._predictions[rules] = (off, self._stands(lengths), lengths)
         return self._predictions[rules]
 
-    def prediction_lengths(self, rules: tuple[str, ...] = ()) -> np.ndarray:
-        """(V, K, 1 + C) m: how far each prediction of `prediction_offsets(rules)` is from the
-        root where its agent waits (the ground length of its offset). Once per rule set."""
-        rules = tuple(rules)
-        if rules not in self._lengths:
-            off = self.prediction_offsets(rules)[0]
-            self._lengths[rules] = np.hypot(off[..., 0], off[..., 1])
-        return self._lengths[rules]
-
-    def _stands(self, offsets: np.ndarray) -> np.ndarray:
-        """(...) bool: roots offsets (..., 3) at the look-ahead travel under standing speed."""
-        return np.hypot(offsets[..., 0], offsets[..., 1]) < STANDING_SPEED * self.horizon
+    def _stands(self, lengths: np.ndarray) -> np.ndarray:
+        """(...) bool: roots `lengths` (...) m away at the look-ahead travel under standing
+        speed."""
+        return lengths < STANDING_SPEED * self.horizon
 
     def standing_at(self, nodes: np.ndarray) -> np.ndarray:
         """(...) bool: an agent waiting at nodes (...) stands (its first alternative does)."""
@@ -354,6 +356,11 @@ class _Navigator(Navigator):
         return wp
 
 
+def _ground_length(offsets: np.ndarray) -> np.ndarray:
+    """(...) m: the ground length of root offsets (..., 3) (x, z, heading)."""
+    return np.hypot(offsets[..., 0], offsets[..., 1])
+
+
 def _move(root: np.ndarray, delta: np.ndarray) -> np.ndarray:
     """graph.motion_graph.apply_delta for (..., 3) roots and deltas, inlined for the hot path."""
     h = root[..., 2]
@@ -529,19 +536,11 @@ class Simulation:
                 mid = 0.5 * (root[rows[open_ // w], :2] + p[open_, :2])
                 s_pairs[open_, e] = enemy_sees_one(self.halfway, mid, memory[open_])
         if self.spec.has_patience:
-            if len(idx) == 1:  # one agent (run time): its alert as a plain bool
-                mem = int(self.memory[idx[0]])
-                snap = self.snapshot
-                alerted = some = 0 <= mem < snap.n_enemies and bool(snap.enemy_present[mem])
-                alerted_rows = alerted
-            else:
-                alerted = alert(self.snapshot, self.memory[idx])  # (m,), mostly all False
-                some = bool(alerted.any())
-                alerted_rows = alerted[rows]
-            if some:
+            alerted = alert(self.snapshot, self.memory[idx])  # (m,), mostly all False: no work
+            if alerted.any():
                 # Waiting is the alternative itself standing, not a way past it that stops later:
                 # the annotated way of each real alternative only (a view: filled in place).
-                set_patience(self.spec, s_pairs[::w], alerted_rows, still[::w])
+                set_patience(self.spec, s_pairs[::w], alerted[rows], still[::w])
                 if s_now is not None:
                     set_patience(self.spec, s_now, alerted, self.standing[idx])
         states = np.zeros(valid.shape + (w, self.spec.dim))
