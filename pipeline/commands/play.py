@@ -23,7 +23,7 @@ from pathlib import Path
 
 from mocap.errors import ConfigError
 from pipeline.argtypes import frame_count, positive_int
-from pipeline.outputs import output_file, output_files, output_folder
+from pipeline.outputs import output_file, output_files
 
 HELP = "live demo: drag crates into the agent's way while the controller replans in real time"
 EXAMPLE = (
@@ -146,6 +146,7 @@ def _check_outputs(args, frames: int | None) -> Path | None:
     overwrite (`frames` of them played; None: as many as the window is kept open)."""
     from pipeline.plots.live import movie_format
 
+    inputs = [args.controller, args.graph, args.script]
     movie = None
     if args.record is not None:
         try:
@@ -154,22 +155,18 @@ def _check_outputs(args, frames: int | None) -> Path | None:
             raise ConfigError(str(exc)) from None
         if movie.is_dir():
             raise ConfigError(f"{movie}: is a folder, not a movie file name")
-        output_file(movie, inputs=[args.controller, args.graph, args.script])
+        output_file(movie, inputs=inputs)
     if args.frames_dir is not None and args.frames_dir.exists() and not args.frames_dir.is_dir():
         raise ConfigError(f"{args.frames_dir}: exists and is not a folder")
-    output_folder(args.frames_dir)
-    if args.frames_dir is not None and args.frames_dir.is_dir():
-        output_files(
-            args.frames_dir,
-            _frames_held(args.frames_dir, args.every, frames),
-            inputs=[args.controller, args.graph, args.script],
-        )
+    output_files(args.frames_dir, _frames_held(args.frames_dir, args.every, frames), inputs)
     return movie
 
 
-def _frames_held(folder: Path, every: int, frames: int | None) -> list[str]:
+def _frames_held(folder: Path | None, every: int, frames: int | None) -> list[str]:
     """Names in `folder` of the PNG frames a session would write (frame_NNNNN.png for every
-    `every`-th frame below `frames`) that are there already."""
+    `every`-th frame below `frames`) that are there already (none: no folder yet)."""
+    if folder is None or not folder.is_dir():
+        return []
     held = []
     for p in folder.glob("frame_*.png"):
         digits = p.stem[len("frame_") :]
