@@ -117,9 +117,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -597,8 +599,27 @@ def train(
         ]
         for fut in as_completed(futures):
             finish(fut.result())
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    except BaseException:
+        # Interrupted (Ctrl-C, SIGTERM) or failed: the checkpoint already holds every finished
+        # state. Tasks still in flight then report to a client that is closing, which Dask's
+        # scheduler logs as CRITICAL with a traceback: noise, not news, so shut down silently.
+        with _logging_off():
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        raise
+    client.close()
+    if cluster is not None:
+        cluster.close()
     return result
+
+
+@contextmanager
+def _logging_off() -> Iterator[None]:
+    """Every log record of every thread dropped while the block runs."""
+    before = logging.root.manager.disable
+    logging.disable(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logging.disable(before)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 
 from mocap.errors import SkulkError
@@ -77,6 +78,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pipeline {args.command}: error: out of memory", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
+        # The process ends here: nothing a library logs on its way out (Dask's shutdown, say)
+        # may follow the one line that says what happened.
+        logging.disable(logging.CRITICAL)
         print(f"pipeline {args.command}: interrupted", file=sys.stderr)
         return 130
 

@@ -150,14 +150,10 @@ def test_pipeline_train_bad_inputs_exit_2_with_one_line(toy, tmp_path):
     assert not (tmp_path / "c.npz").exists()
 
 
-def test_ctrl_c_leaves_a_checkpoint_that_resumes_to_the_same_controller(toy, tmp_path):
-    from control.training import TrainResult
-
-    # 200 states (about 7 s on 2 workers), so that the signal lands while the states are being
-    # worked through: with 40 (1-3 s) two full-suite runs under load saw the run finish first.
+def _interrupted_training(toy, tmp_path, sig: int, group: bool) -> subprocess.CompletedProcess:
+    """Start `pipeline train` on 2 Dask workers and send `sig` once its first state is saved."""
     args = ["train", toy[2], "--budget", "small", "--states", 200, "--alphas", 48]
     ck = tmp_path / "c.ckpt.npz"
-    # Ctrl-C at a terminal: SIGINT to the whole process group, Dask workers included.
     proc = subprocess.Popen(
         [*PIPELINE, *map(str, args), "--workers", "2", "-o", tmp_path / "c.npz"],
         stdout=subprocess.PIPE,
@@ -168,19 +164,37 @@ def test_ctrl_c_leaves_a_checkpoint_that_resumes_to_the_same_controller(toy, tmp
         # ignored, which a child inherits and Python then keeps).
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
-    deadline = time.time() + 90
-    while not ck.exists() and time.time() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.3)  # well inside the loop over finished states
-    os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err and err.rstrip().endswith("pipeline train: interrupted")
+    # The event: the checkpoint is written (atomically) after each finished state, so once it
+    # exists the run is inside its loop over finished states, with most of the 200 still to do.
+    deadline = time.time() + 120
+    while not ck.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.02)
+    assert ck.exists(), "training wrote no checkpoint"
+    # Ctrl-C at a terminal reaches the whole process group, Dask workers included; a `kill`
+    # reaches the one process.
+    os.killpg(proc.pid, sig) if group else os.kill(proc.pid, sig)
+    out, err = proc.communicate(timeout=120)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+@pytest.mark.parametrize("sig, group", [(signal.SIGINT, True), (signal.SIGTERM, False)])
+def test_an_interrupt_leaves_one_line_and_a_checkpoint_that_resumes(toy, tmp_path, sig, group):
+    from control.training import TrainResult
+
+    p = _interrupted_training(toy, tmp_path, sig, group)
+    assert p.returncode == 130, p.stderr
+    assert "Traceback" not in p.stderr and "CRITICAL" not in p.stderr, p.stderr
+    assert p.stderr.rstrip().endswith("pipeline train: interrupted"), p.stderr
     assert not (tmp_path / "c.npz").exists()
+    assert [f.name for f in tmp_path.iterdir() if f.name.startswith(".")] == []  # no temp left
+    ck = tmp_path / "c.ckpt.npz"
     part = TrainResult.load_checkpoint(
         ck, TrainSettings(budget=Budget(200, 2, 48)), toy[1].checksum
     )
     assert 0 < part.done.sum() < 200
+    if sig != signal.SIGINT:
+        return  # resuming is the same whichever signal stopped the run
+    args = ["train", toy[2], "--budget", "small", "--states", 200, "--alphas", 48]
     p = _cli(*args, "--workers", 2, "-o", tmp_path / "c.npz", "--resume")
     assert p.returncode == 0, p.stderr
     p2 = _cli(*args, "--workers", 2, "-o", tmp_path / "d.npz")

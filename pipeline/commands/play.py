@@ -15,15 +15,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
-import threading
-from contextlib import contextmanager
 from pathlib import Path
 
 from mocap.errors import ConfigError
 from pipeline.argtypes import frame_count, positive_int
 from pipeline.outputs import output_file, output_files
+from pipeline.signals import term_as_interrupt
 
 HELP = "live demo: drag crates into the agent's way while the controller replans in real time"
 EXAMPLE = (
@@ -179,24 +177,6 @@ def _frames_held(folder: Path | None, every: int, frames: int | None) -> list[st
     return sorted(held)
 
 
-@contextmanager
-def _term_as_interrupt():
-    """SIGTERM (a `kill`, a time limit) ends the session as Ctrl-C does, through the cleanup that
-    removes the movie's temporary file, instead of killing the process and leaving it behind."""
-    if threading.current_thread() is not threading.main_thread():  # handlers: main thread only
-        yield
-        return
-
-    def interrupt(_signum, _frame):
-        raise KeyboardInterrupt
-
-    old = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
 def run(args: argparse.Namespace) -> int:
     from control.controller import Controller
     from control.evaluation import start_node
@@ -231,7 +211,7 @@ def run(args: argparse.Namespace) -> int:
         session.schedule(events)
     except ConfigError as exc:
         raise ConfigError(f"{args.script}: {exc}") from None
-    with _term_as_interrupt():
+    with term_as_interrupt():
         frame_ms, out = _play(args, session, scene, movie)
     _report(session, frame_ms, out)
     return 0
