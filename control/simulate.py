@@ -524,7 +524,12 @@ class Simulation:
         else:
             s_now = None
             s_pairs = predicted_state(
-                self.spec, self.ahead, p[:, :2], p[:, 2], memory, standing=still,
+                self.spec,
+                self.ahead,
+                p[:, :2],
+                p[:, 2],
+                memory,
+                standing=still,
                 travelled=travelled,
             )
         if self.spec.midway and self.spec.uses_enemy:

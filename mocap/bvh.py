@@ -108,8 +108,9 @@ def _parse_channels(tokens: _Tokens, joint: str) -> tuple[str, ...]:
         raise tokens.error(f"joint {joint!r}: expected 'CHANNELS', found {tok!r}", line)
     count_tok, count_line = tokens.next()
     if not count_tok.isdigit():
-        raise tokens.error(f"joint {joint!r}: CHANNELS count {count_tok!r} is not a whole number",
-                           count_line)
+        raise tokens.error(
+            f"joint {joint!r}: CHANNELS count {count_tok!r} is not a whole number", count_line
+        )
     count = int(count_tok)
     if count > len(KNOWN_CHANNELS):
         raise tokens.error(f"joint {joint!r}: CHANNELS {count} (at most 6)", count_line)
@@ -125,8 +126,9 @@ def _parse_channels(tokens: _Tokens, joint: str) -> tuple[str, ...]:
         chans.append(c)
     n_rot = sum(c in ROTATION_CHANNELS for c in chans)
     if n_rot not in (0, 3):
-        raise tokens.error(f"joint {joint!r} has {n_rot} rotation channels (need 0 or 3)",
-                           count_line)
+        raise tokens.error(
+            f"joint {joint!r} has {n_rot} rotation channels (need 0 or 3)", count_line
+        )
     return tuple(chans)
 
 
@@ -238,11 +240,7 @@ def _motion_values(
             values = np.loadtxt(stream, dtype=np.float64, ndmin=2, comments=None)
     except (ValueError, UnicodeError):
         values = None
-    if (
-        values is not None
-        and values.shape == (n_frames, n_channels)
-        and np.isfinite(values).all()
-    ):
+    if values is not None and values.shape == (n_frames, n_channels) and np.isfinite(values).all():
         return values
     return _diagnose_motion(path, raw[start:], first_line, n_frames, n_channels)
 
@@ -268,14 +266,16 @@ def _diagnose_motion(path: str, data: bytes, first_line: int, n_frames: int, n_c
     if len(row_lines) < n_frames:
         last = row_lines[-1] if row_lines else first_line - 1
         raise BVHError(
-            path, f"'Frames: {n_frames}' but only {len(row_lines)} motion rows follow (truncated?)",
+            path,
+            f"'Frames: {n_frames}' but only {len(row_lines)} motion rows follow (truncated?)",
             last,
         )
     values = np.array(data.split(), dtype=np.float64).reshape(n_frames, n_channels)
     bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
     if bad.size:
-        raise BVHError(path, "motion row holds a number too large for a float",
-                       row_lines[int(bad[0])])
+        raise BVHError(
+            path, "motion row holds a number too large for a float", row_lines[int(bad[0])]
+        )
     return values
 
 
@@ -330,8 +330,13 @@ def _channel_plan(skeleton: Skeleton) -> _ChannelPlan:
         (order, np.array(joints), np.array(cols)) for order, (joints, cols) in by_order.items()
     )
     as_int = {"dtype": np.int64}
-    return _ChannelPlan(col, np.array(pos_joint, **as_int), np.array(pos_axis, **as_int),
-                        np.array(pos_col, **as_int), groups)
+    return _ChannelPlan(
+        col,
+        np.array(pos_joint, **as_int),
+        np.array(pos_axis, **as_int),
+        np.array(pos_col, **as_int),
+        groups,
+    )
 
 
 @dataclass(frozen=True)

@@ -71,9 +71,13 @@ _JOINTS = [
     ("RightFoot", "RightLeg", (0.0, -0.43, 0.0)),
     ("RightToe", "RightFoot", (0.0, -0.055, 0.13)),
 ]
-_END_SITES = [("Head", (0.0, 0.21, 0.0)), ("LeftHand", (0.17, 0.0, 0.0)),
-              ("RightHand", (-0.17, 0.0, 0.0)), ("LeftToe", (0.0, 0.0, 0.06)),
-              ("RightToe", (0.0, 0.0, 0.06))]
+_END_SITES = [
+    ("Head", (0.0, 0.21, 0.0)),
+    ("LeftHand", (0.17, 0.0, 0.0)),
+    ("RightHand", (-0.17, 0.0, 0.0)),
+    ("LeftToe", (0.0, 0.0, 0.06)),
+    ("RightToe", (0.0, 0.0, 0.06)),
+]
 
 THIGH = 0.43
 SHIN = 0.43
@@ -410,8 +414,9 @@ def _feet(phi, steps: Footsteps, plan: FootPlan, hips=None, hip_at_phase=None):
             ball = _ball(steps, i)
             target = reach
             need = _heel_up_needed(hips[side], ball, steps.yaw[i], target)
-            theta_st = np.where(heel_off, -np.clip(np.maximum(-theta_st, need), 0, MAX_HEEL_UP),
-                                theta_st)
+            theta_st = np.where(
+                heel_off, -np.clip(np.maximum(-theta_st, need), 0, MAX_HEEL_UP), theta_st
+            )
             # Each footstep's toe-off pitch, with the hip where it is at that phase.
             k = np.arange(side, len(steps.beta), 2)
             t_off = (k + steps.k0) / 2.0 + steps.beta[k]
@@ -618,7 +623,7 @@ def _profiles(kind: str, variant: int, rng: np.random.Generator, fps: float):
         t, pad = _grid(duration, fps)
         acc = rng.uniform(1.0, 1.4)
         # variant 0: stand, walk, stand; 1: walking, then stop; 2: stand, then walk on.
-        start = (0.5 if variant != 1 else -10.0)
+        start = 0.5 if variant != 1 else -10.0
         stop = duration - 0.8 - acc if variant != 2 else duration + 10.0
         s = _ramp(t, start, acc) * (1 - _ramp(t, stop, acc))
         z = np.zeros_like(t)
@@ -662,8 +667,11 @@ def synth_clips(seed: int = 0, fps: float = 30.0) -> list[Clip]:
         for variant in range(count):
             sub = np.random.default_rng(rng.integers(2**63))
             profiles, pad = _profiles(kind, variant, sub, fps)
-            clips.append(_gait_clip(f"synth_{kind.replace('-', '_')}_{variant:03d}", profiles,
-                                    _style(sub), fps, pad))
+            clips.append(
+                _gait_clip(
+                    f"synth_{kind.replace('-', '_')}_{variant:03d}", profiles, _style(sub), fps, pad
+                )
+            )
     return clips
 
 

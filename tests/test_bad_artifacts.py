@@ -61,8 +61,10 @@ def _tiny_graph(tmp_path: Path) -> Path:
         "skel_parents": np.array([-1, 0]),
         "skel_offsets": np.array([[0.0, 0.0, 0.0], [0.0, 0.1, 0.0]]),
         "skel_channels": np.array(
-            ["Xposition Yposition Zposition Zrotation Xrotation Yrotation",
-             "Zrotation Xrotation Yrotation"]
+            [
+                "Xposition Yposition Zposition Zrotation Xrotation Yrotation",
+                "Zrotation Xrotation Yrotation",
+            ]
         ),
         "skel_end_sites": np.array([1]),
         "skel_end_offsets": np.array([[0.0, 0.1, 0.0]]),

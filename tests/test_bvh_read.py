@@ -78,10 +78,17 @@ def write(tmp_path: Path, text: str, name: str = "clip.bvh", newline: str = "\n"
     return path
 
 
-def two_joint_file(tmp_path: Path, rows: list[str], root_rot="Zrotation Xrotation Yrotation",
-                   spine="3 Zrotation Xrotation Yrotation", ft="0.0333333", **kw) -> Path:
-    text = TWO_JOINTS.format(root_rot=root_rot, spine_channels=spine, n=len(rows), ft=ft,
-                             rows="\n".join(rows))
+def two_joint_file(
+    tmp_path: Path,
+    rows: list[str],
+    root_rot="Zrotation Xrotation Yrotation",
+    spine="3 Zrotation Xrotation Yrotation",
+    ft="0.0333333",
+    **kw,
+) -> Path:
+    text = TWO_JOINTS.format(
+        root_rot=root_rot, spine_channels=spine, n=len(rows), ft=ft, rows="\n".join(rows)
+    )
     return write(tmp_path, text, **kw)
 
 
@@ -122,20 +129,29 @@ def test_channels_compose_in_file_order(tmp_path):
 
     zxy = read_bvh(two_joint_file(tmp_path, ["0 0 0 0 0 0 90 90 0"], name="a.bvh"), scale=1.0)
     rot, pos = zxy.world()
-    np.testing.assert_allclose(end_site_positions(zxy.skeleton, rot, pos)[0, 0], [0, 10, 10],
-                               atol=1e-9)
-    xzy = read_bvh(two_joint_file(tmp_path, ["0 0 0 0 0 0 90 90 0"], name="b.bvh",
-                                  spine="3 Xrotation Zrotation Yrotation"), scale=1.0)
+    np.testing.assert_allclose(
+        end_site_positions(zxy.skeleton, rot, pos)[0, 0], [0, 10, 10], atol=1e-9
+    )
+    xzy = read_bvh(
+        two_joint_file(
+            tmp_path, ["0 0 0 0 0 0 90 90 0"], name="b.bvh", spine="3 Xrotation Zrotation Yrotation"
+        ),
+        scale=1.0,
+    )
     rot, pos = xzy.world()
-    np.testing.assert_allclose(end_site_positions(xzy.skeleton, rot, pos)[0, 0], [-10, 10, 0],
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        end_site_positions(xzy.skeleton, rot, pos)[0, 0], [-10, 10, 0], atol=1e-9
+    )
     assert zxy.skeleton.rotation_order(1) == "ZXY" and xzy.skeleton.rotation_order(1) == "XZY"
 
 
 def test_position_channels_replace_offset(tmp_path):
     # The spine has its own position channels (Bandai style): they replace its OFFSET (0, 10, 0).
-    path = two_joint_file(tmp_path, ["0 0 0 0 0 0 3 4 5 0 0 0"],
-                          spine="6 Xposition Yposition Zposition Zrotation Xrotation Yrotation")
+    path = two_joint_file(
+        tmp_path,
+        ["0 0 0 0 0 0 3 4 5 0 0 0"],
+        spine="6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
+    )
     clip = read_bvh(path, scale=1.0)
     np.testing.assert_allclose(clip.positions[0, 1], [3, 4, 5])
     np.testing.assert_allclose(clip.world()[1][0, 1], [3, 4, 5])
@@ -161,8 +177,10 @@ def test_single_frame_and_unit_quaternions(tmp_path):
     np.testing.assert_allclose(np.linalg.norm(clip.rotations, axis=-1), 1.0, atol=1e-12)
     # Root ZXY: (Zrot 30, Xrot -40, Yrot 50) composed by hand.
     expect = quat.mul(
-        quat.mul(quat.from_axis_angle([0, 0, 1], np.radians(30)),
-                 quat.from_axis_angle([1, 0, 0], np.radians(-40))),
+        quat.mul(
+            quat.from_axis_angle([0, 0, 1], np.radians(30)),
+            quat.from_axis_angle([1, 0, 0], np.radians(-40)),
+        ),
         quat.from_axis_angle([0, 1, 0], np.radians(50)),
     )
     q = clip.rotations[0, 0]

@@ -69,8 +69,14 @@ def test_start_node_is_the_same_on_the_graph_and_its_simgraph(toy):
     assert start_node(g) == start_node(sim) == walk != first
     assert start_node(g, ("standing",)) == start_node(sim, ("standing",)) == first
     bare = SimGraph.from_arrays(
-        g.fps, g.frame_delta, g.edge_start, g.edge_len, g.edge_dst, g.edge_offset_1s,
-        g.node_out_ptr, g.node_out_edges,
+        g.fps,
+        g.frame_delta,
+        g.edge_start,
+        g.edge_len,
+        g.edge_dst,
+        g.edge_offset_1s,
+        g.node_out_ptr,
+        g.node_out_edges,
     )
     assert start_node(bare) == first  # no clip kinds known
 
@@ -207,6 +213,7 @@ def test_batch_agents_match_single_runs_of_the_same_start(toy):
 
 
 # --- acceptance on the real Bandai Namco graph -------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def bandai(bandai_dir):

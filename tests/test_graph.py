@@ -208,7 +208,14 @@ def test_classify_motion_thresholds():
     speed = np.array([0.0, 0.29, 0.31, 1.2, 1.2, 1.99, 2.0, 3.0])
     turn = np.radians([90.0, 0, 0, 10, -31, 0, 0, 90])
     assert list(classify_motion(speed, turn)) == [
-        "standing", "standing", "walk", "walk", "turn", "walk", "run", "run"
+        "standing",
+        "standing",
+        "walk",
+        "walk",
+        "turn",
+        "walk",
+        "run",
+        "run",
     ]
 
 

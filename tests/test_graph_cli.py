@@ -68,8 +68,11 @@ def test_build_graph_scale_overrides_the_detected_unit(clips_dir, tmp_path, caps
     auto, cm, mm = (load_graph(paths[s]) for s in ("auto", "cm", "mm"))
     np.testing.assert_array_equal(cm.positions, auto.positions)
     # The same unblended clip frame, stored in both: every joint's local offset in proportion.
-    f = int(np.intersect1d(auto.frame_clip_frame[auto.frame_clip == 0],
-                           mm.frame_clip_frame[mm.frame_clip == 0]).max())
+    f = int(
+        np.intersect1d(
+            auto.frame_clip_frame[auto.frame_clip == 0], mm.frame_clip_frame[mm.frame_clip == 0]
+        ).max()
+    )
     a, m = (g.positions[(g.frame_clip == 0) & (g.frame_clip_frame == f)][0] for g in (auto, mm))
     np.testing.assert_allclose(m[:, 1], 0.1 * a[:, 1], rtol=1e-4, atol=1e-5)
     assert 0.7 < a[:, 1].max() < 1.2  # the hip's height above the ground, in meters, when detected

@@ -134,7 +134,11 @@ def test_motions_round_trip(tmp_path, bandai_dir, cmu_dir):
             np.testing.assert_array_equal(a.positions, b.positions)
             np.testing.assert_array_equal(a.rotations, b.rotations)
             assert (a.name, a.source, a.frame_time, a.source_fps) == (
-                b.name, b.source, b.frame_time, b.source_fps)
+                b.name,
+                b.source,
+                b.frame_time,
+                b.source_fps,
+            )
             assert b.skeleton.same_as(a.skeleton, tol=0.0)
             assert b.skeleton.channels == a.skeleton.channels
             np.testing.assert_array_equal(b.skeleton.end_sites, a.skeleton.end_sites)
@@ -231,7 +235,9 @@ def test_cli_subprocess_bad_file(tmp_path):
     path = BAD_DIR / "nan_in_row.bvh"
     res = subprocess.run(
         [str(exe), "ingest", str(path), "-o", str(tmp_path / "m.npz"), "--strict"],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert res.returncode == 2
     assert res.stderr.strip() == (
@@ -246,8 +252,17 @@ def test_cli_folder_with_good_and_bad_clips(tmp_path, capsys, mixed_folder):
     captured = capsys.readouterr()
     assert code == 0
     table = captured.out.splitlines()
-    assert table[0].split() == ["clip", "frames", "duration_s", "fps_in", "fps_out", "joints",
-                                "height_m", "distance_m", "speed_m_s"]
+    assert table[0].split() == [
+        "clip",
+        "frames",
+        "duration_s",
+        "fps_in",
+        "fps_out",
+        "joints",
+        "height_m",
+        "distance_m",
+        "speed_m_s",
+    ]
     assert [r.split()[0] for r in table[1:]] == [Path(n).stem for n in BANDAI_PICK]
     skipped = [ln for ln in captured.err.splitlines() if "skipped" in ln and ".bvh" in ln]
     assert len(skipped) == 3
@@ -298,8 +313,9 @@ def test_cli_missing_or_empty_folder(tmp_path, capsys):
 def test_cli_scale_override(tmp_path, capsys):
     walker_file(tmp_path / "w.bvh")
     out = tmp_path / "m.npz"
-    assert main(["ingest", str(tmp_path / "w.bvh"), "-o", str(out), "--scale", "mm",
-                 "--no-plot"]) == 0
+    assert (
+        main(["ingest", str(tmp_path / "w.bvh"), "-o", str(out), "--scale", "mm", "--no-plot"]) == 0
+    )
     assert capsys.readouterr().out.splitlines()[1].split()[6:8] == ["0.17", "0.3"]
     np.testing.assert_allclose(load_motions(out)[0].skeleton.offsets[1], [0, 0.068, 0])
 
@@ -335,8 +351,10 @@ def test_cli_single_bad_file_is_an_error_even_without_strict(tmp_path, capsys):
     path = BAD_DIR / "fewer_rows_than_frames.bvh"
     assert main(["ingest", str(path), "-o", str(tmp_path / "m.npz"), "--no-plot"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == f"pipeline ingest: error: {path}:20: 'Frames: 3' but only 2 motion rows follow" \
+    assert (
+        err == f"pipeline ingest: error: {path}:20: 'Frames: 3' but only 2 motion rows follow"
         " (truncated?)"
+    )
     assert leftovers(tmp_path) == []
 
 

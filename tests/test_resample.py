@@ -14,8 +14,10 @@ SKELETON = Skeleton(
     names=("root", "child"),
     parents=np.array([-1, 0]),
     offsets=np.array([[0.0, 0.0, 0.0], [0.0, 0.5, 0.0]]),
-    channels=(("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
-              ("Zrotation", "Xrotation", "Yrotation")),
+    channels=(
+        ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
+        ("Zrotation", "Xrotation", "Yrotation"),
+    ),
 )
 
 

@@ -103,8 +103,9 @@ def test_the_spread_widens_the_margin_with_the_distance_travelled():
     # The same place hidden by 5 cm: 0.25 m away (margin 0.05 m) hidden, 1.5 m away (0.3 m) seen.
     got = predicted_state(spec, ahead, p, h, mem, travelled=np.array([0.25, 1.5]))
     assert got[:, spec.enemy_index].tolist() == [0, 1]
-    _, nxt = decision_states(spec, WORLD.at(0.0), ahead, p[:1], h[:1], p, h, mem,
-                             travelled=np.array([0.25, 1.5]))
+    _, nxt = decision_states(
+        spec, WORLD.at(0.0), ahead, p[:1], h[:1], p, h, mem, travelled=np.array([0.25, 1.5])
+    )
     assert nxt[:, spec.enemy_index].tolist() == [0, 1]
 
 
@@ -112,9 +113,7 @@ def test_a_decision_widens_each_prediction_by_its_own_way():
     from control.simulate import SimGraph, Simulation, toy_graph
 
     # A guard at (0, 8) facing the agent near the origin; a wall at z = 4 hides it for |x| < 1.
-    world = World(
-        [Crate((2.0, 0.2), Track.static((0.0, 4.0)))], [Enemy(Track.static((0.0, 8.0)))]
-    )
+    world = World([Crate((2.0, 0.2), Track.static((0.0, 4.0)))], [Enemy(Track.static((0.0, 8.0)))])
     spec = replace(TrainSettings().spec, midway=False)  # the bit at the end of each way only
     plain = replace(spec, sight_spread=0.0)
     sim = SimGraph.from_graph(toy_graph())

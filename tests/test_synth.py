@@ -231,6 +231,7 @@ def aligned_rms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     about Y and ground translation (closed form, as in Kovar et al. 2002 for one frame)."""
     a = a - a.mean(axis=1, keepdims=True) * [1, 0, 1]
     b = b - b.mean(axis=1, keepdims=True) * [1, 0, 1]
+
     def inner(u, v):  # (n, J) x (m, J) -> (n, m); einsum, not BLAS: tiny and thread-free
         return np.einsum("nj,mj->nm", u, v)
 
@@ -247,8 +248,15 @@ def test_clips_share_poses_across_kinds(clips):
     # A motion graph needs cross-clip transitions: standing appears in walks, walking in runs and
     # turns. Each pair of kinds has frames within 2 cm RMS of each other.
     world = {n: c.world()[1] for n, c in clips.items()}
-    pairs = [("stand", "walk"), ("stand", "turn_left"), ("stand", "turn_right"), ("walk", "run"),
-             ("walk", "turn_left"), ("walk", "turn_right"), ("run", "turn_left")]
+    pairs = [
+        ("stand", "walk"),
+        ("stand", "turn_left"),
+        ("stand", "turn_right"),
+        ("walk", "run"),
+        ("walk", "turn_left"),
+        ("walk", "turn_right"),
+        ("run", "turn_left"),
+    ]
     for ka, kb in pairs:
         best = min(
             aligned_rms(world[a.name], world[b.name]).min()
@@ -266,8 +274,10 @@ def test_deterministic_by_seed():
     a, b, c = synth_clips(seed=3), synth_clips(seed=3), synth_clips(seed=4)
     for x, y in zip(a, b, strict=True):
         assert np.array_equal(x.rotations, y.rotations) and np.array_equal(x.positions, y.positions)
-    assert any(x.n_frames != z.n_frames or not np.allclose(x.positions, z.positions)
-               for x, z in zip(a, c, strict=True))
+    assert any(
+        x.n_frames != z.n_frames or not np.allclose(x.positions, z.positions)
+        for x, z in zip(a, c, strict=True)
+    )
 
 
 def test_fps_parameter():

@@ -48,8 +48,19 @@ def figure_file(tmp_path, height: float):
 
 @pytest.mark.parametrize(
     ("height", "unit"),
-    [(1.7, "m"), (1.6, "m"), (1.9, "m"), (170, "cm"), (153, "cm"), (190, "cm"), (130, "cm"),
-     (1700, "mm"), (67, "in"), (17, "dm"), (5.6, "ft")],
+    [
+        (1.7, "m"),
+        (1.6, "m"),
+        (1.9, "m"),
+        (170, "cm"),
+        (153, "cm"),
+        (190, "cm"),
+        (130, "cm"),
+        (1700, "mm"),
+        (67, "in"),
+        (17, "dm"),
+        (5.6, "ft"),
+    ],
 )
 def test_detects_unit_from_height(tmp_path, height, unit):
     clip = read_bvh(figure_file(tmp_path, height))
@@ -70,8 +81,9 @@ def test_size_is_the_longest_path_and_ignores_the_pose(tmp_path):
     sk = Skeleton(
         names=("hips", "spine", "head", "larm", "rarm", "lleg"),
         parents=np.array([-1, 0, 1, 1, 1, 0]),
-        offsets=np.array([[5.0, 95, 3], [0, 60, 0], [0, 40, 0], [80, 0, 0], [-80, 0, 0],
-                          [0, -90, 0]]),
+        offsets=np.array(
+            [[5.0, 95, 3], [0, 60, 0], [0, 40, 0], [80, 0, 0], [-80, 0, 0], [0, -90, 0]]
+        ),
         channels=((), (), (), (), (), ()),
     )
     assert skeleton_size(sk) == pytest.approx(90 + 60 + 80)  # foot to hand; hips OFFSET ignored

@@ -140,9 +140,7 @@ def test_angle_tracks_are_continuous(tmp_path):
     clip.rotations[:] = quat.identity()
     clip.rotations[:, 0] = quat.from_angle_y(np.linspace(0, 4 * np.pi, n))
     text = bvh_text(clip)
-    rows = np.array(
-        [r.split() for r in text.split("Frame Time:")[1].splitlines()[1:]], dtype=float
-    )
+    rows = np.array([r.split() for r in text.split("Frame Time:")[1].splitlines()[1:]], dtype=float)
     yrot = rows[:, 5]  # root: X Y Z position, then Z X Y rotation
     assert np.abs(np.diff(yrot)).max() < 10.0
     assert yrot[-1] - yrot[0] == pytest.approx(720.0, abs=1e-3)
@@ -179,7 +177,9 @@ def test_bad_clips_are_refused_with_one_line(tmp_path):
     with pytest.raises(ConfigError, match="exactly one root"):
         write_bvh(clip, tmp_path / "x.bvh")
     spaced = Skeleton(
-        names=("a", "left hand"), parents=np.array([-1, 0]), offsets=np.zeros((2, 3)),
+        names=("a", "left hand"),
+        parents=np.array([-1, 0]),
+        offsets=np.zeros((2, 3)),
         channels=((), ()),
     )
     clip = Clip(spaced, np.zeros((3, 2, 3)), quat.identity((3, 2)), 1 / 30, "spaced")
@@ -236,8 +236,10 @@ def test_still_toolkit_clip_and_file_mode(tmp_path):
     # A skeleton with no channel info that never moves: the root still gets its 6 channels (a
     # BVH needs numbers in every motion row); the still child gets none. Files are shareable.
     sk = Skeleton(
-        names=("root", "kid"), parents=np.array([-1, 0]),
-        offsets=np.array([[0, 1.0, 0], [0, 0.7, 0]]), channels=((), ()),
+        names=("root", "kid"),
+        parents=np.array([-1, 0]),
+        offsets=np.array([[0, 1.0, 0], [0, 0.7, 0]]),
+        channels=((), ()),
     )
     clip = Clip(sk, np.broadcast_to(sk.offsets, (4, 2, 3)).copy(), quat.identity((4, 2)), 0.04)
     path = write_bvh(clip, tmp_path / "still.bvh")

@@ -36,7 +36,6 @@ TABLE_COLUMNS = [
 ]
 
 
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "controllers",

@@ -102,9 +102,7 @@ def run(args: argparse.Namespace) -> int:
 
     # One file named on its own must be good: its problem is the run's error.
     strict = args.strict or folder.is_file()
-    clips, skipped = load_folder(
-        folder, fps=fps, scale=scale, strict=strict, progress=progress
-    )
+    clips, skipped = load_folder(folder, fps=fps, scale=scale, strict=strict, progress=progress)
     for path, reason in skipped:
         print(f"pipeline ingest: skipped {path}: {reason}", file=sys.stderr)
     if not clips:
@@ -120,8 +118,7 @@ def run(args: argparse.Namespace) -> int:
     frames = int(table.frames.sum())
     note = f"; skipped {len(skipped)}" if skipped else ""
     print(
-        f"pipeline ingest: {len(clips)} clips, {frames} frames at {fps:g} fps"
-        f" -> {output}{note}",
+        f"pipeline ingest: {len(clips)} clips, {frames} frames at {fps:g} fps -> {output}{note}",
         file=sys.stderr,
     )
     if args.no_plot:

@@ -27,8 +27,6 @@ EXAMPLE = (
 )
 
 
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "graph",

@@ -19,8 +19,16 @@ from mocap.skeleton import Clip, end_site_positions, forward_kinematics
 from pipeline.plots import new_plotter, save_png
 
 _PALETTE = [
-    "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd",
-    "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f",
+    "#1f77b4",
+    "#d62728",
+    "#2ca02c",
+    "#ff7f0e",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#17becf",
+    "#bcbd22",
+    "#7f7f7f",
 ]
 _MAX_KINDS = len(_PALETTE)
 _GAP = 1.0  # meters between packed clips
@@ -125,8 +133,14 @@ def _ground_grid(plotter, lo: np.ndarray, hi: np.ndarray) -> None:
     ]
     text += ["x (m)", "z (m)"]
     plotter.add_point_labels(
-        np.array(points), text, font_size=14, shape=None, show_points=False, always_visible=True,
-        text_color="black", justification_horizontal="center",
+        np.array(points),
+        text,
+        font_size=14,
+        shape=None,
+        show_points=False,
+        always_visible=True,
+        text_color="black",
+        justification_horizontal="center",
     )
 
 
