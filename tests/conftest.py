@@ -10,23 +10,31 @@ import pytest
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED_MOCAP = REPO.parent / "shared" / "mocap"
+# The real clips: SKULK_MOCAP=DIR, or ../shared/mocap beside the repository.
+SHARED_MOCAP = Path(os.environ.get("SKULK_MOCAP") or REPO.parent / "shared" / "mocap")
 CMU_DIR = SHARED_MOCAP / "cmu"
 BANDAI_DIR = SHARED_MOCAP / "bandai-namco"
+# One reason for every data test, so pytest's summary gives it as one line.
+NO_DATA = "no real clips: put cmu/ and bandai-namco/ in ../shared/mocap or set SKULK_MOCAP=DIR"
+
+
+def _data_dir(path: Path) -> Path:
+    """`path` if it holds clips; otherwise skip, or fail where SKULK_REQUIRE_MOCAP is set (CI)."""
+    if path.is_dir():
+        return path
+    if os.environ.get("SKULK_REQUIRE_MOCAP"):
+        pytest.fail(f"{NO_DATA} (SKULK_REQUIRE_MOCAP is set; expected {path})")
+    pytest.skip(NO_DATA)
 
 
 @pytest.fixture(scope="session")
 def cmu_dir() -> Path:
-    if not CMU_DIR.is_dir():
-        pytest.fail(f"real CMU clips expected at {CMU_DIR}")
-    return CMU_DIR
+    return _data_dir(CMU_DIR)
 
 
 @pytest.fixture(scope="session")
 def bandai_dir() -> Path:
-    if not BANDAI_DIR.is_dir():
-        pytest.fail(f"real Bandai Namco clips expected at {BANDAI_DIR}")
-    return BANDAI_DIR
+    return _data_dir(BANDAI_DIR)
 
 
 # Walks and turns (3 + 2 + 2 real clips): a small graph the play and record tests share.
