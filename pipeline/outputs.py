@@ -4,6 +4,7 @@ instead of after minutes of work or halfway through writing several files."""
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from collections.abc import Iterable
 from pathlib import Path
@@ -93,3 +94,41 @@ def output_files(
     inputs = list(inputs)
     for name in names:
         _writable_name(Path(folder) / name, None, inputs)
+
+
+# What a file name made from data may hold: scene, controller and clip names come from files a
+# user did not necessarily write, and must never reach outside the output folder.
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+MAX_NAME = 64
+
+
+def safe_name(text: str, fallback: str = "unnamed") -> str:
+    """`text` as a file name of at most 64 safe characters (letters, digits, `.`, `_`, `-`):
+    no separators, no leading dot, no `..`; `fallback` when nothing is left."""
+    slug = _UNSAFE.sub("-", str(text)).strip(".-")
+    slug = re.sub(r"\.{2,}", ".", slug)[:MAX_NAME].strip(".-")
+    return slug or fallback
+
+
+def write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write `text` to `path` atomically (a temporary file in the same folder, then a rename
+    that replaces a link at `path` rather than the file it points to)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # an ordinary file, not mkstemp's private one
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_csv(table, path: str | os.PathLike) -> Path:
+    """A pandas table as CSV at `path`, atomically (see write_text)."""
+    return write_text(path, table.to_csv(index=False))

@@ -24,7 +24,7 @@ from pipeline.argtypes import check_workers, seed, workers
 from pipeline.commands.distances import add_units_arguments, fps_of, scale_of
 from pipeline.commands.evaluate import TABLE_COLUMNS
 from pipeline.inputs import with_decisions
-from pipeline.outputs import output_folder
+from pipeline.outputs import output_folder, safe_name, write_csv, write_text
 
 HELP = "ingest, build the graph, train, evaluate on every scene; pictures and tables + index.md"
 EXAMPLE = (
@@ -145,13 +145,13 @@ def run(args: argparse.Namespace) -> int:
         frames = min(scene.frames, 300) if args.quick else scene.frames
         table, runs = compare(ctls, sim, scene, frames, node=node, seed=args.seed)
         all_rows.append(table)
-        table.to_csv(out / f"{name}.csv", index=False)
+        write_csv(table, out / f"{name}.csv")
         files = _pictures(g, scene, runs, out, args)
         sections.append((scene, frames, table, files))
         _log(t0, f"{name}: evaluated and drawn")
     import pandas as pd
 
-    pd.concat(all_rows).to_csv(out / "evaluation.csv", index=False)
+    write_csv(pd.concat(all_rows), out / "evaluation.csv")
     _write_index(
         out, folder, clips, skipped, excluded, g, ctl, settings, sections, time.perf_counter() - t0
     )
@@ -173,7 +173,7 @@ def _pictures(g, scene, runs, out: Path, args) -> dict[str, str]:
     by_name = {r.controller: r for r in runs}
     full = runs[0]
     files = {}
-    n = scene.name
+    n = safe_name(scene.name, "scene")  # file names from the scene file: never a path
     plot_trajectories(scene, by_name, out / f"{n}-trajectories.png")
     files["trajectories"] = f"{n}-trajectories.png"
     plot_pose_strip(g, full, scene, out / f"{n}-poses.png")
@@ -229,4 +229,4 @@ def _write_index(out, folder, clips, skipped, excluded, g, ctl, settings, sectio
         if "gif" in files:
             lines += [f"Animation: ![animation]({files['gif']})", ""]
         lines += [f"Motion (BVH, opens in Blender): [{files['bvh']}]({files['bvh']})", ""]
-    (out / "index.md").write_text("\n".join(lines))
+    write_text(out / "index.md", "\n".join(lines))

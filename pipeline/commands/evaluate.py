@@ -14,7 +14,7 @@ from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from pipeline.argtypes import frame_count, positive_int, seed
 from pipeline.inputs import decision_graph, input_file, start_nodes_of
-from pipeline.outputs import output_files, output_folder
+from pipeline.outputs import output_files, output_folder, safe_name, write_csv, write_text
 
 HELP = "run controllers greedily in a scene; table of average reward per frame and its parts"
 EXAMPLE = (
@@ -140,9 +140,10 @@ def run(args: argparse.Namespace) -> int:
     sim = SimGraph.from_graph(graph)
     ctls = load_controllers(args.controllers, sim)
     names = unique_names(args.controllers, ctls)
-    stems = [n.replace(" ", "-").replace("(", "").replace(")", "") for n in names]
+    stems = [safe_name(n, "controller") for n in names]
+    place = safe_name(scene.name, "scene")  # file names from the scene file: never a path
     inputs = [*args.controllers, args.graph, args.scene]
-    output_files(args.out_dir, output_names(args, scene.name, stems), inputs)
+    output_files(args.out_dir, output_names(args, place, stems), inputs)
     print(f"evaluating {len(ctls)} controller(s) on {scene.name}", file=sys.stderr)
     tables, runs = [], None
     for node in nodes:
@@ -161,25 +162,25 @@ def run(args: argparse.Namespace) -> int:
     print(markdown_table(shown))
     out = args.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    table.to_csv(out / "evaluation.csv", index=False)
+    write_csv(table, out / "evaluation.csv")
     if args.starts > 1:
-        every.to_csv(out / "evaluation-runs.csv", index=False)
-    (out / "evaluation.md").write_text(f"# {head}\n\n" + markdown_table(shown) + "\n")
+        write_csv(every, out / "evaluation-runs.csv")
+    write_text(out / "evaluation.md", f"# {head}\n\n" + markdown_table(shown) + "\n")
     if args.bvh:
         from control.export import write_run_bvh
 
         for stem, r in zip(stems, runs, strict=True):
-            write_run_bvh(graph, r, out / f"{scene.name}-{stem}.bvh")
+            write_run_bvh(graph, r, out / f"{place}-{stem}.bvh")
     if args.plot:
         from pipeline.plots.evaluation import plot_pose_strip, plot_trajectories
 
         plot_trajectories(scene, dict(zip(names, runs, strict=True)), out / "trajectories.png")
         for stem, r in zip(stems, runs, strict=True):
-            plot_pose_strip(graph, r, scene, out / f"{scene.name}-{stem}-strip.png")
+            plot_pose_strip(graph, r, scene, out / f"{place}-{stem}-strip.png")
     if args.animate:
         from pipeline.plots.evaluation import animate_run
 
         for stem, r in zip(stems, runs, strict=True):
-            animate_run(graph, r, scene, out / f"{scene.name}-{stem}.gif")
+            animate_run(graph, r, scene, out / f"{place}-{stem}.gif")
     print(f"\nwrote {out}/evaluation.csv and evaluation.md", file=sys.stderr)
     return 0

@@ -21,7 +21,14 @@ from control.training import BUDGETS, TrainSettings
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int
 from pipeline.inputs import decision_graph, input_file, start_nodes_of
-from pipeline.outputs import output_files, output_folder, same_file
+from pipeline.outputs import (
+    output_files,
+    output_folder,
+    safe_name,
+    same_file,
+    write_csv,
+    write_text,
+)
 
 HELP = "train full / no-obstacles / no-enemies controllers over seeds; Table 1 and Figure 4"
 EXAMPLE = (
@@ -96,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
     input_file(args.graph, "motion graph")
     cache = args.cache_dir or args.graph.resolve().parent / "table1-controllers"
     scenes = tuple((s, max(1, int(round(f * args.frames_scale)))) for s, f in TABLE1_SCENES)
-    figures = [f"figure4{'' if name == 'hide' else '-' + name}.png" for name, _ in scenes]
+    figures = ["figure4.png" if n == "hide" else f"figure4-{safe_name(n)}.png" for n, _ in scenes]
     results = ["table1-runs.csv", "table1.csv", "table1.md", *figures]
     output_files(args.out_dir, results, inputs=[args.graph])
     output_folder(cache)
@@ -133,12 +140,11 @@ def run(args: argparse.Namespace) -> int:
     )
     out = args.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    table.to_csv(out / "table1-runs.csv", index=False)
-    summary.to_csv(out / "table1.csv", index=False)
+    write_csv(table, out / "table1-runs.csv")
+    write_csv(summary, out / "table1.csv")
     note = _note(summary, args, budget, scenes) + _graph_note(graph, sim, args)
-    (out / "table1.md").write_text(
-        "# Table 1: average reward per frame\n\n" + table1_markdown(summary, note)
-    )
+    head = "# Table 1: average reward per frame\n\n"
+    write_text(out / "table1.md", head + table1_markdown(summary, note))
     from pipeline.plots.evaluation import plot_trajectories
 
     for (name, _), figure in zip(scenes, figures, strict=True):

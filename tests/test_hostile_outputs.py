@@ -1,0 +1,82 @@
+"""File names made from data stay inside the output folder; text outputs are written atomically
+and replace a link rather than the file it points to."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from control.simulate import toy_graph
+from graph.io import save_graph
+from pipeline.cli import main
+from pipeline.outputs import safe_name, write_csv, write_text
+
+SCENE = Path(__file__).resolve().parents[1] / "control" / "scenes" / "crate-push.toml"
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("hide", "hide"),
+        ("full (a)", "full-a"),
+        ("../../escaped", "escaped"),
+        ("/etc/passwd", "etc-passwd"),
+        ("a\nb", "a-b"),
+        ("..", "unnamed"),
+        ("", "unnamed"),
+        ("x..y", "x.y"),
+        ("é", "unnamed"),
+        ("a" * 100, "a" * 64),
+    ],
+)
+def test_safe_name_by_hand(text, expected):
+    assert safe_name(text) == expected
+
+
+def test_write_text_replaces_a_link_and_leaves_its_target(tmp_path):
+    target = tmp_path / "precious.txt"
+    target.write_text("keep me")
+    link = tmp_path / "out.csv"
+    link.symlink_to(target)
+    write_csv(pd.DataFrame({"a": [1, 2]}), link)
+    assert target.read_text() == "keep me"
+    assert not link.is_symlink() and link.read_text() == "a\n1\n2\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.csv", "precious.txt"]
+
+
+def test_write_text_that_fails_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch):
+    out = tmp_path / "evaluation.md"
+    out.write_text("old")
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", full_disk)
+    with pytest.raises(OSError):
+        write_text(out, "new")
+    assert out.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["evaluation.md"]
+
+
+@pytest.mark.parametrize("name", ["../../escaped", "/tmp/skulk-escaped-abs", "two\nlines"])
+def test_a_scene_name_never_leaves_the_output_folder(tmp_path, monkeypatch, name):
+    save_graph(tmp_path / "toy.npz", toy_graph())
+    scene = tmp_path / "scene.toml"  # json.dumps quotes as a TOML basic string does
+    scene.write_text(SCENE.read_text().replace('name = "crate-push"', f"name = {json.dumps(name)}"))
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "deep" / "ev"
+    argv = ["evaluate", "greedy-path", "--graph", "toy.npz", "--scene", str(scene)]
+    assert main([*argv, "--frames", "30", "--out-dir", str(out), "--bvh"]) == 0
+    written = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*"))
+    assert [p for p in written if not p.startswith("deep/ev/")] == [
+        "deep",
+        "deep/ev",
+        "scene.toml",
+        "toy.npz",
+    ]
+    assert not Path("/tmp/skulk-escaped-abs-greedy-path.bvh").exists()
+    assert len([p for p in written if p.endswith(".bvh")]) == 1
+    assert all("\n" not in p for p in written)
