@@ -29,7 +29,7 @@ turns toward +X):
     # keyframes: times = [...], positions = [[x, z], ...], headings = [...], wrap = "clamp"
     #            (wrap: "clamp", "loop" or "pingpong")
 
-    [[enemies]]                      # any number
+    [[enemies]]                      # any number up to MAX_ENEMIES (64)
     position = [x, z]                # static enemies; heading = ... (degrees, optional)
     motion = "static"                # or "patrol", "keyframes"
     # patrol:    path = [[x, z], ...], speed = 1.2, closed = false, pause = 0.0, start = 0.0
@@ -59,6 +59,11 @@ SCENES_DIR = Path(__file__).with_name("scenes")
 # scenarios at most ScenarioSpec.crates[1], 8 by default), far below what makes the planner's
 # per-crate arrays run out of memory (the audit's 5000 crates asked for TiBs).
 MAX_CRATES = 256
+MAX_ENEMIES = 64
+MAX_EXTENT = 1e4  # |x| and |z| of every place, size and view: a scene within 10 km
+MAX_NUMBER = 1e9  # any other number (times, speeds, ranges)
+MAX_FILE_BYTES = 4 << 20  # a scene file of a few thousand crates' worth of text at most
+MAX_KEYFRAMES = 10_000
 MAX_FRAMES = 86400 * 30  # frames of a run: a day at 30 fps
 
 
@@ -128,9 +133,15 @@ def load_scene(name_or_path: str | os.PathLike) -> Scene:
     try:
         if not path.is_file():  # (an unsearchable folder raises PermissionError here)
             raise ConfigError(f"{path}: {not_a_file(path, 'scene', 'no such scene file')}")
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise ConfigError(f"{path}: larger than {MAX_FILE_BYTES >> 20} MiB, not a scene file")
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(f"{path.name}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    except RecursionError:  # tomllib recurses once per nested array or inline table
+        raise ConfigError(
+            f"{path.name}: not valid TOML (arrays or tables nested too deeply)"
+        ) from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read scene file ({exc.strerror or exc})") from None
     return parse_scene(data, source=path.name)
@@ -166,25 +177,25 @@ class _Reader:
             return default
         v = self.get(key, default, required)
         if not _is_num(v):
-            self.fail(key, f"expected a finite number, got {v!r}")
+            self.fail(key, f"expected a finite number within +-{MAX_NUMBER:g}, got {_show(v)}")
         if positive and not v > 0:
-            self.fail(key, f"must be > 0, got {v!r}")
+            self.fail(key, f"must be > 0, got {_show(v)}")
         if minimum is not None and v < minimum:
-            self.fail(key, f"must be >= {minimum}, got {v!r}")
+            self.fail(key, f"must be >= {minimum}, got {_show(v)}")
         return float(v)
 
     def text(self, key, default=None, required=False, choices=None) -> str:
         v = self.get(key, default, required)
         if not isinstance(v, str):
-            self.fail(key, f"expected a string, got {v!r}")
+            self.fail(key, f"expected a string, got {_show(v)}")
         if choices is not None and v not in choices:
-            self.fail(key, f"must be one of {', '.join(choices)}, got {v!r}")
+            self.fail(key, f"must be one of {', '.join(choices)}, got {_show(v)}")
         return v
 
     def flag(self, key, default=False) -> bool:
         v = self.get(key, default)
         if not isinstance(v, bool):
-            self.fail(key, f"expected true or false, got {v!r}")
+            self.fail(key, f"expected true or false, got {_show(v)}")
         return v
 
     def vec2(self, key, default=None, required=False) -> np.ndarray:
@@ -192,15 +203,17 @@ class _Reader:
         if v is None:
             return v
         if not _is_vec(v, 2):
-            self.fail(key, f"expected [x, z] numbers, got {v!r}")
+            self.fail(key, f"expected [x, z] numbers within +-{MAX_EXTENT:g} m, got {_show(v)}")
         return np.array(v, dtype=float)
 
-    def numbers(self, key, required=False, length=None) -> np.ndarray:
+    def numbers(self, key, required=False, length=None, bound=MAX_NUMBER) -> np.ndarray:
         v = self.get(key, None, required)
         if v is None:
             return v
-        if not isinstance(v, list) or not v or not all(_is_num(x) for x in v):
-            self.fail(key, f"expected a list of numbers, got {v!r}")
+        if not isinstance(v, list) or not v or not all(_is_num(x, bound) for x in v):
+            self.fail(key, f"expected a list of numbers within +-{bound:g}, got {_show(v)}")
+        if len(v) > MAX_KEYFRAMES:
+            self.fail(key, f"{len(v)} numbers, at most {MAX_KEYFRAMES}")
         if length is not None and len(v) != length:
             self.fail(key, f"expected {length} numbers, got {len(v)}")
         return np.array(v, dtype=float)
@@ -210,7 +223,13 @@ class _Reader:
         if v is None:
             return v
         if not isinstance(v, list) or len(v) < minimum or not all(_is_vec(p, 2) for p in v):
-            self.fail(key, f"expected a list of at least {minimum} [x, z] points, got {v!r}")
+            self.fail(
+                key,
+                f"expected a list of at least {minimum} [x, z] points within +-{MAX_EXTENT:g} m, "
+                f"got {_show(v)}",
+            )
+        if len(v) > MAX_KEYFRAMES:
+            self.fail(key, f"{len(v)} points, at most {MAX_KEYFRAMES}")
         return np.array(v, dtype=float).reshape(-1, 2)
 
     def tables(self, key) -> list:
@@ -225,12 +244,22 @@ class _Reader:
             self.fail(extra[0], "unknown key")
 
 
-def _is_num(x) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+def _is_num(x, bound: float = MAX_NUMBER) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and abs(x) <= bound
 
 
 def _is_vec(v, n) -> bool:
-    return isinstance(v, list) and len(v) == n and all(_is_num(x) for x in v)
+    return isinstance(v, list) and len(v) == n and all(_is_num(x, MAX_EXTENT) for x in v)
+
+
+def _is_interval(p) -> bool:
+    return isinstance(p, list) and len(p) == 2 and all(map(_is_num, p)) and p[0] < p[1]
+
+
+def _show(v, limit: int = 60) -> str:
+    """repr of a value for a message, cut to `limit` characters (a value may be a huge list)."""
+    text = repr(v)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _keyframed(r: _Reader, heading: float) -> Track:
@@ -310,10 +339,9 @@ def _enemy(table, i: int, source: str) -> Enemy:
     view_range = r.number("view_range", math.inf, positive=True)
     present = r.get("present")
     if present is not None:
-        if not isinstance(present, list) or not all(_is_vec(p, 2) and p[0] < p[1] for p in present):
-            r.fail(
-                "present", f"expected a list of [on, off] seconds with on < off, got {present!r}"
-            )
+        if not isinstance(present, list) or not all(_is_interval(p) for p in present):
+            problem = f"expected a list of [on, off] seconds with on < off, got {_show(present)}"
+            r.fail("present", problem)
         present = tuple((float(a), float(b)) for a, b in present)
     r.done()
     return Enemy(track, present, math.radians(fov), view_range, face_motion=face, name=name)
@@ -341,7 +369,7 @@ def parse_scene(data: dict, source: str = "<scene>") -> Scene:
         r.fail("frames", f"at most {MAX_FRAMES} (a day at 30 fps), got {frames:g}")
     fps = r.number("fps", DEFAULT_FPS, positive=True)
     radius = r.number("agent_radius", DEFAULT_AGENT_RADIUS, positive=True)
-    view = r.numbers("view", length=4)
+    view = r.numbers("view", length=4, bound=MAX_EXTENT)
     if view is not None and not (view[0] < view[1] and view[2] < view[3]):
         r.fail("view", f"expected [xmin, xmax, zmin, zmax] with min < max, got {view.tolist()}")
     a = _Reader(r.get("agent", required=True), "agent", source)
@@ -354,7 +382,10 @@ def parse_scene(data: dict, source: str = "<scene>") -> Scene:
     if len(crate_tables) > MAX_CRATES:
         r.fail("crates", f"{len(crate_tables)} crates, at most {MAX_CRATES} are supported")
     crates = [_located(_crate, t, i, "crates", source) for i, t in enumerate(crate_tables)]
-    enemies = [_located(_enemy, t, i, "enemies", source) for i, t in enumerate(r.tables("enemies"))]
+    enemy_tables = r.tables("enemies")
+    if len(enemy_tables) > MAX_ENEMIES:
+        r.fail("enemies", f"{len(enemy_tables)} enemies, at most {MAX_ENEMIES} are supported")
+    enemies = [_located(_enemy, t, i, "enemies", source) for i, t in enumerate(enemy_tables)]
     r.done()
     try:
         world = World(crates, enemies, fps=fps, agent_radius=radius)

@@ -182,7 +182,19 @@ position = [2.5, 4.0]
     "change, message",
     [
         (("frames = 300", 'frames = "many"'), "mine.toml: frames: expected a finite number"),
-        (("frames = 300", "frames = 1e12"), "mine.toml: frames: at most 2592000 (a day"),
+        (("frames = 300", "frames = 1e8"), "mine.toml: frames: at most 2592000 (a day"),
+        (("frames = 300", "frames = 1e12"), "mine.toml: frames: expected a finite number within"),
+        (
+            ("start = [0.0, 0.0]", "start = [0.0, 1e300]"),
+            "agent.start: expected [x, z] numbers within",
+        ),
+        (("frames = 300", "frames = 300\nview = [-1e300, 1e300, -1e300, 1e300]"), "view: expected"),
+        (
+            ("size = [1.0, 1.0]", "size = [1e5, 1.0]"),
+            "crates[0].size: expected [x, z] numbers within",
+        ),
+        (("frames = 300", "frames = 300\nx = " + "[" * 600 + "]" * 600), "nested too deeply"),
+        (("frames = 300", "frames = 300\nx = " + "[" * 100000), "mine.toml: not valid TOML"),
         (("size = [1.0, 1.0]", "size = [1.0]"), "mine.toml: crates[0].size: expected [x, z]"),
         (
             ("size = [1.0, 1.0]", "size = [1.0, -1.0]"),
@@ -323,7 +335,8 @@ def test_pipeline_scene_bad_file_exits_2_from_the_shell(tmp_path):
     r = _pipeline(str(bad), "-o", str(tmp_path / "out.png"))
     assert r.returncode == 2 and not (tmp_path / "out.png").exists()
     assert r.stderr.strip() == (
-        "pipeline scene: error: bad.toml: crates[0].size: expected [x, z] numbers, got 3"
+        "pipeline scene: error: bad.toml: crates[0].size: expected [x, z] numbers "
+        "within +-10000 m, got 3"
     )
 
 
@@ -371,3 +384,24 @@ def test_planner_followers_get_through_every_scene():
             assert (walked > straight_m + 0.5).all()
         if name == "hide":  # the naive way is watched: hiding is the controller's job
             assert (spotted > 30).all() and (hits == 0).all()
+
+
+def test_enemy_count_and_file_size_are_bounded(tmp_path):
+    from control.scenes import MAX_ENEMIES, MAX_FILE_BYTES
+
+    path = tmp_path / "mine.toml"
+    many = "".join(f"[[enemies]]\nposition = [{i}.0, 9.0]\n" for i in range(MAX_ENEMIES + 1))
+    path.write_text(GOOD + many)
+    with pytest.raises(ConfigError, match=f"enemies: {MAX_ENEMIES + 2} enemies, at most 64"):
+        load_scene(path)
+    path.write_text(GOOD + "# padding\n" * (MAX_FILE_BYTES // 10 + 1))
+    with pytest.raises(ConfigError, match="larger than 4 MiB"):
+        load_scene(path)
+
+
+def test_a_long_value_is_cut_in_the_message(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text(GOOD.replace("size = [1.0, 1.0]", "size = [" + "1.0, " * 5000 + "1.0]"))
+    with pytest.raises(ConfigError) as err:
+        load_scene(path)
+    assert len(str(err.value)) < 200 and str(err.value).endswith("...")
