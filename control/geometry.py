@@ -254,6 +254,8 @@ def segment_blocked_floats(px: float, pz: float, qx: float, qz: float, rows) -> 
 
 # Up to this many (segment, box) pairs `segments_blocked` tests in plain floats.
 _FEW_PAIRS = 96
+# At most this many (segment, box) pairs in one array pass (8 MiB per float64 temporary).
+_BLOCK = 1 << 20
 
 
 def segments_blocked(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray:
@@ -264,6 +266,13 @@ def segments_blocked(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray:
     pairwise = isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape == b.shape
     if pairwise and a.ndim == 2 and len(a) * boxes.n <= _FEW_PAIRS:
         return _blocked_floats(a, b, boxes)
+    if pairwise and a.ndim == 2 and len(a) * boxes.n > _BLOCK:
+        # Many pairs (a sight map, a crowd): in blocks, so memory stays bounded by the block.
+        step = max(1, _BLOCK // boxes.n)
+        out = np.empty(len(a), dtype=bool)
+        for i in range(0, len(a), step):
+            out[i : i + step] = segments_hit_boxes(a[i : i + step], b[i : i + step], boxes).any(-1)
+        return out
     return segments_hit_boxes(a, b, boxes).any(axis=-1)
 
 

@@ -54,6 +54,17 @@ from .geometry import (
 MARGIN = 1e-3  # m of clearance the planner keeps beyond the agent radius
 
 
+# Elements of one block of the planner's (rows, N, C) segment tests: each of its float64
+# temporaries stays at 8 MiB, so a scene of 256 crates (1025 nodes) plans in bounded memory.
+BLOCK = 1 << 20
+
+
+def _blocks(n_rows: int, per_row: int) -> list[slice]:
+    """Row slices covering range(n_rows), each of at most BLOCK elements of `per_row` each."""
+    step = max(1, BLOCK // max(per_row, 1))
+    return [slice(i, min(i + step, n_rows)) for i in range(0, n_rows, step)]
+
+
 class Waypoints(NamedTuple):
     """Per agent: node (A,) index into Plan.nodes (-1: not a graph node), point (A, 2) m,
     reachable (A,) bool (the target can be reached), cost (A,) m remaining path length."""
@@ -137,7 +148,10 @@ class Plan:
             return np.ones((len(positions), self.n_nodes), dtype=bool) & self.valid
         px, pz = _local_xz(positions[:, None], self.obstacles)  # (A, 1, C)
         nx, nz = self._node_local
-        free = ~_slab_xz(px, pz, nx - px, nz - pz, self.obstacles.halves).any(axis=-1)
+        free = np.empty((len(positions), self.n_nodes), dtype=bool)
+        for rows in _blocks(len(positions), self.n_nodes * self.obstacles.n):
+            hit = _slab_xz(px[rows], pz[rows], nx - px[rows], nz - pz[rows], self.obstacles.halves)
+            free[rows] = ~hit.any(axis=-1)
         return free & self.valid
 
     def query(self, positions: np.ndarray) -> Waypoints:
@@ -282,12 +296,13 @@ def plan(snapshot, target, radius: float | None = None) -> Plan:
     nodes = np.vstack([goal[None], corners])
     valid = np.r_[True, usable]
     n = len(nodes)
+    hit = np.zeros((n, n), dtype=bool)
     if obstacles.n:
         nx, nz = _local_xz(nodes, obstacles)  # (N, C)
-        ax, az = nx[:, None], nz[:, None]
-        hit = _slab_xz(ax, az, nx[None] - ax, nz[None] - az, obstacles.halves).any(axis=-1)
-    else:
-        hit = np.zeros((n, n), dtype=bool)
+        for rows in _blocks(n, n * obstacles.n):
+            ax, az = nx[rows, None], nz[rows, None]
+            blocked = _slab_xz(ax, az, nx[None] - ax, nz[None] - az, obstacles.halves)
+            hit[rows] = blocked.any(axis=-1)
     length = np.hypot(*np.moveaxis(nodes[:, None] - nodes[None], -1, 0))
     ok = ~hit & ~np.eye(n, dtype=bool) & valid[:, None] & valid[None, :]
     ok = ok & ok.T

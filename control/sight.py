@@ -35,6 +35,9 @@ from .geometry import (
     wrap_angle,
 )
 
+# (point, enemy) pairs `enemy_sees` takes in one pass; more go in blocks of this many.
+_MANY = 1 << 18
+
 
 def _unblocked(eyes: np.ndarray, points: np.ndarray, crates: Boxes) -> np.ndarray:
     """(M,) bool: segment from eye (M, 2) to point (M, 2), pairwise, meets no crate."""
@@ -76,6 +79,14 @@ def enemy_sees(snapshot, points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=float)
     if snapshot.n_enemies == 0:
         return np.zeros(points.shape[:-1] + (0,), dtype=bool)
+    n = points.size // 2
+    if n * snapshot.n_enemies > _MANY:  # a sight map: in blocks of points, memory bounded
+        flat = points.reshape(n, 2)
+        out = np.empty((n, snapshot.n_enemies), dtype=bool)
+        step = max(1, _MANY // snapshot.n_enemies)
+        for i in range(0, n, step):
+            out[i : i + step] = enemy_sees(snapshot, flat[i : i + step])
+        return out.reshape(points.shape[:-1] + (snapshot.n_enemies,))
     return _sight(snapshot, points, in_view(snapshot, points))
 
 

@@ -158,6 +158,6 @@ def run(args: argparse.Namespace) -> int:
     if args.output is not None:
         from pipeline.plots.world import plot_scene
 
-        plot_scene(scene, t, args.output, agent=agent, heading=heading, spec=spec)
+        plot_scene(scene, t, args.output, agent=agent, heading=heading, spec=spec, planned=p)
         print(f"wrote {args.output}", file=sys.stderr)
     return 0

@@ -26,6 +26,7 @@ from pipeline.plots.ground import grid_lines, polygons, polyline, segments, top_
 
 # Layer heights (m above the ground) so nothing hides what should lie on top of it.
 _GROUND, _SIGHT, _TRACK, _CRATE, _BINS, _PATH, _MARK = 0.0, 0.01, 0.015, 0.02, 0.03, 0.04, 0.05
+MAX_SIGHT_CELLS = 1_000_000
 
 COLORS = {
     "crate": "#a0703c",
@@ -73,8 +74,11 @@ def plot_scene(
     title: str | None = None,
     window: tuple[int, int] | None = None,
     show_agent: bool = True,
+    planned=None,
 ) -> Path:
     """Render `scene` at time t s to the PNG `path`; returns the path.
+
+    planned: the planner's Plan of the scene at t, when the caller has made it already.
 
     agent: (2,) m position of the agent (default: the scene's start), heading rad (default: the
     scene's start heading); spec: the state layout whose bins are drawn (default StateSpec());
@@ -102,6 +106,8 @@ def plot_scene(
 
     # Sight: every grid cell centre some present enemy sees.
     if snap.n_enemies:
+        # At most about a million cells: a wide view gets coarser cells, not unbounded work.
+        sight_step = max(sight_step, float(np.sqrt((x1 - x0) * (z1 - z0) / MAX_SIGHT_CELLS)))
         xs = np.arange(x0 + sight_step / 2, x1, sight_step)
         zs = np.arange(z0 + sight_step / 2, z1, sight_step)
         gx, gz = np.meshgrid(xs, zs, indexing="ij")
@@ -141,7 +147,7 @@ def plot_scene(
             legend.append(("crate motion", COLORS["track"]))
 
     if show_agent:
-        _agent_layers(plotter, scene, snap, agent, heading, spec, legend)
+        _agent_layers(plotter, scene, snap, agent, heading, spec, legend, planned)
     _target(plotter, scene.target, legend)
     _enemies(plotter, scene, snap, legend)
     for k, (name, traj) in enumerate((trajectories or {}).items()):
@@ -177,7 +183,7 @@ def plot_scene(
     return save_png(plotter, path)
 
 
-def _agent_layers(plotter, scene, snap, agent, heading, spec, legend) -> None:
+def _agent_layers(plotter, scene, snap, agent, heading, spec, legend, planned) -> None:
     """The agent's bins (occupied ones filled), its planner path and next waypoint, its disc."""
     import pyvista as pv
 
@@ -189,7 +195,7 @@ def _agent_layers(plotter, scene, snap, agent, heading, spec, legend) -> None:
         full = polygons([rings[i] for i in np.flatnonzero(occ)], _BINS)
         plotter.add_mesh(full, color=COLORS["bins"], opacity=0.55)
     legend.append((f"occupied bins ({int(occ.sum())}/{spec.n_bins})", COLORS["bins"]))
-    p = plan(snap, scene.target, scene.world.agent_radius)
+    p = planned if planned is not None else plan(snap, scene.target, scene.world.agent_radius)
     line = p.path(agent)
     wp = p.query(agent[None])
     plotter.add_mesh(
