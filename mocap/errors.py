@@ -30,8 +30,8 @@ class ArtifactError(SkulkError):
         super().__init__(f"{self.path}: {problem}")
 
 
-class ConfigError(SkulkError):
-    """A bad scene file, option value or parameter."""
+class ConfigError(SkulkError, ValueError):
+    """A bad scene file, option value or parameter (a ValueError too, as libraries expect)."""
 
 
 def not_a_file(path: str | os.PathLike, what: str, nothing: str = "no such file") -> str:

@@ -64,5 +64,41 @@ def test_fit_validates():
         InverseDistanceInterpolator().fit(np.zeros((2, 2)), np.zeros((3, 3)))
     with pytest.raises(ConfigError):
         InverseDistanceInterpolator(k=0).fit(STATES, ALPHAS)
-    with pytest.raises(ConfigError, match="components"):
+    with pytest.raises(ConfigError, match="X has 3 features, but .* expecting 2"):
         InverseDistanceInterpolator().fit(STATES, ALPHAS).predict(np.zeros(3))
+    with pytest.raises(ConfigError, match="finite"):
+        InverseDistanceInterpolator().fit(STATES, ALPHAS).predict([[np.nan, 0.0]])
+    with pytest.raises(ConfigError, match="NaN"):
+        InverseDistanceInterpolator().fit(STATES, [[np.nan, 0.0]] * 3)
+
+
+def test_a_scikit_learn_estimator():
+    from sklearn.base import clone
+    from sklearn.exceptions import NotFittedError
+
+    est = InverseDistanceInterpolator(k=2, eps=0.5)
+    twin = clone(est)
+    assert twin is not est and twin.get_params() == {"k": 2, "eps": 0.5}
+    assert not hasattr(twin, "states_")
+    with pytest.raises(NotFittedError):
+        twin.predict(STATES)
+    q = np.array([[0.0, 0.4]])
+    np.testing.assert_array_equal(
+        twin.fit(STATES, ALPHAS).predict(q), est.fit(STATES, ALPHAS).predict(q)
+    )
+    # One target column given 1-D comes back 1-D; exact at the samples, so R^2 = 1 there.
+    flat = InverseDistanceInterpolator().fit(STATES, ALPHAS[:, 1])
+    assert flat.predict(STATES).shape == (3,) and flat.score(STATES, ALPHAS[:, 1]) == 1.0
+
+
+def test_scikit_learn_estimator_checks_pass_where_they_apply():
+    from sklearn.utils.estimator_checks import check_estimator
+
+    # A single state (D,) is a query here, as the controller asks for one agent's alpha: the
+    # check that 1-D input is refused does not apply.
+    skip = {"check_fit2d_predict1d": "a 1-D query is one state (D,)"}
+    results = check_estimator(
+        InverseDistanceInterpolator(), expected_failed_checks=skip, on_fail=None
+    )
+    failed = [r["check_name"] for r in results if r["status"] == "failed"]
+    assert failed == [] and len(results) > 40
