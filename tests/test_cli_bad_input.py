@@ -202,9 +202,7 @@ def test_train_checkpoint_only_over_a_checkpoint_and_resume_without_one(place, c
     assert main(train + ["--resume"]) == 0
     err = capsys.readouterr().err
     assert "pipeline train: no checkpoint at c.ckpt.npz: training starts from the beginning" in err
-    assert (place / "c.npz").exists() and (place / "c.ckpt.npz").exists()
-    assert main(train + ["--resume"]) == 0  # from its checkpoint now: no such line
-    assert "no checkpoint" not in capsys.readouterr().err
+    assert (place / "c.npz").exists() and not (place / "c.ckpt.npz").exists()  # done: removed
 
 
 BLOCKED = [

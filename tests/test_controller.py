@@ -197,6 +197,8 @@ def test_an_interrupt_leaves_one_line_and_a_checkpoint_that_resumes(toy, tmp_pat
     args = ["train", toy[2], "--budget", "small", "--states", 200, "--alphas", 48]
     p = _cli(*args, "--workers", 2, "-o", tmp_path / "c.npz", "--resume")
     assert p.returncode == 0, p.stderr
+    assert "no checkpoint" not in p.stderr and not ck.exists()  # resumed, then removed
+    assert p.stdout.startswith(f"wrote {tmp_path / 'c.npz'}: full controller, 200 sample states")
     p2 = _cli(*args, "--workers", 2, "-o", tmp_path / "d.npz")
     assert p2.returncode == 0, p2.stderr
     a, b = Controller.load(tmp_path / "c.npz"), Controller.load(tmp_path / "d.npz")

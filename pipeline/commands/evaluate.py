@@ -162,25 +162,28 @@ def run(args: argparse.Namespace) -> int:
     print(markdown_table(shown))
     out = args.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    write_csv(table, out / "evaluation.csv")
+    written = [write_csv(table, out / "evaluation.csv")]
     if args.starts > 1:
-        write_csv(every, out / "evaluation-runs.csv")
-    write_text(out / "evaluation.md", f"# {head}\n\n" + markdown_table(shown) + "\n")
+        written.append(write_csv(every, out / "evaluation-runs.csv"))
     if args.bvh:
         from control.export import write_run_bvh
 
         for stem, r in zip(stems, runs, strict=True):
-            write_run_bvh(graph, r, out / f"{place}-{stem}.bvh")
+            written.append(write_run_bvh(graph, r, out / f"{place}-{stem}.bvh"))
     if args.plot:
         from pipeline.plots.evaluation import plot_pose_strip, plot_trajectories
 
-        plot_trajectories(scene, dict(zip(names, runs, strict=True)), out / "trajectories.png")
+        shown_runs = dict(zip(names, runs, strict=True))
+        written.append(plot_trajectories(scene, shown_runs, out / "trajectories.png"))
         for stem, r in zip(stems, runs, strict=True):
-            plot_pose_strip(graph, r, scene, out / f"{place}-{stem}-strip.png")
+            written.append(plot_pose_strip(graph, r, scene, out / f"{place}-{stem}-strip.png"))
     if args.animate:
         from pipeline.plots.evaluation import animate_run
 
         for stem, r in zip(stems, runs, strict=True):
-            animate_run(graph, r, scene, out / f"{place}-{stem}.gif")
-    print(f"\nwrote {out}/evaluation.csv and evaluation.md", file=sys.stderr)
+            written.append(animate_run(graph, r, scene, out / f"{place}-{stem}.gif"))
+    files = "".join(f"- [{Path(f).name}]({Path(f).name})\n" for f in written)
+    md = f"# {head}\n\n" + markdown_table(shown) + "\n\n## Files\n\n" + files
+    written.insert(1, write_text(out / "evaluation.md", md))
+    print("", *(f"wrote {f}" for f in written), sep="\n", file=sys.stderr)
     return 0

@@ -160,10 +160,11 @@ def run(args: argparse.Namespace) -> int:
             bar.close()
     ctl = Controller.from_training(result)
     ctl.save(args.output)
+    # The checkpoint is for resuming an interrupted run: once the controller is saved it is done.
+    checkpoint.unlink(missing_ok=True)
     print(
-        f"{args.output}: {args.state} controller, {n} sample states x "
+        f"wrote {args.output}: {args.state} controller, {n} sample states x "
         f"{settings.budget.alphas} alphas, mean best score {result.scores.mean():.1f}, "
-        f"{time.perf_counter() - t:.1f} s",
-        file=sys.stderr,
+        f"{time.perf_counter() - t:.1f} s"
     )
     return 0
