@@ -16,22 +16,36 @@ from __future__ import annotations
 import io
 import os
 import re
+import stat
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .errors import BVHError
-from .resample import nominal_fps
+from .errors import BVHError, absent
+from .resample import nominal_fps, unroll_frames
 from .skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
-from .units import HUMAN_HEIGHT, UNITS, detect_scale, figure_height, skeleton_size
+from .units import (
+    HUMAN_HEIGHT,
+    UNITS,
+    detect_scale,
+    figure_height,
+    implausible_bone,
+    robust_size,
+    skeleton_size,
+)
 
 __all__ = [
     "HUMAN_HEIGHT",
     "KNOWN_CHANNELS",
+    "MAX_BVH_BYTES",
     "MAX_FRAME_TIME",
+    "MAX_JOINTS",
+    "MAX_NAME",
+    "MAX_OFFSET",
     "MAX_POSITION",
+    "MAX_POSITION_UNITS",
     "MIN_FRAME_TIME",
     "UNITS",
     "detect_scale",
@@ -43,61 +57,112 @@ __all__ = [
 KNOWN_CHANNELS = POSITION_CHANNELS + ROTATION_CHANNELS
 _KEYWORDS = {"ROOT", "JOINT", "End", "OFFSET", "CHANNELS", "{", "}", "MOTION"}
 _MOTION_LINE = re.compile(rb"^[ \t]*MOTION[ \t]*\r?$", re.MULTILINE)
-_NUMBER = re.compile(rb"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_NUMBER = re.compile(rb"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+# The same for text: ASCII digits only (float() also takes "\u0662" and "5_0", isdigit() "\u00b2").
+_DECIMAL = re.compile(_NUMBER.pattern.decode())
+_DIGITS = re.compile(r"[0-9]+")
+_TOKEN = re.compile(rb"\S+")
 _BLANK = rb"[ \t\r\f\v]"
 _ROW = re.compile(  # a whole line of numbers and blanks, checked with one C-level match
     rb"%s*(?:%s%s+)*%s%s*" % (_BLANK, _NUMBER.pattern, _BLANK, _NUMBER.pattern, _BLANK)
 )
 _NONFINITE = {b"nan", b"inf", b"infinity"}
 MAX_POSITION = 1e5  # m: farther than this from the origin is no motion capture
+# A position channel value over this many file units is over MAX_POSITION in every unit of UNITS.
+MAX_POSITION_UNITS = MAX_POSITION / min(UNITS.values())
+MAX_OFFSET = 1e5  # file units: |OFFSET| over this (1 km in cm, 100 m in mm) is no skeleton
+MAX_JOINTS = 1000  # joints (and End Sites) per skeleton: people with fingers and faces have ~300
+MAX_NAME = 256  # characters per joint name (names are stored as fixed-width text arrays)
+MAX_BVH_BYTES = 2 * 2**30  # a BVH file over 2 GiB is not read (parsing needs ~4x its size)
 # Plausible `Frame Time:` seconds (1 to 10,000 fps): outside, the header is wrong, and resampling
 # would make absurd clips (100 s per frame read at 30 fps is 3000 frames per source frame).
 MIN_FRAME_TIME = 1e-4
 MAX_FRAME_TIME = 1.0
+_MAX_CACHED_HEAD = 2**20  # bytes: longer HIERARCHY texts are parsed but not kept
+
+
+def _shown(tok: str) -> str:
+    """repr of a token for a message, cut at 40 characters."""
+    return repr(tok if len(tok) <= 40 else tok[:37] + "...")
+
+
+def _whole(tok: str) -> int | None:
+    """The count an ASCII-digit token spells (at most 18 significant digits), else None."""
+    if not _DIGITS.fullmatch(tok):
+        return None
+    digits = tok.lstrip("0") or "0"
+    return int(digits) if len(digits) <= 18 else None
+
+
+def _decimal(tok: str) -> float | None:
+    """The number an ASCII decimal token spells (inf for one past the float range), else None."""
+    return float(tok) if _DECIMAL.fullmatch(tok) else None
 
 
 class _Tokens:
-    """Whitespace tokens of the HIERARCHY part with their 1-based line numbers."""
+    """Whitespace tokens of the HIERARCHY part with their 1-based line numbers, read lazily (a
+    huge HIERARCHY fails at its first problem without being split whole)."""
 
-    def __init__(self, path: str, text: str, end_problem: str, end_line: int | None = None):
+    def __init__(self, path: str, head: bytes, end_problem: str, end_line: int | None = None):
         self.path = path
-        self.items: list[tuple[str, int]] = []
-        for n, line in enumerate(text.split("\n"), start=1):
-            self.items.extend((tok, n) for tok in line.split())
-        self.last_line = self.items[-1][1] if self.items else 1  # last line holding text
+        self.head = head
+        self._matches = _TOKEN.finditer(head)
+        self._pos, self._line = 0, 1  # byte offset and line of the last token read
+        self._ahead: tuple[str, int] | None = None
+        self.last_line = 1  # last line holding text (once the end is reached)
         self.end_problem, self.end_line = end_problem, end_line
-        self.i = 0
 
     def error(self, problem: str, line: int) -> BVHError:
         return BVHError(self.path, problem, line)
 
+    def _read(self) -> tuple[str, int] | None:
+        m = next(self._matches, None)
+        if m is None:
+            return None
+        self._line += self.head.count(b"\n", self._pos, m.start())
+        self._pos = m.start()
+        self.last_line = self._line
+        return m.group().decode("utf-8", "replace"), self._line
+
+    def at_end(self) -> bool:
+        if self._ahead is None:
+            self._ahead = self._read()
+        return self._ahead is None
+
     def peek(self) -> tuple[str, int]:
-        if self.i >= len(self.items):
+        if self.at_end():
             raise self.error(self.end_problem, self.end_line or self.last_line)
-        return self.items[self.i]
+        assert self._ahead is not None
+        return self._ahead
 
     def next(self) -> tuple[str, int]:
         item = self.peek()
-        self.i += 1
+        self._ahead = None
         return item
 
     def expect(self, word: str, what: str = "") -> int:
         tok, line = self.next()
         if tok != word:
-            raise self.error(f"{what}expected {word!r}, found {tok!r}", line)
+            raise self.error(f"{what}expected {word!r}, found {_shown(tok)}", line)
         return line
 
     def vector(self, what: str) -> list[float]:
-        """Three finite numbers after OFFSET."""
+        """Three finite numbers after OFFSET, each within MAX_OFFSET."""
         out = []
         for _ in range(3):
             tok, line = self.next()
-            try:
-                value = float(tok)
-            except ValueError:
-                raise self.error(f"{what} OFFSET needs 3 numbers, found {tok!r}", line) from None
-            if not np.isfinite(value):
-                raise self.error(f"{what} OFFSET holds {tok!r}, not a finite number", line)
+            value = _decimal(tok)
+            if value is None:
+                if tok.lower().lstrip("+-") in ("nan", "inf", "infinity"):
+                    raise self.error(
+                        f"{what} OFFSET holds {_shown(tok)}, not a finite number", line
+                    )
+                raise self.error(f"{what} OFFSET needs 3 numbers, found {_shown(tok)}", line)
+            if not abs(value) <= MAX_OFFSET:
+                raise self.error(
+                    f"{what} OFFSET {tok[:40]} is implausible (at most {MAX_OFFSET:g} file units)",
+                    line,
+                )
             out.append(value)
         return out
 
@@ -105,13 +170,14 @@ class _Tokens:
 def _parse_channels(tokens: _Tokens, joint: str) -> tuple[str, ...]:
     tok, line = tokens.next()
     if tok != "CHANNELS":
-        raise tokens.error(f"joint {joint!r}: expected 'CHANNELS', found {tok!r}", line)
+        raise tokens.error(f"joint {joint!r}: expected 'CHANNELS', found {_shown(tok)}", line)
     count_tok, count_line = tokens.next()
-    if not count_tok.isdigit():
+    count = _whole(count_tok)
+    if count is None:
         raise tokens.error(
-            f"joint {joint!r}: CHANNELS count {count_tok!r} is not a whole number", count_line
+            f"joint {joint!r}: CHANNELS count {_shown(count_tok)} is not a whole number",
+            count_line,
         )
-    count = int(count_tok)
     if count > len(KNOWN_CHANNELS):
         raise tokens.error(f"joint {joint!r}: CHANNELS {count} (at most 6)", count_line)
     chans: list[str] = []
@@ -120,7 +186,7 @@ def _parse_channels(tokens: _Tokens, joint: str) -> tuple[str, ...]:
         if c in _KEYWORDS:
             raise tokens.error(f"joint {joint!r}: CHANNELS says {count} but lists {k}", c_line)
         if c not in KNOWN_CHANNELS:
-            raise tokens.error(f"joint {joint!r}: unknown channel name {c!r}", c_line)
+            raise tokens.error(f"joint {joint!r}: unknown channel name {_shown(c)}", c_line)
         if c in chans:
             raise tokens.error(f"joint {joint!r}: channel {c!r} listed twice", c_line)
         chans.append(c)
@@ -133,8 +199,12 @@ def _parse_channels(tokens: _Tokens, joint: str) -> tuple[str, ...]:
 
 
 def _parse_hierarchy(tokens: _Tokens):
-    """Joint names, parents, offsets, channels, End Site parents and offsets, in file order."""
+    """Joint names, parents, offsets, channels, End Site parents and offsets, in file order.
+
+    Linear in the joints (names are checked against a set) and stops at MAX_JOINTS joints or
+    End Sites."""
     names: list[str] = []
+    seen: set[str] = set()
     parents: list[int] = []
     offsets: list[list[float]] = []
     channels: list[tuple[str, ...]] = []
@@ -144,7 +214,7 @@ def _parse_hierarchy(tokens: _Tokens):
     tokens.expect("HIERARCHY")
     tok, line = tokens.peek()
     if tok != "ROOT":
-        raise tokens.error(f"expected 'ROOT', found {tok!r}", line)
+        raise tokens.error(f"expected 'ROOT', found {_shown(tok)}", line)
     stack: list[int] = []  # joints whose braces we are inside
     while True:
         tok, line = tokens.next()
@@ -153,12 +223,19 @@ def _parse_hierarchy(tokens: _Tokens):
                 raise tokens.error("a second ROOT; only one skeleton per file is supported", line)
             if tok == "JOINT" and not stack:
                 raise tokens.error("JOINT outside the ROOT's braces", line)
+            if len(names) == MAX_JOINTS:
+                raise tokens.error(f"more than {MAX_JOINTS} joints (at most {MAX_JOINTS})", line)
             name, name_line = tokens.next()
             if name in _KEYWORDS:
                 raise tokens.error(f"{tok} without a name (found {name!r})", name_line)
-            if name in names:
+            if len(name) > MAX_NAME:
+                raise tokens.error(
+                    f"joint name of {len(name)} characters (at most {MAX_NAME})", name_line
+                )
+            if name in seen:
                 raise tokens.error(f"duplicate joint name {name!r}", name_line)
             names.append(name)
+            seen.add(name)
             parents.append(stack[-1] if stack else -1)
             tokens.expect("{", f"joint {name!r}: ")
             stack.append(len(names) - 1)
@@ -169,6 +246,8 @@ def _parse_hierarchy(tokens: _Tokens):
             tokens.expect("Site", "after 'End': ")
             if not stack:
                 raise tokens.error("End Site outside a joint", line)
+            if len(end_parents) == MAX_JOINTS:
+                raise tokens.error(f"more than {MAX_JOINTS} End Sites (at most {MAX_JOINTS})", line)
             tokens.expect("{", "End Site: ")
             tokens.expect("OFFSET", "End Site: ")
             end_parents.append(stack[-1])
@@ -181,7 +260,7 @@ def _parse_hierarchy(tokens: _Tokens):
             if not stack:
                 return names, parents, offsets, channels, end_parents, end_offsets
         else:
-            raise tokens.error(f"unexpected {tok!r} in HIERARCHY", line)
+            raise tokens.error(f"unexpected {_shown(tok)} in HIERARCHY", line)
 
 
 def _motion_header(path: str, lines: list[bytes], first_line: int) -> tuple[int, float, int]:
@@ -202,25 +281,24 @@ def _motion_header(path: str, lines: list[bytes], first_line: int) -> tuple[int,
 
     text, line = next_line()
     words = text.split()
-    if len(words) != 2 or words[0] != "Frames:" or not words[1].isdigit():
-        raise BVHError(path, f"expected 'Frames: N', found {text[:40]!r}", line)
-    n_frames = int(words[1])
+    n_frames = _whole(words[1]) if len(words) == 2 and words[0] == "Frames:" else None
+    if n_frames is None:
+        raise BVHError(path, f"expected 'Frames: N', found {_shown(text)}", line)
     if n_frames == 0:
         raise BVHError(path, "zero frames (Frames: 0)", line)
     text, line = next_line()
     words = text.split()
-    try:
-        if len(words) != 3 or words[:2] != ["Frame", "Time:"]:
-            raise ValueError
-        frame_time = float(words[2])
-    except ValueError:
-        raise BVHError(path, f"expected 'Frame Time: seconds', found {text[:40]!r}", line) from None
+    ok = len(words) == 3 and words[:2] == ["Frame", "Time:"]
+    frame_time = _decimal(words[2]) if ok else None
+    if frame_time is None:
+        raise BVHError(path, f"expected 'Frame Time: seconds', found {_shown(text)}", line)
+    shown = words[2][:40]
     if not (np.isfinite(frame_time) and frame_time > 0):
-        raise BVHError(path, f"Frame Time {words[2]} is not a positive number of seconds", line)
+        raise BVHError(path, f"Frame Time {shown} is not a positive number of seconds", line)
     if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
         raise BVHError(
             path,
-            f"Frame Time {words[2]} s is implausible (expected {MIN_FRAME_TIME:g} to "
+            f"Frame Time {shown} s is implausible (expected {MIN_FRAME_TIME:g} to "
             f"{MAX_FRAME_TIME:g} s, i.e. {1 / MAX_FRAME_TIME:g} to {1 / MIN_FRAME_TIME:g} fps)",
             line,
         )
@@ -289,11 +367,11 @@ def _raise_bad_token(path: str, line: bytes, n: int) -> None:
     raise BVHError(path, "motion row holds characters that are not numbers or blanks", n)
 
 
-def _split_motion(raw: bytes) -> tuple[str, int]:
-    """The HIERARCHY text and the byte offset of the MOTION line (-1 when there is none)."""
+def _split_motion(raw: bytes) -> tuple[bytes, int]:
+    """The HIERARCHY bytes and the byte offset of the MOTION line (-1 when there is none)."""
     m = _MOTION_LINE.search(raw)
     split = m.start() if m else len(raw)
-    return raw[:split].decode("utf-8", "replace"), (m.start() if m else -1)
+    return raw[:split], (m.start() if m else -1)
 
 
 @dataclass(frozen=True)
@@ -351,24 +429,26 @@ class _Layout:
 
 # Parsed HIERARCHY texts: the clips of one data set share one HIERARCHY byte for byte (all 12 CMU
 # and all 154 Bandai Namco files do), so a folder parses it once. Only good parses are kept.
-_LAYOUTS: dict[str, _Layout] = {}
+_LAYOUTS: dict[bytes, _Layout] = {}
 _MAX_LAYOUTS = 64
 
 
-def _parse_head(path: str, head_text: str, motion_at: int, motion_line: int) -> _Layout:
-    """Parse and check the text before MOTION; raises BVHError for any problem in it."""
+def _parse_head(path: str, head: bytes, motion_at: int, motion_line: int) -> _Layout:
+    """Parse and check the bytes before MOTION; raises BVHError for any problem in them."""
     end_problem = (
         "HIERARCHY is not closed before MOTION (a missing '}')"
         if motion_at >= 0
         else "file ends inside HIERARCHY (truncated?)"
     )
-    tokens = _Tokens(path, head_text, end_problem, motion_line if motion_at >= 0 else None)
+    tokens = _Tokens(path, head, end_problem, motion_line if motion_at >= 0 else None)
     names, parents, offsets, channels, end_parents, end_offsets = _parse_hierarchy(tokens)
-    if tokens.i < len(tokens.items):
-        tok, line = tokens.items[tokens.i]
+    if not tokens.at_end():
+        tok, line = tokens.next()
         if tok == "ROOT":
             raise BVHError(path, "a second ROOT; only one skeleton per file is supported", line)
-        raise BVHError(path, f"unexpected {tok!r} after the HIERARCHY (expected MOTION)", line)
+        raise BVHError(
+            path, f"unexpected {_shown(tok)} after the HIERARCHY (expected MOTION)", line
+        )
     if motion_at < 0:
         raise BVHError(path, "no MOTION section after the HIERARCHY", tokens.last_line)
     if not any(channels):
@@ -381,21 +461,67 @@ def _parse_head(path: str, head_text: str, motion_at: int, motion_line: int) -> 
         end_sites=np.array(end_parents, dtype=np.int64),
         end_offsets=np.array(end_offsets, dtype=float).reshape(-1, 3),
     )
-    scale = detect_scale(skeleton) if skeleton_size(skeleton) > 0 else None
+    problem = implausible_bone(skeleton)
+    if problem is not None:
+        raise BVHError(path, problem)
+    scale = detect_scale(skeleton) if robust_size(skeleton) > 0 else None
     return _Layout(skeleton, _channel_plan(skeleton), scale)
+
+
+_FILE_TYPES = {
+    stat.S_IFIFO: "a FIFO",
+    stat.S_IFSOCK: "a socket",
+    stat.S_IFCHR: "a character device",
+    stat.S_IFBLK: "a block device",
+}
+
+
+def _read_file(path: str) -> bytes:
+    """The bytes of the regular file at `path`. Anything else is refused without reading it: a
+    FIFO is opened non-blocking and never read, so it cannot hang the reader."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        broken = absent(path, "")  # a broken link, named with where it points
+        raise BVHError(path, broken or f"cannot read file ({exc.strerror or exc})") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise BVHError(path, "cannot read file (Is a directory)")
+        if not stat.S_ISREG(info.st_mode):
+            what = _FILE_TYPES.get(stat.S_IFMT(info.st_mode), "a special file")
+            raise BVHError(path, f"not a regular file ({what})")
+        if info.st_size > MAX_BVH_BYTES:
+            raise BVHError(
+                path,
+                f"file of {info.st_size / 2**30:.3g} GiB is too large "
+                f"(at most {MAX_BVH_BYTES / 2**30:g} GiB)",
+            )
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            return fh.read(MAX_BVH_BYTES + 1)
+    except OSError as exc:
+        raise BVHError(path, f"cannot read file ({exc.strerror or exc})") from None
+    finally:
+        os.close(fd)
 
 
 def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
     """Read a BVH file into a Clip in meters and radians (see the module docstring).
 
     scale: meters per file unit; None detects it from the skeleton's size (mocap.units).
-    Raises BVHError naming the file, the 1-based line and the problem for any malformed input.
+    Raises BVHError naming the file, the 1-based line and the problem for any malformed input
+    (and for running out of memory while reading it).
     """
     path = str(path)
     try:
-        raw = Path(path).read_bytes()
-    except OSError as exc:
-        raise BVHError(path, f"cannot read file ({exc.strerror or exc})") from None
+        return _read(path, _read_file(path), scale)
+    except MemoryError:
+        raise BVHError(path, "out of memory while reading the file") from None
+
+
+def _read(path: str, raw: bytes, scale: float | None) -> Clip:
+    if len(raw) > MAX_BVH_BYTES:  # grew while it was read
+        raise BVHError(path, f"file is too large (at most {MAX_BVH_BYTES / 2**30:g} GiB)")
     if raw.startswith(b"\xef\xbb\xbf"):
         raw = raw[3:]
     if not raw or raw.isspace():  # (not raw.strip(): that copies the whole file)
@@ -404,18 +530,21 @@ def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
         raise BVHError(path, "a Git LFS pointer, not BVH data (fetch it with git lfs pull)", 1)
     if b"\x00" in raw[:4096]:
         raise BVHError(path, "binary data, not a BVH text file", 1)
+    if b"\r" in raw and raw.count(b"\r") != raw.count(b"\r\n"):
+        raw = re.sub(rb"\r(?!\n)", b"\n", raw)  # CR-only line endings (old Mac files): lines
 
-    head_text, motion_at = _split_motion(raw)
-    motion_line = head_text.count("\n") + 1
-    layout = _LAYOUTS.get(head_text) if motion_at >= 0 else None
+    head, motion_at = _split_motion(raw)
+    motion_line = head.count(b"\n") + 1
+    layout = _LAYOUTS.get(head) if motion_at >= 0 else None
     if layout is None:
-        layout = _parse_head(path, head_text, motion_at, motion_line)
-        if len(_LAYOUTS) >= _MAX_LAYOUTS:
-            _LAYOUTS.clear()
-        _LAYOUTS[head_text] = layout
+        layout = _parse_head(path, head, motion_at, motion_line)
+        if len(head) <= _MAX_CACHED_HEAD:
+            if len(_LAYOUTS) >= _MAX_LAYOUTS:
+                _LAYOUTS.clear()
+            _LAYOUTS[head] = layout
+    del head
     skeleton = layout.skeleton
 
-    # Header lines are few; split only the start of the MOTION part, not the whole data.
     # The header is a few lines: find them without copying the (possibly huge) motion data.
     lines, ends = [], []
     pos = raw.find(b"\n", motion_at)
@@ -427,10 +556,21 @@ def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
         pos = nxt
     n_frames, frame_time, used = _motion_header(path, lines, motion_line + 1)
     data_start = ends[used - 1]
-    values = _motion_values(
-        path, raw, data_start, motion_line + used + 1, n_frames, layout.plan.n_channels
-    )
+    first_row_line = motion_line + used + 1
+    values = _motion_values(path, raw, data_start, first_row_line, n_frames, layout.plan.n_channels)
+    if scale is None and layout.plan.pos_col.size:  # (an explicit scale: checked in meters)
+        far = np.abs(values[:, layout.plan.pos_col]).max(axis=1)
+        if far.max() > MAX_POSITION_UNITS:
+            row = int(np.argmax(far > MAX_POSITION_UNITS))
+            raise BVHError(
+                path,
+                f"position channel value {far[row]:.3g} is implausible in any unit (over "
+                f"{MAX_POSITION_UNITS:g} file units, {MAX_POSITION / 1000:g} km in mm)",
+                _row_line(raw, data_start, first_row_line, row),
+            )
+    del raw
     positions, rotations = channels_to_local(skeleton, values, layout.plan)
+    del values
     if scale is None:
         scale = layout.scale or detect_scale(skeleton, positions, rotations)
     if not (np.isfinite(scale) and scale > 0):
@@ -461,6 +601,21 @@ def read_bvh(path: str | os.PathLike, scale: float | None = None) -> Clip:
         source=path,
         source_fps=nominal_fps(frame_time),
     )
+
+
+def _row_line(raw: bytes, start: int, first_line: int, row: int) -> int:
+    """The file line of motion row `row` (0-based, blank lines skipped) of raw[start:]."""
+    line, pos, seen = first_line, start, -1
+    while True:
+        end = raw.find(b"\n", pos)
+        end = len(raw) if end < 0 else end
+        if raw[pos:end].strip():
+            seen += 1
+            if seen == row:
+                return line
+        if end >= len(raw):
+            return line
+        pos, line = end + 1, line + 1
 
 
 _C2L_CHUNK = 512  # frames per block: the block's temporaries stay in cache (linear time)
@@ -495,19 +650,8 @@ def channels_to_local(
                 _euler_to_quat(angles, order, out=rotations[rows, lo:hi])
             else:
                 rotations[rows, joints] = _euler_to_quat(angles, order)
-    _unroll_frames(rotations)
+    unroll_frames(rotations)
     return positions, rotations
-
-
-def _unroll_frames(q: np.ndarray) -> None:
-    """In place: flip quaternion signs (F, J, 4) so consecutive frames lie in one hemisphere."""
-    if q.shape[0] < 2:
-        return
-    dots = np.einsum("fjk,fjk->fj", q[1:], q[:-1])
-    # Frame f flips when an odd number of sign changes lie between frame 0 and it.
-    flips = np.logical_xor.accumulate(dots < 0, axis=0)
-    if flips.any():
-        q[1:][flips] *= -1.0
 
 
 def _cyclic(i: int, j: int) -> float:

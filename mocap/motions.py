@@ -31,7 +31,7 @@ import numpy as np
 from .artifacts import load_npz, save_npz
 from .bvh import MAX_FRAME_TIME, MIN_FRAME_TIME, read_bvh
 from .errors import ArtifactError, BVHError, ConfigError, absent
-from .resample import resample
+from .resample import resample, resample_problem
 from .skeleton import Clip, Skeleton, skeleton_problem
 
 MOTIONS_KIND = "motions"
@@ -56,14 +56,16 @@ _SCHEMA: dict[str, tuple[int, str]] = {
 
 
 def bvh_files(folder: str | os.PathLike) -> list[Path]:
-    """Every `.bvh` file (any letter case) under `folder`, recursively, in sorted path order."""
+    """Every `.bvh` entry (any letter case) under `folder` that is not a folder, recursively, in
+    sorted path order: regular files, and also broken links and special files (FIFOs, sockets),
+    which read_bvh refuses by name without opening them. `folder` may be one such entry."""
     folder = Path(folder)
-    if not folder.exists():
+    if not folder.exists() and not folder.is_symlink():
         nothing = "no such file" if folder.suffix.lower() == ".bvh" else "no such folder"
         raise ConfigError(f"{folder}: {absent(folder, nothing)}")
-    if folder.is_file():
+    if not folder.is_dir():
         return [folder]
-    return sorted(p for p in folder.rglob("*") if p.suffix.lower() == ".bvh" and p.is_file())
+    return sorted(p for p in folder.rglob("*") if p.suffix.lower() == ".bvh" and not p.is_dir())
 
 
 def _skeleton_key(s: Skeleton) -> tuple:
@@ -95,17 +97,26 @@ def load_folder(
     Returns the good clips, all at `fps` and on one skeleton, and (path, one-line reason) for each
     skipped file. The skeleton kept is the one most files share (ties: the first file's); clips on
     another skeleton are skipped. scale: meters per file unit, None detects it per file (see
-    mocap.units). strict=True raises the first problem (BVHError) instead of skipping.
+    mocap.units). strict=True raises the first problem (BVHError) instead of skipping; so does
+    a `folder` that is one file. A clip that resample_problem refuses (over an hour, or over
+    MAX_RESAMPLED_BYTES resampled) is a problem of its file, found before it is resampled.
     `progress` may wrap the file list (e.g. tqdm) to report progress; the library never prints.
     """
+    if not (np.isfinite(fps) and fps > 0):
+        raise ConfigError(f"target fps must be a positive number, got {fps}")
     files = bvh_files(folder)
     if not files:
         raise ConfigError(f"{folder}: no .bvh files found")
+    strict = strict or not Path(folder).is_dir()
     read: list[Clip] = []
     skipped: list[tuple[str, str]] = []
     for path in progress(files) if progress is not None else files:
         try:
-            read.append(resample(read_bvh(path, scale=scale), fps=fps))
+            clip = read_bvh(path, scale=scale)
+            problem = resample_problem(clip, fps)
+            if problem is not None:
+                raise BVHError(str(path), problem)
+            read.append(resample(clip, fps=fps))
         except BVHError as exc:
             if strict:
                 raise

@@ -9,6 +9,12 @@ unit of UNITS that makes the size closest to 2.0 m on a log scale: both data set
 centimeters. If the OFFSETs are all zero (rigs that put every bone length in position channels),
 the figure's height over the motion (`figure_height`) is compared with 1.7 m instead.
 
+One outlandish bone must not pick the unit (a 1e4-unit End Site would make a centimeter figure
+read as millimeters), so the size is robust (`robust_size`): each bone counts at most BONE_CAP = 4
+times the 75th percentile of the nonzero bone lengths. Real figures are not changed by the cap
+(CMU's longest bone is 3.7 times that percentile, Bandai Namco's hips placement 3.8 times). A bone
+longer than MAX_BONE_RATIO = 10 times the robust size is no figure's (`implausible_bone`).
+
 The boundary between two neighbouring units a < b is a size of 2.0 / sqrt(a * b) file units:
 
     size in file units     unit     the size in meters
@@ -54,25 +60,70 @@ def figure_height(
     return float(np.median(extent) if statistic == "median" else np.max(extent))
 
 
-def skeleton_size(skeleton: Skeleton) -> float:
-    """The longest path through the skeleton tree in bone lengths (file units), End Sites included.
+def bone_lengths(skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """Bone lengths in file units: (J,) per joint (0 for joint 0, whose OFFSET is a placement)
+    and (E,) per End Site."""
+    joints = np.linalg.norm(skeleton.offsets, axis=1)
+    if len(joints):
+        joints[0] = 0.0
+    return joints, np.linalg.norm(skeleton.end_offsets, axis=1).reshape(-1)
+
+
+def skeleton_size(skeleton: Skeleton, cap: float = np.inf) -> float:
+    """The longest path through the skeleton tree in bone lengths (file units), End Sites included,
+    each bone counted at most `cap` units.
 
     A tree's longest path: at each joint, the two longest downward branches joined.
     """
     n = skeleton.n_joints
-    lengths = np.linalg.norm(skeleton.offsets, axis=1)
+    joints, ends = bone_lengths(skeleton)
+    lengths = np.minimum(joints, cap).tolist()
     down = np.zeros(n)  # longest path from each joint down to a leaf
     best_two = np.zeros((n, 2))
-    for e, j in enumerate(skeleton.end_sites):
-        _push(best_two, int(j), float(np.linalg.norm(skeleton.end_offsets[e])))
+    for j, length in zip(skeleton.end_sites.tolist(), np.minimum(ends, cap).tolist(), strict=True):
+        _push(best_two, j, length)
     size = 0.0
+    parents = skeleton.parents.tolist()
     for j in range(n - 1, -1, -1):  # children come after their parents
         down[j] = best_two[j, 0]
         size = max(size, best_two[j, 0] + best_two[j, 1])
-        p = int(skeleton.parents[j])
+        p = parents[j]
         if p >= 0:
             _push(best_two, p, lengths[j] + down[j])
     return float(size)
+
+
+BONE_CAP = 4.0  # robust_size counts a bone at most this many times the 75th-percentile bone
+MAX_BONE_RATIO = 10.0  # a bone longer than this many robust figure sizes is implausible
+
+
+def robust_size(skeleton: Skeleton) -> float:
+    """`skeleton_size` with each bone capped at BONE_CAP times the 75th percentile of the nonzero
+    bone lengths (file units): a few outlandish bones cannot pick the unit."""
+    joints, ends = bone_lengths(skeleton)
+    lengths = np.concatenate([joints, ends])
+    lengths = lengths[lengths > 0]
+    if not lengths.size:
+        return 0.0
+    typical = float(np.percentile(lengths, 75, method="lower"))
+    return skeleton_size(skeleton, BONE_CAP * typical)
+
+
+def implausible_bone(skeleton: Skeleton) -> str | None:
+    """A description of the first bone longer than MAX_BONE_RATIO times the figure's
+    `robust_size`, or None."""
+    size = robust_size(skeleton)
+    joints, ends = bone_lengths(skeleton)
+    for lengths, what in ((joints, "joint {!r}"), (ends, "End Site of joint {!r}")):
+        long = np.flatnonzero(lengths > MAX_BONE_RATIO * size)
+        if long.size:
+            i = int(long[0])
+            owner = i if lengths is joints else int(skeleton.end_sites[i])
+            return (
+                f"{what.format(skeleton.names[owner])}: a bone of {lengths[i]:g} file units is "
+                f"implausible (over {MAX_BONE_RATIO:g} times the figure's size of {size:.4g})"
+            )
+    return None
 
 
 def _push(best_two: np.ndarray, j: int, value: float) -> None:
@@ -85,13 +136,13 @@ def _push(best_two: np.ndarray, j: int, value: float) -> None:
 def detect_scale(
     skeleton: Skeleton, positions: np.ndarray | None = None, rotations: np.ndarray | None = None
 ) -> float:
-    """Meters per file unit: the unit in UNITS that makes `skeleton_size` closest to 2.0 m.
+    """Meters per file unit: the unit in UNITS that makes `robust_size` closest to 2.0 m.
 
     When the OFFSETs are all zero, `figure_height` over the local positions (F, J, 3) and
     rotations (F, J, 4) given is compared with 1.7 m instead. Closeness is on a log scale (see the
     module docstring for the resulting ranges). A figure of no size reads as meters.
     """
-    size, target = skeleton_size(skeleton), HUMAN_SIZE
+    size, target = robust_size(skeleton), HUMAN_SIZE
     if not size > 0 and positions is not None and rotations is not None:
         size, target = figure_height(skeleton, positions, rotations), HUMAN_HEIGHT
     if not size > 0:
