@@ -81,7 +81,7 @@ def save_graph(path: str | os.PathLike, g: MotionGraph) -> Path:
 def load_graph(path: str | os.PathLike) -> MotionGraph:
     """Read a graph artifact, checking keys, shapes, dtypes, index ranges and the stored skeleton
     (ArtifactError naming the file)."""
-    data = load_npz(path, KIND, VERSION, required=tuple(_SCHEMA))
+    data = load_npz(path, KIND, VERSION, required=tuple(_SCHEMA), optional=())
     _validate(str(path), data)
     skeleton = Skeleton(
         names=tuple(str(n) for n in data["skel_names"]),
@@ -227,7 +227,7 @@ def save_distances(path: str | os.PathLike, d, clip_names, clip_frames, fps: flo
 
 def load_distances(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a distances artifact (ArtifactError when wrong, stale or inconsistent)."""
-    d = load_npz(path, DISTANCES_KIND, DISTANCES_VERSION, required=_DIST_KEYS)
+    d = load_npz(path, DISTANCES_KIND, DISTANCES_VERSION, required=_DIST_KEYS, optional=())
     n = d["window_clip"].shape[0]
     c = d["clip_names"].shape[0]
     ok = (

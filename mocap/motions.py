@@ -196,7 +196,7 @@ def load_motions(path: str | os.PathLike) -> list[Clip]:
     Raises ArtifactError naming the file and the problem for a wrong kind, version, missing key,
     or a key of the wrong shape or dtype.
     """
-    d = load_npz(path, MOTIONS_KIND, MOTIONS_VERSION, required=tuple(_SCHEMA))
+    d = load_npz(path, MOTIONS_KIND, MOTIONS_VERSION, required=tuple(_SCHEMA), optional=())
     _validate(str(path), d)
     channels = tuple(tuple(s.split()) for s in d["channels"].tolist())
     sk = Skeleton(
