@@ -78,18 +78,35 @@ def save_graph(path: str | os.PathLike, g: MotionGraph) -> Path:
     return save_npz(path, KIND, VERSION, arrays)
 
 
+# Bounds of a plausible graph: a rate between 1 and 1000 fps; nobody moves faster than 100 m/s,
+# so one frame's root step is at most MAX_SPEED / fps; no stored position, offset or branch
+# offset is farther than MAX_METERS (or, for angles, larger than MAX_METERS radians).
+MIN_FPS, MAX_FPS = 1.0, 1000.0
+MAX_SPEED = 100.0  # m/s
+MAX_METERS = 1e4
+MAX_ANNOTATION_SECONDS = (
+    30.0  # info["annotation_seconds"]: the look-ahead `pipeline annotate` takes
+)
+_INT64 = np.iinfo(np.int64).max
+# The dtypes MotionGraph documents; arrays read are converted to them after their checks.
+_FLOAT32 = ("positions", "rotations")
+_INT8 = ("edge_kind",)
+
+
 def load_graph(path: str | os.PathLike) -> MotionGraph:
-    """Read a graph artifact, checking keys, shapes, dtypes, index ranges and the stored skeleton
-    (ArtifactError naming the file)."""
+    """Read a graph artifact, checking keys, shapes, dtypes, bounds, index ranges, the CSR
+    adjacency, default edges, branch nodes and the stored skeleton (ArtifactError naming the
+    file, the field and the bound)."""
     data = load_npz(path, KIND, VERSION, required=tuple(_SCHEMA), optional=())
     _validate(str(path), data)
+    data = _converted(data)
     skeleton = Skeleton(
         names=tuple(str(n) for n in data["skel_names"]),
-        parents=data["skel_parents"].astype(np.int64),
-        offsets=data["skel_offsets"].astype(float),
+        parents=data["skel_parents"],
+        offsets=data["skel_offsets"],
         channels=tuple(tuple(str(c).split()) for c in data["skel_channels"]),
-        end_sites=data["skel_end_sites"].astype(np.int64),
-        end_offsets=data["skel_end_offsets"].astype(float),
+        end_sites=data["skel_end_sites"],
+        end_offsets=data["skel_end_offsets"],
     )
     kw = {k: data[k] for k in _FIELDS}
     for k in ("fps", "threshold"):
@@ -99,7 +116,127 @@ def load_graph(path: str | os.PathLike) -> MotionGraph:
     return MotionGraph(skeleton=skeleton, info=info, **kw)
 
 
+def _converted(d: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The checked arrays in MotionGraph's dtypes: int64 (int8 edge kinds), float32 frames,
+    float64 otherwise, text as it is."""
+    out = {}
+    for name, (kinds, _shape) in _SCHEMA.items():
+        a = np.asarray(d[name])
+        if "f" in kinds:
+            out[name] = a.astype(np.float32 if name in _FLOAT32 else np.float64, copy=False)
+        elif "i" in kinds:
+            out[name] = a.astype(np.int8 if name in _INT8 else np.int64, copy=False)
+        else:
+            out[name] = a
+    return out
+
+
 def _validate(path: str, d: dict[str, np.ndarray]) -> None:
+    """Raise ArtifactError naming `path`, the field and the bound at the first inconsistency."""
+
+    def bad(problem: str) -> ArtifactError:
+        return ArtifactError(path, f"corrupt graph: {problem}")
+
+    sizes = _check_layout(path, d)
+    n, e, v, c = sizes["N"], sizes["E"], sizes["V"], sizes["C"]
+    if v == 0 or e == 0 or n == 0:
+        raise bad(f"{v} nodes, {e} edges, {n} frames (a graph needs at least one of each)")
+    # Integers: in range before any of them is used as an index.
+    ints = {
+        k: np.asarray(d[k]).astype(np.int64) for k, (kinds, _) in _SCHEMA.items() if "i" in kinds
+    }
+    # name -> (lowest, one past the highest, what the values index)
+    ranges = {
+        "edge_src": (0, v, "node"),
+        "edge_dst": (0, v, "node"),
+        "node_out_edges": (0, e, "edge"),
+        "node_default_edge": (0, e, "edge"),
+        "frame_edge": (0, e, "edge"),
+        "branch_nodes": (0, v, "node"),
+        "node_clip": (0, c, "clip"),
+        "frame_clip": (0, c, "clip"),
+        "edge_start": (0, n, "frame"),
+        "node_out_ptr": (0, e + 1, "edge"),
+        "edge_len": (1, n + 1, None),
+        "window": (1, n + 1, None),
+        "edge_kind": (SEGMENT, TRANSITION + 1, None),
+        "frame_clip_frame": (-1, _INT64, None),
+        "node_frame": (0, _INT64, None),
+        "clip_frames": (0, _INT64, None),
+    }
+    for name, (lo, top, what) in ranges.items():
+        a = np.asarray(d[name])
+        if a.dtype.kind == "u" and a.size and int(a.max()) > _INT64:
+            raise bad(f"{name} holds {int(a.max())}, past the int64 range")
+        x = ints[name]
+        if not x.size:
+            continue
+        small, big = int(x.min()), int(x.max())
+        if name == "edge_kind" and (small < lo or big >= top):
+            raise bad(f"edge_kind is not 0 or 1 (found {small if small < lo else big})")
+        if small < lo:
+            if name in ("window", "edge_len"):
+                raise bad(f"{name} must be at least 1 frame (found {small})")
+            below = "a negative index" if lo == 0 else f"a value below {lo}"
+            raise bad(f"{name} holds {below} ({small})")
+        if big >= top:
+            if what is not None:
+                raise bad(f"{name} names a missing {what} ({big}; there are {top})")
+            raise bad(f"{name} {big} is longer than the {n}-frame store")
+    _check_numbers(path, d)
+    ptr = ints["node_out_ptr"]
+    if ptr[0] != 0 or ptr[-1] != e or np.any(np.diff(ptr) < 0):
+        raise bad(f"node_out_ptr is not a CSR index (must rise from 0 to the {e} edges)")
+    n_out = np.diff(ptr)
+    if np.any(n_out < 1):
+        raise bad(f"node {int(np.argmax(n_out < 1))} has no out-edge (a walk would dead-end)")
+    slot_node = np.repeat(np.arange(v), n_out)
+    out = ints["node_out_edges"]
+    if np.any(ints["edge_src"][out] != slot_node):
+        slot = int(np.argmax(ints["edge_src"][out] != slot_node))
+        raise bad(
+            f"node_out_edges lists edge {int(out[slot])} among the out-edges of node "
+            f"{int(slot_node[slot])}, but it leaves node {int(ints['edge_src'][out[slot]])}"
+        )
+    if np.any(np.bincount(out, minlength=e) != 1):
+        raise bad("node_out_edges must list every edge exactly once")
+    default = ints["node_default_edge"]
+    if np.any(ints["edge_src"][default] != np.arange(v)):
+        node = int(np.argmax(ints["edge_src"][default] != np.arange(v)))
+        raise bad(
+            f"node_default_edge of node {node} is edge {int(default[node])}, which leaves "
+            f"node {int(ints['edge_src'][default[node]])}"
+        )
+    branch = np.flatnonzero(n_out >= 2)
+    if not np.array_equal(ints["branch_nodes"], branch):
+        raise bad(
+            f"branch_nodes must be the {len(branch)} nodes with 2 or more out-edges, in order "
+            f"(found {len(ints['branch_nodes'])})"
+        )
+    # Edges tile the frame store in edge order; frame_edge says which edge plays each frame.
+    start, length = ints["edge_start"], ints["edge_len"]
+    if (
+        start[0] != 0
+        or np.any(start[1:] != start[:-1] + length[:-1])
+        or start[-1] + length[-1] != n
+    ):
+        raise bad("edges must play consecutive ranges of the frame store, from frame 0 to its end")
+    if np.any(ints["frame_edge"] != np.repeat(np.arange(e), length)):
+        raise bad("frame_edge does not name the edge playing each frame")
+    clip_frames = ints["clip_frames"]
+    if np.any(ints["node_frame"] >= clip_frames[ints["node_clip"]]):
+        raise bad("node_frame runs past its clip's frames")
+    if np.any(ints["frame_clip_frame"] >= clip_frames[ints["frame_clip"]]):
+        raise bad("frame_clip_frame runs past its clip's frames")
+    problem = skeleton_problem(
+        d["skel_parents"], d["skel_names"], d["skel_channels"], d["skel_end_sites"]
+    )
+    if problem is not None:
+        raise bad(f"skeleton {problem}")
+
+
+def _check_layout(path: str, d: dict[str, np.ndarray]) -> dict[str, int]:
+    """Every array's dtype kind and shape against _SCHEMA; returns the sizes (N, E, V, ...)."""
     sizes: dict[str, int] = {}
     for name, (kinds, shape) in _SCHEMA.items():
         a = np.asarray(d[name])
@@ -126,59 +263,46 @@ def _validate(path: str, d: dict[str, np.ndarray]) -> None:
             raise ArtifactError(path, f"graph array {name!r} holds NaN or infinity")
     if sizes["V1"] != sizes["V"] + 1:
         raise ArtifactError(path, "node_out_ptr must have one entry more than there are nodes")
-    n, e, v = sizes["N"], sizes["E"], sizes["V"]
-    ptr = np.asarray(d["node_out_ptr"])
-    index_arrays = (
-        "edge_src",
-        "edge_dst",
-        "edge_start",
-        "node_out_edges",
-        "node_default_edge",
-        "frame_edge",
-        "frame_clip",
-        "branch_nodes",
-        "node_clip",
-        "node_frame",
-        "node_out_ptr",
-        "edge_len",
-    )
-    checks = [
-        (all(np.all(np.asarray(d[k]) >= 0) for k in index_arrays), "a negative index"),
-        (
-            np.all((d["edge_src"] < v) & (d["edge_dst"] < v)),
-            "edge_src/edge_dst name a missing node",
-        ),
-        (np.all(d["edge_len"] >= 1), "an edge has no frames"),
-        (np.all(d["edge_start"] + d["edge_len"] <= n), "an edge runs past the frame store"),
-        (
-            ptr[0] == 0 and ptr[-1] == e and np.all(np.diff(ptr) >= 0),
-            "node_out_ptr is not a CSR index",
-        ),
-        (np.all(d["node_out_edges"] < e), "node_out_edges names a missing edge"),
-        (np.all(d["node_default_edge"] < e), "node_default_edge names a missing edge"),
-        (np.all(d["frame_edge"] < e), "frame_edge names a missing edge"),
-        (np.all(d["branch_nodes"] < v), "branch_nodes names a missing node"),
-        (np.all(d["node_clip"] < sizes["C"]), "node_clip names a missing clip"),
-        (np.all(d["frame_clip"] < sizes["C"]), "frame_clip names a missing clip"),
-        (np.all(np.isin(d["edge_kind"], (SEGMENT, TRANSITION))), "edge_kind is not 0 or 1"),
-        (float(np.asarray(d["fps"])) > 0, "fps must be positive"),
-        (int(np.asarray(d["window"])) >= 1, "window must be at least 1 frame"),
-    ]
-    for ok, problem in checks:
-        if not ok:
-            raise ArtifactError(path, f"corrupt graph: {problem}")
-    # Frame indices inside their clips (needs node_clip / frame_clip checked above).
-    clip_frames = np.asarray(d["clip_frames"])
-    if np.any(d["node_frame"] >= clip_frames[d["node_clip"]]):
-        raise ArtifactError(path, "corrupt graph: node_frame runs past its clip's frames")
-    fcf = np.asarray(d["frame_clip_frame"])
-    if np.any(fcf < -1) or np.any(fcf >= clip_frames[d["frame_clip"]]):
-        raise ArtifactError(path, "corrupt graph: frame_clip_frame runs past its clip's frames")
-    problem = skeleton_problem(
-        d["skel_parents"], d["skel_names"], d["skel_channels"], d["skel_end_sites"]
-    )
-    if problem is not None:
-        raise ArtifactError(path, f"corrupt graph: skeleton {problem}")
+    return sizes
+
+
+def _check_numbers(path: str, d: dict[str, np.ndarray]) -> None:
+    """Scalars and float arrays within their plausible bounds (all finite already)."""
+
+    def bad(problem: str) -> ArtifactError:
+        return ArtifactError(path, f"corrupt graph: {problem}")
+
+    fps = float(d["fps"])
+    if not MIN_FPS <= fps <= MAX_FPS:
+        raise bad(f"fps {fps:g} is outside [{MIN_FPS:g}, {MAX_FPS:g}]")
+    if not 0.0 <= float(d["threshold"]) <= MAX_METERS:
+        raise bad(f"threshold {float(d['threshold']):g} is outside [0, {MAX_METERS:g}] m")
+    for name in ("positions", "skel_offsets", "skel_end_offsets", "edge_offset_1s", "edge_align"):
+        a = np.asarray(d[name])
+        if a.size and float(np.abs(a).max()) > MAX_METERS:
+            raise bad(f"{name} holds {float(np.abs(a).max()):g}, over {MAX_METERS:g} (m or rad)")
+    cost = np.asarray(d["edge_cost"])
+    if cost.size and not (float(cost.min()) >= 0 and float(cost.max()) <= MAX_METERS):
+        raise bad(f"edge_cost must lie in [0, {MAX_METERS:g}] m")
+    step = np.hypot(d["frame_delta"][:, 0], d["frame_delta"][:, 1])
+    if float(step.max()) > MAX_SPEED / fps:
+        raise bad(
+            f"frame_delta moves {float(step.max()):g} m in one frame, over {MAX_SPEED:g} m/s "
+            f"at {fps:g} fps"
+        )
+    turn = float(np.abs(d["frame_delta"][:, 2]).max())
+    if turn > np.pi + 1e-6:
+        raise bad(f"frame_delta turns {turn:g} rad in one frame, over pi")
+    rot = np.asarray(d["rotations"])
+    squared = np.einsum("...k,...k->...", rot, rot)  # in the stored precision: no float64 copy
+    if squared.size and float(np.abs(squared - 1.0).max()) > 2e-3:
+        raise bad("rotations are not unit quaternions (|q| off 1 by over 1e-3)")
+    info = dict(zip(d["info_keys"].tolist(), d["info_values"].tolist(), strict=True))
+    seconds = info.get("annotation_seconds", 0.0)
+    if not 0.0 <= seconds <= MAX_ANNOTATION_SECONDS:
+        raise bad(
+            f"info annotation_seconds {seconds:g} is outside [0, {MAX_ANNOTATION_SECONDS:g}] s"
+        )
 
 
 DISTANCES_KIND = "distances"
@@ -197,6 +321,17 @@ _DIST_KEYS = (
     "minima_dist",
     "small",
     "small_step",
+)
+_DIST_INTS = frozenset(
+    (
+        "window",
+        "clip_frames",
+        "window_clip",
+        "window_start",
+        "minima_src",
+        "minima_dst",
+        "small_step",
+    )
 )
 
 
@@ -228,6 +363,14 @@ def save_distances(path: str | os.PathLike, d, clip_names, clip_frames, fps: flo
 def load_distances(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a distances artifact (ArtifactError when wrong, stale or inconsistent)."""
     d = load_npz(path, DISTANCES_KIND, DISTANCES_VERSION, required=_DIST_KEYS, optional=())
+    for key in _DIST_KEYS:
+        a = d[key]
+        kinds = "U" if key == "clip_names" else ("iu" if key in _DIST_INTS else "f")
+        if a.dtype.kind not in kinds:  # (the sampled matrix `small` holds NaN where unsampled)
+            raise ArtifactError(
+                str(path),
+                f"corrupt distances artifact: {key} has dtype {a.dtype}, expected kind {kinds!r}",
+            )
     n = d["window_clip"].shape[0]
     c = d["clip_names"].shape[0]
     ok = (

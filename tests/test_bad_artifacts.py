@@ -87,7 +87,7 @@ def _tiny_graph(tmp_path: Path) -> Path:
         "node_out_ptr": np.array([0, 1]),
         "node_out_edges": np.array([0]),
         "node_default_edge": np.array([0]),
-        "branch_nodes": np.array([0]),
+        "branch_nodes": np.zeros(0, dtype=np.int64),  # one out-edge: no branch point
         "clip_names": np.array(["walk"]),
         "clip_kinds": np.array(["walk"]),
         "clip_frames": np.array([n]),

@@ -2,7 +2,8 @@
 before anything large is allocated or decompressed, or a correct load.
 
 The archives are made here: members whose .npy headers declare a trillion elements, zip entries
-declaring gigabytes, object dtypes.
+declaring gigabytes, object dtypes, and graphs whose scalars, integer arrays and adjacency are
+out of bounds or inconsistent.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from graph.io import MAX_FPS, MAX_SPEED, load_graph, save_graph
 from mocap import artifacts
 from mocap.artifacts import load_npz, save_npz, stored_kind
 from mocap.errors import ArtifactError
@@ -243,3 +245,202 @@ def test_the_motions_artifact_refuses_unknown_members(tmp_path):
     with pytest.raises(ArtifactError) as e:
         load_motions(path)
     refused(e, path, "motions artifact has unknown members payload")
+
+
+# --- 5. The graph artifact: bounds and whole-graph consistency ------------------------------
+
+
+def small_graph() -> dict[str, np.ndarray]:
+    """A consistent 2-node graph on one 8-frame clip, window 2 (k + 1 = 3 frames a transition):
+
+    e0 segment v0 -> v1 (clip frames 0-3), e1 transition v0 -> v0, e2 transition v1 -> v0;
+    node 0 branches (e0 by default), node 1 has e2 only. Store: 4 + 3 + 3 = 10 frames.
+    """
+    n = 10
+    rot = np.zeros((n, 2, 4), dtype=np.float32)
+    rot[..., 0] = 1.0
+    delta = np.zeros((n, 3))
+    delta[:, 1] = 0.04  # 1.2 m/s at 30 fps
+    return {
+        "fps": np.float64(30.0),
+        "window": np.int64(2),
+        "threshold": np.float64(0.3),
+        "forward": np.array([0.0, 0.0, 1.0]),
+        "skel_names": np.array(["Hips", "Spine"]),
+        "skel_parents": np.array([-1, 0]),
+        "skel_offsets": np.array([[0.0, 0.0, 0.0], [0.0, 0.1, 0.0]]),
+        "skel_channels": np.array(
+            [
+                "Xposition Yposition Zposition Zrotation Xrotation Yrotation",
+                "Zrotation Xrotation Yrotation",
+            ]
+        ),
+        "skel_end_sites": np.array([1]),
+        "skel_end_offsets": np.array([[0.0, 0.1, 0.0]]),
+        "positions": np.zeros((n, 2, 3), dtype=np.float32),
+        "rotations": rot,
+        "frame_delta": delta,
+        "frame_edge": np.array([0, 0, 0, 0, 1, 1, 1, 2, 2, 2]),
+        "frame_clip": np.zeros(n, dtype=np.int64),
+        "frame_clip_frame": np.array([0, 1, 2, 3, 0, -1, -1, 4, -1, -1]),
+        "edge_src": np.array([0, 0, 1]),
+        "edge_dst": np.array([1, 0, 0]),
+        "edge_start": np.array([0, 4, 7]),
+        "edge_len": np.array([4, 3, 3]),
+        "edge_kind": np.array([0, 1, 1], dtype=np.int8),
+        "edge_cost": np.array([0.0, 0.1, 0.2]),
+        "edge_offset_1s": np.zeros((3, 3)),
+        "edge_align": np.zeros((3, 3)),
+        "node_clip": np.array([0, 0]),
+        "node_frame": np.array([0, 4]),
+        "node_out_ptr": np.array([0, 2, 3]),
+        "node_out_edges": np.array([0, 1, 2]),
+        "node_default_edge": np.array([0, 2]),
+        "branch_nodes": np.array([0]),
+        "clip_names": np.array(["walk"]),
+        "clip_kinds": np.array(["walk"]),
+        "clip_frames": np.array([8]),
+        "info_keys": np.array(["annotation_seconds"]),
+        "info_values": np.array([2.0]),
+    }
+
+
+def graph_file(tmp_path: Path, **changes) -> Path:
+    arrays = small_graph()
+    arrays.update({k: np.asarray(v) for k, v in changes.items()})
+    return save_npz(tmp_path / "graph.npz", "graph", 1, arrays)
+
+
+def test_the_small_graph_loads_and_saves_back(tmp_path):
+    g = load_graph(graph_file(tmp_path))
+    assert (g.n_nodes, g.n_edges, g.n_frames) == (2, 3, 10)
+    assert g.out_edges(0).tolist() == [0, 1] and g.branch_nodes.tolist() == [0]
+    h = load_graph(save_graph(tmp_path / "again.npz", g))
+    np.testing.assert_array_equal(h.frame_delta, g.frame_delta)
+
+
+@pytest.mark.parametrize(
+    "changes, words",
+    [
+        ({"fps": 1e12}, f"fps 1e+12 is outside [1, {MAX_FPS:g}]"),
+        ({"fps": 1e-300}, "fps 1e-300 is outside [1, 1000]"),
+        ({"fps": np.float64(np.inf)}, "'fps' holds NaN or infinity"),
+        ({"threshold": -1.0}, "threshold -1 is outside [0, 10000] m"),
+        ({"positions": np.full((10, 2, 3), 1e30, dtype=np.float32)}, "positions holds 1e+30"),
+        ({"skel_offsets": np.array([[0, 0, 0], [0, 1e300, 0]])}, "skel_offsets holds 1e+300"),
+        ({"edge_offset_1s": np.full((3, 3), -2e4)}, f"edge_offset_1s holds 20000, over {1e4:g}"),
+        ({"edge_cost": np.array([0.0, -0.1, 0.2])}, "edge_cost must lie in [0, 10000] m"),
+        ({"rotations": np.full((10, 2, 4), 0.9, dtype=np.float32)}, "not unit quaternions"),
+        ({"info_values": np.array([1e300])}, "info annotation_seconds 1e+300 is outside [0, 30]"),
+    ],
+)
+def test_scalars_and_floats_out_of_bounds(tmp_path, changes, words):
+    path = graph_file(tmp_path, **changes)
+    with pytest.raises(ArtifactError) as e:
+        load_graph(path)
+    refused(e, path, words)
+
+
+def test_a_frame_delta_faster_than_anyone_moves(tmp_path):
+    delta = small_graph()["frame_delta"]
+    delta[3, 0] = 1e300
+    path = graph_file(tmp_path, frame_delta=delta)
+    with pytest.raises(ArtifactError) as e:
+        load_graph(path)
+    refused(e, path, "frame_delta moves 1e+300 m in one frame", f"over {MAX_SPEED:g} m/s at 30 fps")
+    delta[3, 0] = 0.0
+    delta[5, 2] = 4.0
+    path = graph_file(tmp_path, frame_delta=delta)
+    with pytest.raises(ArtifactError) as e:
+        load_graph(path)
+    refused(e, path, "frame_delta turns 4 rad in one frame, over pi")
+
+
+@pytest.mark.parametrize(
+    "changes, words",
+    [
+        ({"edge_len": np.array([4, 3, 3], dtype=np.uint64)}, None),  # converted: loads
+        ({"edge_len": np.array([4, 3, 2**64 - 1], dtype=np.uint64)}, "past the int64 range"),
+        ({"edge_len": np.array([4, 3, 11])}, "edge_len 11 is longer than the 10-frame store"),
+        ({"edge_len": np.array([4, 0, 3])}, "edge_len must be at least 1 frame (found 0)"),
+        ({"edge_dst": np.array([1, 0, 9])}, "edge_dst names a missing node (9; there are 2)"),
+        ({"node_out_edges": np.array([0, 1, -2])}, "node_out_edges holds a negative index (-2)"),
+        ({"frame_clip_frame": np.full(10, -5)}, "frame_clip_frame holds a value below -1 (-5)"),
+        ({"window": np.int64(11)}, "window 11 is longer than the 10-frame store"),
+        ({"edge_kind": np.array([0, 1, 2], dtype=np.int8)}, "edge_kind is not 0 or 1 (found 2)"),
+        ({"edge_kind": np.array([0.0, 1.0, 1.0])}, "'edge_kind' has dtype float64"),
+        ({"edge_start": np.array([0, 4, 7], dtype=bool)}, "'edge_start' has dtype bool"),
+    ],
+)
+def test_integer_arrays_kinds_and_ranges(tmp_path, changes, words):
+    path = graph_file(tmp_path, **changes)
+    if words is None:
+        g = load_graph(path)
+        assert g.edge_len.dtype == np.int64 and g.edge_len.tolist() == [4, 3, 3]
+        assert (g.edge_start + g.edge_len).tolist() == [4, 7, 10]
+        return
+    with pytest.raises(ArtifactError) as e:
+        load_graph(path)
+    refused(e, path, words)
+
+
+@pytest.mark.parametrize(
+    "changes, words",
+    [
+        ({"node_out_ptr": np.array([0, 3, 2])}, "node_out_ptr is not a CSR index"),
+        ({"node_out_ptr": np.array([0, 3, 3])}, "node 1 has no out-edge"),
+        (
+            {"node_out_edges": np.array([2, 1, 0])},
+            "node_out_edges lists edge 2 among the out-edges of node 0, but it leaves node 1",
+        ),
+        ({"node_out_edges": np.array([0, 0, 2])}, "must list every edge exactly once"),
+        (
+            {"node_default_edge": np.array([0, 1])},
+            "node_default_edge of node 1 is edge 1, which leaves node 0",
+        ),
+        ({"branch_nodes": np.array([1])}, "branch_nodes must be the 1 nodes with 2 or more"),
+        ({"branch_nodes": np.zeros(0, dtype=np.int64)}, "branch_nodes must be the 1 nodes"),
+        ({"edge_start": np.array([0, 3, 7])}, "edges must play consecutive ranges"),
+        ({"frame_edge": np.array([0, 0, 0, 1, 1, 1, 1, 2, 2, 2])}, "frame_edge does not name"),
+        ({"node_frame": np.array([0, 8])}, "node_frame runs past its clip's frames"),
+    ],
+)
+def test_whole_graph_consistency(tmp_path, changes, words):
+    path = graph_file(tmp_path, **changes)
+    with pytest.raises(ArtifactError) as e:
+        load_graph(path)
+    refused(e, path, "corrupt graph: ", words)
+
+
+def test_a_graph_with_an_unknown_member(tmp_path):
+    path = add_member(graph_file(tmp_path), "extra.npy", npy("<f8", (10**12,)))
+    with pytest.raises(ArtifactError) as e:
+        load_graph(path)
+    refused(e, path, "graph artifact has unknown members extra")
+
+
+def test_a_distances_artifact_with_text_for_indices(tmp_path):
+    from graph.io import load_distances
+
+    arrays = {
+        "fps": np.float64(30.0),
+        "window": np.int64(2),
+        "ceiling": np.full((1, 1), 0.5),
+        "threshold": np.full((1, 1), 0.3),
+        "clip_names": np.array(["walk"]),
+        "clip_frames": np.array([10]),
+        "window_clip": np.zeros(5, dtype=np.int64),
+        "window_start": np.arange(5),
+        "minima_src": np.array([0]),
+        "minima_dst": np.array([3]),
+        "minima_dist": np.array([0.1]),
+        "small": np.full((2, 2), np.nan, dtype=np.float32),  # unsampled entries are NaN
+        "small_step": np.int64(4),
+    }
+    path = save_npz(tmp_path / "d.npz", "distances", 1, arrays)
+    assert load_distances(path)["minima_dst"].tolist() == [3]
+    arrays["minima_src"] = np.array(["zero"])
+    path = save_npz(tmp_path / "d.npz", "distances", 1, arrays)
+    with pytest.raises(ArtifactError) as e:
+        load_distances(path)
+    refused(e, path, "corrupt distances artifact: minima_src has dtype <U4, expected kind 'iu'")
