@@ -175,7 +175,8 @@ def _parse_channels(tokens: _Tokens, joint: str) -> tuple[str, ...]:
     count = _whole(count_tok)
     if count is None:
         raise tokens.error(
-            f"joint {joint!r}: CHANNELS count {_shown(count_tok)} is not a whole number",
+            f"joint {joint!r}: CHANNELS count {_shown(count_tok)} is not a whole number "
+            "(ASCII digits)",
             count_line,
         )
     if count > len(KNOWN_CHANNELS):
@@ -281,9 +282,13 @@ def _motion_header(path: str, lines: list[bytes], first_line: int) -> tuple[int,
 
     text, line = next_line()
     words = text.split()
-    n_frames = _whole(words[1]) if len(words) == 2 and words[0] == "Frames:" else None
-    if n_frames is None:
+    if len(words) != 2 or words[0] != "Frames:":
         raise BVHError(path, f"expected 'Frames: N', found {_shown(text)}", line)
+    n_frames = _whole(words[1])
+    if n_frames is None:
+        raise BVHError(
+            path, f"Frames count {_shown(words[1])} is not a whole number (ASCII digits)", line
+        )
     if n_frames == 0:
         raise BVHError(path, "zero frames (Frames: 0)", line)
     text, line = next_line()

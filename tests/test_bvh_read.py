@@ -41,7 +41,7 @@ BAD_CASES = {
     "negative_channel_count.bvh": (9, "CHANNELS count '-3' is not a whole number"),
     "non_numeric_offset.bvh": (8, "OFFSET needs 3 numbers, found 'ten'"),
     "nan_offset.bvh": (8, "OFFSET holds 'nan'"),
-    "bad_frames_count.bvh": (17, "expected 'Frames: N'"),
+    "bad_frames_count.bvh": (17, "Frames count 'two' is not a whole number"),
     "zero_frame_time.bvh": (18, "Frame Time 0 is not a positive number"),
     "missing_frame_time.bvh": (17, "file ends inside the MOTION header"),
     "missing_channels.bvh": (9, "expected 'CHANNELS', found 'End'"),

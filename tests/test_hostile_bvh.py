@@ -95,13 +95,13 @@ def test_the_good_file_reads(tmp_path):
 def test_a_unicode_frame_count_is_not_a_number(tmp_path, digits):
     # Superscript two, Arabic-Indic two, extended Arabic-Indic two, fullwidth two, subscript two.
     path = two_joints(tmp_path, frames=digits)
-    refused(path, 17, "expected 'Frames: N'")
+    refused(path, 17, f"Frames count {digits!r} is not a whole number (ASCII digits)")
 
 
 @pytest.mark.parametrize("digits", ["\u00b3", "\u0666", "\uff16"])
 def test_a_unicode_channel_count_is_not_a_number(tmp_path, digits):
     path = two_joints(tmp_path, root_count=digits)
-    refused(path, 5, "CHANNELS count", "is not a whole number")
+    refused(path, 5, f"CHANNELS count {digits!r} is not a whole number (ASCII digits)")
 
 
 @pytest.mark.parametrize(
@@ -124,7 +124,7 @@ def test_unicode_digits_in_a_motion_row(tmp_path):
 
 def test_a_frame_count_too_long_to_be_a_number(tmp_path):
     # 5000 digits: past Python's int() digit limit, and no file has that many frames.
-    refused(two_joints(tmp_path, frames="9" * 5000), 17, "expected 'Frames: N'")
+    refused(two_joints(tmp_path, frames="9" * 5000), 17, "Frames count '99999", "not a whole")
 
 
 def test_leading_zeros_are_still_a_number(tmp_path):
