@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .artifacts import load_npz, save_npz
-from .bvh import MAX_FRAME_TIME, MIN_FRAME_TIME, read_bvh
+from .bvh import MAX_FRAME_TIME, MAX_POSITION, MIN_FRAME_TIME, read_bvh
 from .errors import ArtifactError, BVHError, ConfigError, absent
 from .resample import resample, resample_problem
 from .skeleton import Clip, Skeleton, skeleton_problem
@@ -275,6 +275,14 @@ def _validate(path: str, d: dict[str, np.ndarray]) -> None:
     for key in ("offsets", "end_offsets", "positions", "rotations"):
         if not np.isfinite(d[key]).all():
             raise bad(f"{key} holds NaN or infinity")
+    for key in ("offsets", "end_offsets", "positions"):
+        far = float(np.abs(d[key]).max(initial=0.0))
+        if far > MAX_POSITION:
+            raise bad(f"{key} holds {far:.3g} m, over {MAX_POSITION:g} m")
+    fps = d["clip_source_fps"]
+    lo, hi = 1.0 / MAX_FRAME_TIME, 1.0 / MIN_FRAME_TIME
+    if np.any(~np.isnan(fps) & ~((fps >= lo) & (fps <= hi))):
+        raise bad(f"clip_source_fps must be NaN or between {lo:g} and {hi:g} fps")
     norms = np.linalg.norm(d["rotations"], axis=-1)
     if n and np.abs(norms - 1.0).max() > 1e-6:
         raise bad("rotations are not unit quaternions")

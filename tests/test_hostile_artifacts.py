@@ -444,3 +444,24 @@ def test_a_distances_artifact_with_text_for_indices(tmp_path):
     with pytest.raises(ArtifactError) as e:
         load_distances(path)
     refused(e, path, "corrupt distances artifact: minima_src has dtype <U4, expected kind 'iu'")
+
+
+@pytest.mark.parametrize(
+    "key, value, words",
+    [
+        ("positions", 1e300, "positions holds 1e+300 m, over 100000 m"),
+        ("offsets", -2e5, "offsets holds 2e+05 m, over 100000 m"),
+        ("clip_source_fps", 1e12, "clip_source_fps must be NaN or between 1 and 10000 fps"),
+    ],
+)
+def test_a_motions_artifact_out_of_bounds(tmp_path, key, value, words):
+    from mocap.synth import synth_clips
+
+    path = save_motions(tmp_path / "m.npz", synth_clips()[:1])
+    with np.load(path) as z:
+        d = dict(z)
+    d[key] = np.full_like(d[key], value)
+    np.savez(path, **d)
+    with pytest.raises(ArtifactError) as e:
+        load_motions(path)
+    refused(e, path, f"motions artifact: {words}")
