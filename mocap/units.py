@@ -13,7 +13,8 @@ One outlandish bone must not pick the unit (a 1e4-unit End Site would make a cen
 read as millimeters), so the size is robust (`robust_size`): each bone counts at most BONE_CAP = 4
 times the 75th percentile of the nonzero bone lengths. Real figures are not changed by the cap
 (CMU's longest bone is 3.7 times that percentile, Bandai Namco's hips placement 3.8 times). A bone
-longer than MAX_BONE_RATIO = 10 times the robust size is no figure's (`implausible_bone`).
+longer than MAX_BONE_RATIO = 3 times the robust size is no figure's (`implausible_bone`): the
+longest bone of a real figure is under half its size (CMU 0.19, Bandai Namco's hips placement 0.47).
 
 The boundary between two neighbouring units a < b is a size of 2.0 / sqrt(a * b) file units:
 
@@ -94,7 +95,7 @@ def skeleton_size(skeleton: Skeleton, cap: float = np.inf) -> float:
 
 
 BONE_CAP = 4.0  # robust_size counts a bone at most this many times the 75th-percentile bone
-MAX_BONE_RATIO = 10.0  # a bone longer than this many robust figure sizes is implausible
+MAX_BONE_RATIO = 3.0  # a bone longer than this many robust figure sizes is implausible
 
 
 def robust_size(skeleton: Skeleton) -> float:

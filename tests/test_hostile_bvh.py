@@ -19,7 +19,7 @@ from mocap.bvh import MAX_JOINTS, MAX_NAME, MAX_OFFSET, read_bvh
 from mocap.errors import BVHError, ConfigError
 from mocap.motions import load_folder
 from mocap.resample import MAX_RESAMPLED_BYTES, MAX_SECONDS, resample
-from mocap.units import UNITS, skeleton_size, unit_name
+from mocap.units import MAX_BONE_RATIO, UNITS, skeleton_size, unit_name
 
 # Line numbers: 1 HIERARCHY, 4 root OFFSET, 5 root CHANNELS, 8 Spine OFFSET, 9 Spine CHANNELS,
 # 12 End Site OFFSET, 16 MOTION, 17 Frames, 18 Frame Time, 19 first row.
@@ -194,12 +194,16 @@ Frame Time: 0.04
     np.testing.assert_allclose(detected.skeleton.end_offsets[1], [600 * UNITS["cm"], 0, 0])
 
 
-def test_a_bone_ten_times_the_figure_is_refused(tmp_path):
+def test_a_bone_far_longer_than_the_figure_is_refused(tmp_path):
     # Figure 90 units (spine 50, crown 40); capped at 4 * 50 = 200, the figure's robust size is
     # 50 + 200 = 250 units, and an End Site of 5e4 units is 200 times that.
     path = two_joints(tmp_path, end="50000 0 0")
     err = refused(path, None, "End Site of joint 'Spine'", "implausible", "50000")
-    assert "10 times" in err.problem
+    assert f"over {MAX_BONE_RATIO:g} times the figure's size of 250" in err.problem
+    # Just under the ratio: 740 units against a robust size of 50 + 200 = 250 (2.96 times).
+    clip = read_bvh(two_joints(tmp_path, end="740 0 0"), scale=0.01)
+    assert clip.skeleton.end_offsets[0, 0] == pytest.approx(7.4)
+    refused(two_joints(tmp_path, end="760 0 0"), None, "a bone of 760 file units is implausible")
 
 
 @pytest.mark.parametrize("value", ["1e200", "-3e9"])
