@@ -290,14 +290,15 @@ def scale_offset(d: bytes, rng: random.Random) -> bytes:
         return d
     a, b = rng.choice(spans)
     k = rng.choice([2, 3, 5, 8, 29, 300, 400])
-    parts = d[a:b].split()
-    scaled = [parts[0]] + [
-        f"{float(x) * 10.0**k if k < 300 else 10.0**k:g}".encode()
-        if re.fullmatch(rb"[-+0-9.eE]+", x)
-        else x
-        for x in parts[1:]
-    ]
-    return d[:a] + b" ".join(scaled) + d[b:]
+
+    def times(x: bytes) -> bytes:  # x * 10^k, as text past the float range for k >= 300
+        try:
+            return f"{float(x) * 10.0**k:g}".encode() if k < 300 else b"%se%d" % (x, k)
+        except ValueError:  # not a number (an earlier mutation): left as it is
+            return x
+
+    words = d[a:b].split()
+    return d[:a] + b" ".join([words[0]] + [times(x) for x in words[1:]]) + d[b:]
 
 
 def repeat_joint(d: bytes, rng: random.Random) -> bytes:
@@ -326,6 +327,8 @@ MUTATIONS: list[Callable[[bytes, random.Random], bytes]] = [
     frames_value,
     frame_time_value,
     repeat_joint,
+    count_digits,
+    scale_offset,
 ]
 
 
@@ -395,6 +398,11 @@ def main(argv: list[str] | None = None) -> int:
                 result = "read"
                 if not 0.5 <= size <= 20.0:  # meters, foot to opposite hand: no human figure
                     odd += 1
+                    if "odd size" not in examples:
+                        keep = Path(tempfile.gettempdir()) / f"fuzz_bvh_odd_{i:05d}.bvh"
+                        keep.write_bytes(data)
+                        names = [m.__name__ for m in applied]
+                        examples["odd size"] = f"{files[k].name} + {names} ({keep}): {size:.3g} m"
             except _Hang:
                 result = "hang"
             except SkulkError as exc:
