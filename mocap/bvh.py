@@ -1,10 +1,19 @@
 """The strict BVH reader: any problem is a one-line BVHError naming the file, the line and what.
 
-HIERARCHY is tokenized line by line (it is small). MOTION is parsed in one C-level pass with
+HIERARCHY is tokenized lazily and holds at most MAX_JOINTS joints and End Sites (a huge one fails
+at its first problem, in time linear in what was read). MOTION is parsed in one C-level pass with
 np.loadtxt, which also checks that every row has the same number of columns; only when that fast
 pass fails (or finds NaN) does a second, per-line pass run to name the exact line and problem.
 (np.fromstring(sep=" ") is not used: its separator matches zero or more blanks, so "1-2" reads as
 two numbers, and it loses the row structure that the check on each row's length needs.)
+
+Hostile input is refused by name, with the bound in the message: counts and numbers are ASCII
+only (str.isdigit() and float() also take superscripts, Arabic-Indic digits and underscores);
+|OFFSET| <= MAX_OFFSET file units; joint names of at most MAX_NAME characters; files of at most
+MAX_BVH_BYTES; Frame Time within MIN_FRAME_TIME..MAX_FRAME_TIME; no bone over MAX_BONE_RATIO
+times the figure (mocap.units); joints at most MAX_POSITION m from the origin. Only regular files
+are read (a FIFO is opened non-blocking and never read, so it cannot hang the reader); CR-only
+line endings are line breaks; running out of memory is a BVHError too.
 
 Semantics: a joint's position channels replace its OFFSET (CMU roots, Bandai Namco's every joint);
 rotation channels compose in file order, R = R_first R_second R_third (intrinsic), as bvhio and
