@@ -339,7 +339,7 @@ def _returns(fn, *args):
     return out[0]
 
 
-def test_a_fifo_named_bvh_is_never_opened(tmp_path):
+def test_a_fifo_named_bvh_is_never_read(tmp_path):
     good = two_joints(tmp_path, name="a.bvh")
     fifo = tmp_path / "b.bvh"
     os.mkfifo(fifo)
