@@ -321,20 +321,40 @@ class Navigator:
     way to their waypoint has become blocked by a moving crate; an agent within `reach` m of a
     waypoint moves on to the next one. `update` returns waypoints (A, 2); `reachable` (A,) and
     `plan` stay readable. No future knowledge: each plan sees the crates as they are at that frame.
+
+    requery: after an `update` that made a new plan (the periodic replan, a replan for a moved
+    crate, or a reset), every agent's waypoint is queried afresh from that plan, without moving
+    on to the next node (what a simulation uses); False: only the agents that need it are.
     """
 
-    def __init__(self, world, target, replan_every: float = 0.5, reach: float = 0.3):
+    def __init__(
+        self,
+        world,
+        target,
+        replan_every: float = 0.5,
+        reach: float = 0.3,
+        requery: bool = False,
+    ):
         self.world = world
         self.target = np.asarray(target, dtype=float).reshape(2)
         self.replan_every = float(replan_every)
         self.reach = float(reach)
+        self.requery = bool(requery)
         self.plan: Plan | None = None
         self.node = np.zeros(0, dtype=np.int64)
         self.waypoints = np.zeros((0, 2))
         self.reachable = np.zeros(0, dtype=bool)
         self.replans = 0
+        self._fresh = False  # a new plan was made during the current update
+
+    def extend(self, parents: np.ndarray) -> None:
+        """Append agents that copy the per-agent state of agents `parents` (k,)."""
+        self.node = np.concatenate([self.node, self.node[parents]])
+        self.waypoints = np.concatenate([self.waypoints, self.waypoints[parents]])
+        self.reachable = np.concatenate([self.reachable, self.reachable[parents]])
 
     def _replan(self, snapshot) -> Plan:
+        self._fresh = True
         self.plan = plan(snapshot, self.target, self.world.agent_radius)
         self.replans += 1
         return self.plan
@@ -386,6 +406,17 @@ class Navigator:
 
     def update(self, t: float, positions: np.ndarray, snapshot=None) -> np.ndarray:
         """Waypoints (A, 2) for agents at positions (A, 2) at time t s (`snapshot`: if at hand)."""
+        if not self.requery:
+            return self._update(t, positions, snapshot)
+        self._fresh = False
+        wp = self._update(t, positions, snapshot)
+        if self._fresh:
+            positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+            self._assign(np.arange(len(positions)), positions)
+            wp = self.waypoints.copy()
+        return wp
+
+    def _update(self, t: float, positions: np.ndarray, snapshot=None) -> np.ndarray:
         positions = np.asarray(positions, dtype=float).reshape(-1, 2)
         if self.plan is None or len(positions) != len(self.node):
             return self.reset(t, positions, snapshot)

@@ -331,31 +331,6 @@ class Chooser(Protocol):
         """(m,) index into each agent's alternatives."""
 
 
-class _Navigator(Navigator):
-    """control.planner.Navigator, made safe when an update replans for a moved crate: the
-    upstream update then re-queries only the blocked agents, leaving the others with node
-    indices into the old plan; here every agent is re-queried after any mid-update replan."""
-
-    def _replan(self, *args, **kwargs):
-        self._fresh = True
-        return super()._replan(*args, **kwargs)
-
-    def extend(self, parents: np.ndarray) -> None:
-        """Append agents that copy the per-agent state of agents `parents` (k,)."""
-        self.node = np.concatenate([self.node, self.node[parents]])
-        self.waypoints = np.concatenate([self.waypoints, self.waypoints[parents]])
-        self.reachable = np.concatenate([self.reachable, self.reachable[parents]])
-
-    def update(self, t: float, positions: np.ndarray, snapshot=None) -> np.ndarray:
-        self._fresh = False
-        wp = super().update(t, positions, snapshot)
-        if self._fresh:
-            positions = np.asarray(positions, dtype=float).reshape(-1, 2)
-            self._assign(np.arange(len(positions)), positions)
-            wp = self.waypoints.copy()
-        return wp
-
-
 def _ground_length(offsets: np.ndarray) -> np.ndarray:
     """(...) m: the ground length of root offsets (..., 3) (x, z, heading)."""
     return np.hypot(offsets[..., 0], offsets[..., 1])
@@ -412,7 +387,7 @@ class Simulation:
         self.edge = np.full(a, -1, dtype=np.int64)  # edge being played (for recording decisions)
         self.standing = sim.standing_at(self.node)  # (A,) the agent's standing bit now
         self.j = 0
-        self.navigator = _Navigator(world, self.target, replan_every=replan_every)
+        self.navigator = Navigator(world, self.target, replan_every=replan_every, requery=True)
         self.snapshot = None
         self.waypoints = np.zeros((a, 2))
         self._ahead = self._halfway = None
