@@ -12,7 +12,7 @@
    printed too. Also printed: the median of the first decision at each point, cold (after the
    frame's planning), which pays as well for what a frame computes once for all its decisions:
    the snapshot extrapolated over the look-ahead and the crate constants
-   (control.geometry.box_frame).
+   (control.world.geometry.box_frame).
 2. Crowd: the mean time of one frame of a batched evaluation (control.evaluation.batch:
    A agents of one controller in the scene "patrol", with world sampling, the shared planner,
    decisions and Eq. 1 reward) for several A; an A keeps real time at 30 fps when a frame takes
@@ -127,8 +127,8 @@ def main() -> None:
     ap.add_argument("--scene", default="patrol", help="scene of the crowd (default patrol)")
     args = ap.parse_args()
 
-    from control.scenes import load_scene
     from control.simulate import SimGraph
+    from control.world.scenes import load_scene
 
     g = _graph(args.graph)
     sim = SimGraph.from_graph(g)

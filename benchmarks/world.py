@@ -18,19 +18,19 @@ import time
 
 import numpy as np
 
-from control.planner import Navigator
-from control.reward import combine, reward_terms
-from control.scenario import ScenarioSpec, random_scenario
-from control.scenes import load_scene
-from control.sight import nearest_seen_enemy
 from control.state import StateSpec, current_state, predicted_state
+from control.world.planner import Navigator
+from control.world.reward import combine, reward_terms
+from control.world.scenario import ScenarioSpec, random_scenario
+from control.world.scenes import load_scene
+from control.world.sight import nearest_seen_enemy
 
 SPEED = 1.4  # m/s
 
 
 def starts(scene, n, rng):
     """n start positions scattered within 3 m of the scene's start, off every crate."""
-    from control.reward import intersects
+    from control.world.reward import intersects
 
     snap = scene.world.at(0.0)
     out = []

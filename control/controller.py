@@ -27,7 +27,6 @@ from mocap.artifacts import describe_value, load_npz, save_npz
 from mocap.errors import ArtifactError, ConfigError
 
 from .interpolator import InverseDistanceInterpolator
-from .reward import RewardWeights
 from .simulate import (
     InterpolatedChooser,
     RandomChooser,
@@ -38,6 +37,7 @@ from .simulate import (
     run,
 )
 from .state import MODES, StateSpec
+from .world.reward import RewardWeights
 
 KIND = "controller"
 VERSION = 1
@@ -162,7 +162,8 @@ class Controller:
         record: bool = True,
         rng: np.random.Generator | None = None,
     ) -> RolloutResult:
-        """Run greedily in a control.scenes.Scene from its start (n_frames default: the scene's).
+        """Run greedily in a control.world.scenes.Scene from its start (n_frames default: the
+        scene's).
 
         node: start node(s) (default: the first branch node)."""
         self.check_graph(sim)

@@ -13,7 +13,7 @@ Observation (dict of arrays, K = the graph's largest out-degree, D = state compo
                            "alternatives" and "distance" are 0)
     "frame"        ()      frames played so far
 
-    env = HostileWorldEnv(sim, scene_factory)          # scene_factory(seed) -> control.scenes.Scene
+    env = HostileWorldEnv(sim, scene_factory)    # scene_factory(seed) -> control.world.scenes.Scene
     obs, info = env.reset(seed=0)
     nearest = np.where(obs["valid"], obs["distance"], np.inf).argmin()  # greedy path following
     obs, r, terminated, truncated, info = env.step(int(nearest))
@@ -34,10 +34,10 @@ import numpy as np
 
 from mocap.errors import ConfigError
 
-from .reward import RewardWeights
 from .simulate import SimGraph, Simulation
 from .state import StateSpec
 from .training import TrainSettings
+from .world.reward import RewardWeights
 
 
 class Discrete:

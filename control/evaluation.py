@@ -34,9 +34,9 @@ import numpy as np
 
 from mocap.errors import ConfigError
 
-from .reward import RewardWeights, combine
 from .simulate import RandomChooser, SimGraph, Simulation
 from .value import greedy_choice
+from .world.reward import RewardWeights, combine
 
 DEFAULT_ARRIVE_RADIUS = 0.5  # m: the target counts as reached within this distance of the root
 
@@ -284,7 +284,7 @@ def evaluate(
 
 def reward_check(run: Run) -> float:
     """Largest |reward - Eq. 1 from the logged terms| over the run (0 for a consistent log)."""
-    from .reward import RewardTerms
+    from .world.reward import RewardTerms
 
     again = combine(RewardTerms(run.collide, run.seen, run.distance), run.weights)
     return float(np.max(np.abs(again - run.reward), initial=0.0))
@@ -434,8 +434,8 @@ def table1(
     import pandas as pd
 
     from .controller import Controller, greedy_path_following, random_walk
-    from .scenes import load_scene
     from .training import TrainSettings, train
+    from .world.scenes import load_scene
 
     if seeds < 1:
         raise ConfigError(f"table1 needs at least one seed, got {seeds}")

@@ -59,12 +59,12 @@ from mocap.errors import ConfigError
 from mocap.skeleton import forward_kinematics
 
 from .evaluation import DEFAULT_ARRIVE_RADIUS, decide, start_node
-from .geometry import points_in_boxes
-from .planner import Plan
-from .reward import RewardWeights
-from .scenes import Scene, load_scene
 from .simulate import SimGraph, Simulation
-from .world import Track, World
+from .world.geometry import points_in_boxes
+from .world.model import Track, World
+from .world.planner import Plan
+from .world.reward import RewardWeights
+from .world.scenes import Scene, load_scene
 
 ACTIONS = ("move", "block", "target", "pause", "resume", "toggle-pause", "restart", "scene")
 DEFAULT_AHEAD = 3.0  # m along the path where a `block` lands a crate
@@ -184,7 +184,7 @@ def load_script(path: str | os.PathLike) -> list[Event]:
 
 
 class LiveWorld:
-    """A scene's World whose crates the user can move; duck-types control.world.World.
+    """A scene's World whose crates the user can move; duck-types control.world.model.World.
 
     hold=True keeps crates the scene moves on a "push" (clamped keyframe) track at their t = 0
     pose: the user, not the script, pushes them. Sliding crates and enemies keep their motion.
@@ -226,7 +226,7 @@ class LiveWorld:
         return self.world.present(t)
 
     def at(self, t: float):
-        """The world's Snapshot at time t s (control.world.World.at)."""
+        """The world's Snapshot at time t s (control.world.model.World.at)."""
         return self.world.at(t)
 
     def at_frame(self, frame: int):

@@ -47,9 +47,6 @@ import numpy as np
 from graph.motion_graph import STANDING_SPEED
 from mocap.errors import ConfigError
 
-from .planner import Navigator
-from .reward import RewardTerms, RewardWeights, combine, reward_terms
-from .sight import enemy_sees_one, nearest_seen_enemy
 from .state import (
     StateSpec,
     alert,
@@ -59,6 +56,9 @@ from .state import (
     set_patience,
 )
 from .value import goodness, greedy_choice, stochastic_choice
+from .world.planner import Navigator
+from .world.reward import RewardTerms, RewardWeights, combine, reward_terms
+from .world.sight import enemy_sees_one, nearest_seen_enemy
 
 
 @dataclass(frozen=True, eq=False)

@@ -5,7 +5,7 @@ annuli between radii `ring_edges` (log-spaced by default: 0.5, 1, 2, 4 m) times 
 sectors; sector k is centred at angle 2 pi k / sectors from the agent's heading (sector 0 straight
 ahead, angles turning like headings, +Z toward +X). A bin is occupied (1) when its centre, at the
 annulus' mid radius, lies inside a crate. The enemy bit is 1 when some enemy sees the agent here
-(control.sight.enemy_sees, so the bit predicts the reward's F term).
+(control.world.sight.enemy_sees, so the bit predicts the reward's F term).
 
 The state vector (float64 zeros and ones, for the interpolator) is laid out as `[bins
 ring-major (ring 0 sectors 0..S-1, ring 1 ...) | enemy bit | standing bit | patience |
@@ -39,7 +39,7 @@ the wait and nothing in s_{t+1} for the collision.
 
     spec = StateSpec()                                      # 3 rings x 8 sectors, full
     s_t = current_state(spec, snap, positions, headings)    # (A, D)
-    memory = nearest_seen_enemy(snap, positions, memory)    # control.sight: last seen (A,)
+    memory = nearest_seen_enemy(snap, positions, memory)    # control.world.sight: last seen (A,)
     ahead = snap.extrapolate(horizon)                       # share between all alternatives
     s_next = predicted_state(spec, ahead, future_pos, future_head, memory)  # (A, K, D)
     s_t, s_n = decision_states(spec, snap, ahead, positions, headings, p, h, mem)  # (A, D), (n, D)
@@ -49,7 +49,7 @@ states judge it too (control.simulate.SimGraph.prediction_offsets, Alternatives.
 `predicted_state` implements the paper's prediction: the agent at its predicted position and
 heading, crates and the last seen enemy moved on at their current velocities (`ahead`), sight
 re-tested there (an enemy that faces the way it walks is predicted to look all around, as it may
-have turned: control.world.Snapshot.extrapolate). `decision_states` gives both states of one
+have turned: control.world.model.Snapshot.extrapolate). `decision_states` gives both states of one
 decision (agents now, n predicted places (n, 2), (n,) with their memory) in fewer numpy calls:
 the run-time path.
 `memory` broadcasts against the leading shape of the positions; -1 means no enemy seen yet (bit 0).
@@ -65,9 +65,9 @@ import numpy as np
 
 from mocap.errors import ConfigError
 
-from .geometry import box_frame, joined_boxes, point_box_distance
-from .reward import intersects
-from .sight import enemy_sees, enemy_sees_one, one_enemy_sees
+from .world.geometry import box_frame, joined_boxes, point_box_distance
+from .world.reward import intersects
+from .world.sight import enemy_sees, enemy_sees_one, one_enemy_sees
 
 MODES = ("full", "no-obstacles", "no-enemies")
 # Rules of the extra continuations an alternative can be judged by (control.simulate): at every
@@ -88,12 +88,12 @@ class StateSpec:
     the look-ahead (s_{t+1}; our addition, needs the enemy and standing bits; False: none);
     contact: a last component, 1 when the agent's disc at the state's place touches a crate (the
     I(p) of Eq. 1 there; our addition, in the layouts with bins; False: none); aware: the agent
-    knows every present enemy, seen or not, and its memory (control.sight.nearest_seen_enemy) is
-    the nearest present one (our addition; False is the paper's last seen enemy); sight_margin
-    and sight_spread: the enemy bit of s_{t+1} is also 1 when the enemy would see a point
-    sight_margin + sight_spread x (the distance from the agent to the predicted place) meters to
-    either side of the predicted place, across its line of sight (control.sight; our addition,
-    0 and 0 are the paper's centre point)."""
+    knows every present enemy, seen or not, and its memory
+    (control.world.sight.nearest_seen_enemy) is the nearest present one (our addition; False is
+    the paper's last seen enemy); sight_margin and sight_spread: the enemy bit of s_{t+1} is also
+    1 when the enemy would see a point sight_margin + sight_spread x (the distance from the agent
+    to the predicted place) meters to either side of the predicted place, across its line of
+    sight (control.world.sight; our addition, 0 and 0 are the paper's centre point)."""
 
     mode: str = "full"
     ring_edges: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
@@ -373,7 +373,7 @@ def current_state(
 ) -> np.ndarray:
     """s_t (..., D): bins around agents at positions (..., 2), headings (...), the enemy bit, and
     (when the layout has them) the standing bit `standing` (...) bool, the contact component and,
-    given the agents' `memory` ((...) int, control.sight.nearest_seen_enemy), patience."""
+    given the agents' `memory` ((...) int, control.world.sight.nearest_seen_enemy), patience."""
     positions = np.asarray(positions, dtype=float)
     bit = enemy_sees(snapshot, positions).any(axis=-1) if spec.uses_enemy else None
     out = _assemble(spec, snapshot, positions, headings, bit, standing)
@@ -460,7 +460,7 @@ def _contact_near(
     s_next: np.ndarray,
 ) -> None:
     """decision_states' contact component (agent radius `radius` m; the numbers of
-    control.geometry.discs_hit_boxes), as `_bins_near` for the bins."""
+    control.world.geometry.discs_hit_boxes), as `_bins_near` for the bins."""
     m = len(s_now)
     cx, cz, cos, sin, hx, hz = _columns(frame, keep)[..., 0]  # (K, 1) each
     dx, dz = places[:, 0] - cx, places[:, 1] - cz  # (K, m + n)

@@ -1,6 +1,6 @@
 """Training the controller by stochastic optimization (section 5), one Dask task per sample state.
 
-For each sample state: a random scenario (control.scenario, seeded), a random skeletal
+For each sample state: a random scenario (control.world.scenario, seeded), a random skeletal
 configuration (a branch node of the motion graph), a start place, heading and scenario time;
 s_0 is recorded; `n_alphas` control parameter vectors are drawn, each held fixed for one rollout of
 `horizon` s with stochastic choices at branch points (softmax(f / T), control.value); the score of
@@ -96,8 +96,8 @@ Choices (why):
   x 8 sectors + enemy bit + standing bit = 34 components, 36 with patience and contact): measured on
   held-out random scenarios -460 vs -471 reward/frame, crate-push collisions 2.2% vs 2.9% of
   frames (before patience).
-- Sample states: scenarios of control.scenario (crates near the way, enemies aimed at it, moving
-  things); the start is, in equal parts, the scenario's own start, a point 0.35-2.5 m from a
+- Sample states: scenarios of control.world.scenario (crates near the way, enemies aimed at it,
+  moving things); the start is, in equal parts, the scenario's own start, a point 0.35-2.5 m from a
   crate (bins occupied) or a point an enemy sees (enemy bit 1), so both kinds of state are
   covered; the heading is uniform, the scenario time uniform in [0, t0_max = 4] s so moving
   things are caught at every phase; the start node is a uniform branch node (the paper's
@@ -130,12 +130,12 @@ import numpy as np
 from mocap.artifacts import load_npz, save_npz
 from mocap.errors import ArtifactError, ConfigError
 
-from .geometry import point_box_distance
-from .reward import RewardWeights
-from .scenario import ScenarioSpec, random_scenario
-from .sight import nearest_seen_enemy, seen
 from .simulate import AlphaChooser, SimGraph, rollout
 from .state import CONTINUATIONS, MODES, StateSpec, current_state
+from .world.geometry import point_box_distance
+from .world.reward import RewardWeights
+from .world.scenario import ScenarioSpec, random_scenario
+from .world.sight import nearest_seen_enemy, seen
 
 CHECKPOINT_KIND = "training-checkpoint"
 CHECKPOINT_VERSION = 1

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from control.scenes import MAX_FRAMES  # a day at 30 fps, as walk --seconds and scene --t
+from control.world.scenes import MAX_FRAMES  # a day at 30 fps, as walk --seconds and scene --t
 from mocap.errors import ConfigError
 
 

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from control.controller import Controller, greedy_path_following
-from control.scenario import ScenarioSpec
-from control.scenes import MAX_CRATES, load_scene
+from control.world.scenario import ScenarioSpec
+from control.world.scenes import MAX_CRATES, load_scene
 from graph.io import load_graph
 from mocap.artifacts import save_npz
 from mocap.bvh import read_bvh

@@ -9,8 +9,6 @@ import numpy as np
 import pytest
 
 from control.controller import Controller
-from control.reward import intersects
-from control.sight import agent_sees, nearest_seen_enemy
 from control.simulate import SimGraph, Simulation, toy_graph
 from control.state import (
     CONTINUATIONS,
@@ -20,7 +18,9 @@ from control.state import (
     predicted_state,
 )
 from control.training import RING_EDGES, AlphaPrior, TrainSettings
-from control.world import Crate, Enemy, Track, World
+from control.world.model import Crate, Enemy, Track, World
+from control.world.reward import intersects
+from control.world.sight import agent_sees, nearest_seen_enemy
 
 STAND, WALK = 0, 1  # toy gaits (control.simulate.TOY_GAITS)
 SPEC = StateSpec(

@@ -12,7 +12,7 @@ from control.simulate import SimGraph, Simulation, _move, toy_graph
 from control.state import CONTINUATIONS, StateSpec, predicted_state
 from control.training import TrainSettings
 from control.value import goodness
-from control.world import Enemy, Track, World
+from control.world.model import Enemy, Track, World
 from mocap.errors import ConfigError
 
 RULES = ("stop", "left", "right")

@@ -15,7 +15,7 @@ from control.controller import Controller, greedy_path_following, random_walk
 from control.simulate import SimGraph, Simulation, toy_graph
 from control.state import CONTINUATIONS, StateSpec
 from control.training import RING_EDGES, Budget, TrainSettings, train
-from control.world import Crate, Track, World
+from control.world.model import Crate, Track, World
 from graph.io import save_graph
 from mocap.errors import ArtifactError
 
@@ -209,8 +209,8 @@ def test_an_interrupt_leaves_one_line_and_a_checkpoint_that_resumes(toy, tmp_pat
 
 def _evaluate(ctl, sim, n_scenes=24, frames=300, agents=8):
     """Mean reward per frame (and collision, seen fractions) over held-out random scenarios."""
-    from control.scenario import random_scenario
     from control.simulate import run
+    from control.world.scenario import random_scenario
 
     rewards, hit, seen = [], [], []
     for i in range(n_scenes):

@@ -10,14 +10,6 @@ import pytest
 
 from control.controller import greedy_path_following, random_samples_controller
 from control.evaluation import decide
-from control.geometry import (
-    _blocked_floats,
-    box_corners,
-    lines_blocked,
-    make_boxes,
-    segments_hit_boxes,
-)
-from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph, Simulation
 from control.state import (
     MODES,
@@ -28,7 +20,15 @@ from control.state import (
     predicted_state,
 )
 from control.training import TrainSettings
-from control.world import Crate, Enemy, Track, World
+from control.world.geometry import (
+    _blocked_floats,
+    box_corners,
+    lines_blocked,
+    make_boxes,
+    segments_hit_boxes,
+)
+from control.world.model import Crate, Enemy, Track, World
+from control.world.scenes import list_scenes, load_scene
 
 SPEC = StateSpec()
 
@@ -233,7 +233,7 @@ def test_plain_float_sight_lines_equal_the_slab_test():
 
 
 def test_one_enemy_sight_equals_all_enemies():
-    from control.sight import enemy_sees, enemy_sees_one
+    from control.world.sight import enemy_sees, enemy_sees_one
 
     rng = np.random.default_rng(9)
     crates = [

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from control.scenes import list_scenes
+from control.world.scenes import list_scenes
 from mocap.bvh import read_bvh
 from pipeline.cli import main
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from control.env import HostileWorldEnv, VectorHostileWorldEnv
-from control.reward import reward
-from control.scenario import random_scenario
 from control.simulate import SimGraph, toy_graph
 from control.training import TrainSettings
-from control.world import Crate, Enemy, Track, World
+from control.world.model import Crate, Enemy, Track, World
+from control.world.reward import reward
+from control.world.scenario import random_scenario
 from mocap.errors import ConfigError
 
 

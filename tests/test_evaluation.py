@@ -22,11 +22,11 @@ from control.evaluation import (
     reward_check,
     start_node,
 )
-from control.geometry import box_corners
-from control.reward import RewardWeights
-from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph, toy_graph
 from control.state import StateSpec
+from control.world.geometry import box_corners
+from control.world.reward import RewardWeights
+from control.world.scenes import list_scenes, load_scene
 from graph.branches import LOOK_AHEAD
 from graph.motion_graph import apply_delta, wrap_angle
 from mocap.errors import ConfigError

@@ -9,8 +9,8 @@ import pytest
 from control.controller import greedy_path_following, random_walk
 from control.evaluation import evaluate, start_node
 from control.export import clip_root_path, run_clip, write_run_bvh
-from control.scenes import load_scene
 from control.simulate import SimGraph
+from control.world.scenes import load_scene
 from graph.motion_graph import wrap_angle
 from mocap.bvh import read_bvh
 from mocap.errors import ConfigError

@@ -7,7 +7,7 @@ import pytest
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 
-from control.geometry import (
+from control.world.geometry import (
     Boxes,
     box_corners,
     discs_hit_boxes,

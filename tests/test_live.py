@@ -12,7 +12,6 @@ import pytest
 from conftest import train_on_clips
 
 from control.evaluation import evaluate, start_node
-from control.geometry import segments_hit_boxes
 from control.live import (
     BLOCK_ROOM,
     Event,
@@ -23,7 +22,8 @@ from control.live import (
     path_distance,
     point_along,
 )
-from control.scenes import list_scenes, load_scene
+from control.world.geometry import segments_hit_boxes
+from control.world.scenes import list_scenes, load_scene
 from graph.branches import LOOK_AHEAD
 from mocap import quat
 from mocap.errors import ConfigError

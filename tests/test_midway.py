@@ -11,7 +11,7 @@ from control.controller import Controller
 from control.simulate import SimGraph, Simulation, toy_graph
 from control.state import StateSpec
 from control.training import TrainSettings
-from control.world import Enemy, Track, World
+from control.world.model import Enemy, Track, World
 
 STAND, WALK = 0, 1  # toy gaits (control.simulate.TOY_GAITS)
 

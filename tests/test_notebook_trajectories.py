@@ -14,8 +14,8 @@ from nbclient import NotebookClient
 
 from control.controller import Controller
 from control.evaluation import evaluate, start_node
-from control.scenes import load_scene
 from control.simulate import SimGraph
+from control.world.scenes import load_scene
 from graph.io import load_graph
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "trajectories.ipynb"

@@ -11,9 +11,9 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
-from control.geometry import box_corners
-from control.planner import MARGIN, Navigator, plan
-from control.world import Crate, Track, World
+from control.world.geometry import box_corners
+from control.world.model import Crate, Track, World
+from control.world.planner import MARGIN, Navigator, plan
 
 RADIUS = 0.3
 
@@ -291,7 +291,7 @@ def test_many_agents_paths_stay_clear_and_match_exhaustive_search(seed):
 
 
 def test_walkers_following_the_navigator_arrive_without_touching_a_crate():
-    from control.reward import intersects
+    from control.world.reward import intersects
 
     rng = np.random.default_rng(300)
     world = random_world(rng, 7)
@@ -323,7 +323,7 @@ def test_walkers_following_the_navigator_arrive_without_touching_a_crate():
 
 def test_navigator_node_indices_always_point_into_the_current_plan():
     # Moving crates force mid-update replans; every agent's node must then belong to the new plan.
-    from control.scenario import ScenarioSpec, random_scenario
+    from control.world.scenario import ScenarioSpec, random_scenario
 
     for seed in range(3):
         scene = random_scenario(seed, ScenarioSpec(crates=(6, 8), moving=0.8))

@@ -14,7 +14,7 @@ import pytest
 
 from control.evaluation import start_node
 from control.live import Event, LiveSession
-from control.scenes import list_scenes
+from control.world.scenes import list_scenes
 from graph.io import save_graph
 from pipeline.cli import main
 from pipeline.plots.live import (

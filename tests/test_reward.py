@@ -10,10 +10,10 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
-from control.geometry import box_corners
-from control.reward import RewardWeights, combine, intersects, reward, reward_terms
-from control.sight import agent_sees, enemy_sees, enemy_sees_one, nearest_seen_enemy, seen
-from control.world import Crate, Enemy, Track, World
+from control.world.geometry import box_corners
+from control.world.model import Crate, Enemy, Track, World
+from control.world.reward import RewardWeights, combine, intersects, reward, reward_terms
+from control.world.sight import agent_sees, enemy_sees, enemy_sees_one, nearest_seen_enemy, seen
 from mocap.errors import ConfigError
 
 

@@ -9,12 +9,12 @@ import sys
 import numpy as np
 import pytest
 
-from control.geometry import segments_blocked
-from control.planner import plan
-from control.reward import intersects
-from control.scenario import ScenarioSpec, random_scenario
-from control.scenes import list_scenes, load_scene, parse_scene
-from control.sight import seen
+from control.world.geometry import segments_blocked
+from control.world.planner import plan
+from control.world.reward import intersects
+from control.world.scenario import ScenarioSpec, random_scenario
+from control.world.scenes import list_scenes, load_scene, parse_scene
+from control.world.sight import seen
 from mocap.errors import ConfigError
 
 
@@ -92,7 +92,7 @@ def test_hide_the_straight_way_is_watched_until_the_enemy_leaves_and_hiding_work
     assert in_sight.any() and not in_sight[:20].any()
     # Round the corner the agent can notice the enemy before the enemy (looking along the way to
     # the target) can see it: on the straight way there are places that see it unseen ...
-    from control.sight import agent_sees
+    from control.world.sight import agent_sees
 
     notice = agent_sees(before, line)[:, 0] & ~watched
     assert notice.any() and np.ptp(line[notice, 0]) > 0.5
@@ -330,7 +330,7 @@ def test_pipeline_scene_bad_file_exits_2_from_the_shell(tmp_path):
 def _walk(scene, n=8, seconds=30.0, speed=1.4):
     """Walkers heading straight for their Navigator waypoints: (arrival s (n,), path m (n,),
     frames in collision (n,), frames seen (n,))."""
-    from control.planner import Navigator
+    from control.world.planner import Navigator
 
     w = scene.world
     rng = np.random.default_rng(0)

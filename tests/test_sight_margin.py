@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from control.controller import Controller
-from control.sight import enemy_sees, enemy_sees_one, one_enemy_sees
 from control.state import StateSpec, decision_states, predicted_state
 from control.training import TrainSettings
-from control.world import Crate, Enemy, Track, World
+from control.world.model import Crate, Enemy, Track, World
+from control.world.sight import enemy_sees, enemy_sees_one, one_enemy_sees
 from mocap.errors import ConfigError
 
 # An enemy at the origin; a crate 0.2 m square at (2, 0) hides z in [-0.1, 0.1] at x = 2 m.

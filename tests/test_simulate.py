@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.reward import reward
 from control.simulate import AlphaChooser, SimGraph, Simulation, rollout, run, toy_graph
 from control.state import StateSpec
-from control.world import Crate, Enemy, Track, World
+from control.world.model import Crate, Enemy, Track, World
+from control.world.reward import reward
 from graph.motion_graph import compose_deltas
 from mocap.errors import ConfigError
 

@@ -16,7 +16,7 @@ from control.state import (
     predicted_state,
 )
 from control.training import AlphaPrior, TrainSettings
-from control.world import Crate, Enemy, Track, World
+from control.world.model import Crate, Enemy, Track, World
 from graph.motion_graph import STANDING_SPEED
 from mocap.errors import ConfigError
 

@@ -10,10 +10,10 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
-from control.geometry import box_corners
-from control.sight import nearest_seen_enemy
 from control.state import StateSpec, current_state, occupancy, predicted_state
-from control.world import Crate, Enemy, Track, World
+from control.world.geometry import box_corners
+from control.world.model import Crate, Enemy, Track, World
+from control.world.sight import nearest_seen_enemy
 from mocap.errors import ConfigError
 
 

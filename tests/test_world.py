@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from control.sight import enemy_sees
-from control.world import Crate, Enemy, Track, World
+from control.world.model import Crate, Enemy, Track, World
+from control.world.sight import enemy_sees
 from mocap.errors import ConfigError
 
 

@@ -18,9 +18,9 @@ import time
 import numpy as np
 
 from control.evaluation import DEFAULT_ARRIVE_RADIUS, start_node
-from control.scenes import load_scene
 from control.simulate import SimGraph, Simulation
 from control.state import StateSpec
+from control.world.scenes import load_scene
 from graph.io import load_graph
 
 

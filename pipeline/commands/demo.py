@@ -16,9 +16,9 @@ from pathlib import Path
 
 from control.controller import Controller, greedy_path_following, random_walk
 from control.evaluation import compare, markdown_table, start_node
-from control.scenes import list_scenes, load_scene
 from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings, train
+from control.world.scenes import list_scenes, load_scene
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, seed, workers
 from pipeline.commands.distances import add_units_arguments, fps_of, scale_of

@@ -181,8 +181,8 @@ def run(args: argparse.Namespace) -> int:
     from control.controller import Controller
     from control.evaluation import start_node
     from control.live import LiveSession, load_script
-    from control.scenes import load_scene
     from control.simulate import SimGraph
+    from control.world.scenes import load_scene
     from pipeline.inputs import decision_graph, input_file
 
     input_file(args.controller, "controller")

@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from control.planner import plan
-from control.reward import reward_terms
-from control.scenario import random_scenario
-from control.scenes import list_scenes, load_scene
-from control.sight import enemy_sees
 from control.state import current_state
 from control.training import TrainSettings
+from control.world.planner import plan
+from control.world.reward import reward_terms
+from control.world.scenario import random_scenario
+from control.world.scenes import list_scenes, load_scene
+from control.world.sight import enemy_sees
 from mocap.errors import ConfigError
 from pipeline.outputs import output_file
 

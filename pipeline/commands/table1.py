@@ -15,9 +15,9 @@ from control.evaluation import (
     table1,
     table1_markdown,
 )
-from control.scenes import load_scene
 from control.simulate import SimGraph
 from control.training import BUDGETS, TrainSettings
+from control.world.scenes import load_scene
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int
 from pipeline.inputs import decision_graph, input_file, start_nodes_of

@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from control.geometry import box_corners
-from control.sight import enemy_sees
+from control.world.geometry import box_corners
+from control.world.sight import enemy_sees
 from pipeline.plots import new_plotter, save_png
 from pipeline.plots.ground import grid_lines, polygons, polyline, segments, top_camera, xyz
 

@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from control.geometry import box_corners
-from control.sight import enemy_sees
+from control.world.geometry import box_corners
+from control.world.sight import enemy_sees
 from pipeline.plots import new_plotter
 from pipeline.plots.ground import grid_lines, polyline, segments, xyz
 from pipeline.plots.world import COLORS
@@ -486,7 +486,7 @@ class Interaction:
     same code runs in the window and in tests (pass display pixels and key names)."""
 
     def __init__(self, view: LiveView, scenes: list[str] | None = None):
-        from control.scenes import list_scenes
+        from control.world.scenes import list_scenes
 
         self.view = view
         self.scenes = list_scenes() if scenes is None else list(scenes)

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from control.geometry import box_corners
-from control.planner import plan
-from control.scenes import Scene
-from control.sight import enemy_sees
 from control.state import StateSpec, occupancy
+from control.world.geometry import box_corners
+from control.world.planner import plan
+from control.world.scenes import Scene
+from control.world.sight import enemy_sees
 from pipeline.plots import new_plotter, save_png
 from pipeline.plots.ground import grid_lines, polygons, polyline, segments, top_camera, xyz
 

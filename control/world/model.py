@@ -17,14 +17,16 @@ so a batch of 3000 rollouts in lock step costs one `world.at(t)` per frame.
 Velocities are the keyframe slopes (m/s, rad/s); at a keyframe the outgoing segment counts.
 
 The world's API, module by module (all batched over agents: positions (..., 2), headings (...)):
-- control.geometry: Boxes, box/disc/segment tests (closed sets, agree with shapely);
-- control.sight: enemy_sees, agent_sees, enemy_sees_one, seen (F), nearest_seen_enemy (memory);
-- control.reward: RewardWeights, reward_terms, combine, reward (Eq. 1);
+- control.world.geometry: Boxes, box/disc/segment tests (closed sets, agree with shapely);
+- control.world.sight: enemy_sees, agent_sees, enemy_sees_one, seen (F), nearest_seen_enemy
+  (memory);
+- control.world.reward: RewardWeights, reward_terms, combine, reward (Eq. 1);
 - control.state: StateSpec (modes "full", "no-obstacles", "no-enemies"), current_state,
   predicted_state (the prediction at the look-ahead), occupancy;
-- control.planner: plan -> Plan.query / Plan.path (one visibility graph per scenario and time),
-  Navigator (replans twice a second and when blocked, advances waypoints);
-- control.scenes: Scene, load_scene, list_scenes (TOML files); control.scenario: random_scenario.
+- control.world.planner: plan -> Plan.query / Plan.path (one visibility graph per scenario and
+  time), Navigator (replans twice a second and when blocked, advances waypoints);
+- control.world.scenes: Scene, load_scene, list_scenes (TOML files); control.world.scenario:
+  random_scenario.
 One batch is one scenario: several scenes (or several training scenarios) are several batches,
 a loop over scenarios and never over agents.
 """

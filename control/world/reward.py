@@ -4,7 +4,7 @@
     r = reward(snapshot, positions, waypoints, RewardWeights())  # (A,)
 
 I(p) = 1 when the agent's disc (radius `snapshot.agent_radius`, at the root) touches a crate.
-F(p) = 1 when some present enemy sees the agent's centre (control.sight: range, field of view,
+F(p) = 1 when some present enemy sees the agent's centre (control.world.sight: range, field of view,
 crates block sight). y is the planner's next waypoint.
 
 Default weights. The paper fixes w_Y = 1 and sets w_I, w_F "very large". Its Table 1 gives a full

@@ -22,8 +22,8 @@ import numpy as np
 from mocap.errors import ConfigError
 
 from .geometry import discs_hit_boxes, heading_of
+from .model import DEFAULT_AGENT_RADIUS, DEFAULT_FPS, Crate, Enemy, Track, World
 from .scenes import MAX_CRATES, Scene
-from .world import DEFAULT_AGENT_RADIUS, DEFAULT_FPS, Crate, Enemy, Track, World
 
 
 @dataclass(frozen=True)
@@ -146,5 +146,5 @@ def random_scenario(seed: int | np.random.Generator, spec: ScenarioSpec = Scenar
         spec.frames,
         "seeded random training scenario",
         (-half - 1, half + 1, -half - 1, half + 1),
-        "control.scenario",
+        "control.world.scenario",
     )

@@ -1,8 +1,9 @@
 """Scenes: a world plus an agent's start and target, read from TOML files with a schema check.
 
-The paper's three scenes ship in control/scenes/*.toml (`list_scenes()`); `load_scene(name_or_path)`
-reads one of them by name or any user file by path. Any problem gives one ConfigError line naming
-the file, the key and the problem, e.g. `hide.toml: crates[2].size: expected [x, z] numbers`.
+The paper's three scenes ship in control/world/scenes/*.toml (`list_scenes()`);
+`load_scene(name_or_path)` reads one of them by name or any user file by path. Any problem gives
+one ConfigError line naming the file, the key and the problem, e.g.
+`hide.toml: crates[2].size: expected [x, z] numbers`.
 
 Schema (lengths in meters, times in seconds, angles in degrees; headings: 0 faces +Z, positive
 turns toward +X):
@@ -52,7 +53,7 @@ import numpy as np
 from mocap.errors import ConfigError, not_a_file
 
 from .geometry import heading_of
-from .world import DEFAULT_AGENT_RADIUS, DEFAULT_FPS, WRAPS, Crate, Enemy, Track, World
+from .model import DEFAULT_AGENT_RADIUS, DEFAULT_FPS, WRAPS, Crate, Enemy, Track, World
 
 SCENES_DIR = Path(__file__).with_name("scenes")
 # Most crates a scene may hold: far above any real scene (the shipped ones have a handful, random
