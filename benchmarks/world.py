@@ -18,7 +18,8 @@ import time
 
 import numpy as np
 
-from control.state import StateSpec, current_state, predicted_state
+from control.agent.layout import StateSpec
+from control.agent.state import current_state, predicted_state
 from control.world.planner import Navigator
 from control.world.reward import combine, reward_terms
 from control.world.scenario import ScenarioSpec, random_scenario

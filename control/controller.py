@@ -26,7 +26,8 @@ import numpy as np
 from mocap.artifacts import describe_value, load_npz, save_npz
 from mocap.errors import ArtifactError, ConfigError
 
-from .interpolator import InverseDistanceInterpolator
+from .agent.interpolator import InverseDistanceInterpolator
+from .agent.layout import MODES, StateSpec
 from .simulate import (
     InterpolatedChooser,
     RandomChooser,
@@ -36,7 +37,6 @@ from .simulate import (
     choose_by_goodness,
     run,
 )
-from .state import MODES, StateSpec
 from .world.reward import RewardWeights
 
 KIND = "controller"

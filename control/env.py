@@ -5,7 +5,7 @@ graph. `step` applies it and plays frames until the agent reaches its next branc
 episode is truncated after `max_frames`); the reward is the sum of Eq. 1 over the frames played.
 
 Observation (dict of arrays, K = the graph's largest out-degree, D = state components):
-    "state"        (D,)    s_t, the agent's current state (control.state)
+    "state"        (D,)    s_t, the agent's current state (control.agent.state)
     "alternatives" (K, D)  s_{t+1} predicted at the look-ahead of each alternative (along its
                            annotated way; the spec's extra continuations are not observed)
     "distance"     (K,)    m from each predicted position to the current waypoint
@@ -34,8 +34,8 @@ import numpy as np
 
 from mocap.errors import ConfigError
 
+from .agent.layout import StateSpec
 from .simulate import SimGraph, Simulation
-from .state import StateSpec
 from .training import TrainSettings
 from .world.reward import RewardWeights
 

@@ -34,8 +34,8 @@ import numpy as np
 
 from mocap.errors import ConfigError
 
+from .agent.value import greedy_choice
 from .simulate import RandomChooser, SimGraph, Simulation
-from .value import greedy_choice
 from .world.reward import RewardWeights, combine
 
 DEFAULT_ARRIVE_RADIUS = 0.5  # m: the target counts as reached within this distance of the root

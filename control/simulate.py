@@ -16,7 +16,7 @@ so choosing edge e sets frame = edge_start[e] without moving. Per frame j (time 
    alternative the root at the graph's look-ahead (edge_offset_1s; 2 s by default, the paper's
    1 s with `pipeline annotate --seconds 1`), and along the spec's extra continuations
    (`SimGraph.prediction_offsets`), the state s_{t+1} there in the world extrapolated as far
-   (control.state.predicted_state), and ||y - p|| to the current waypoint;
+   (control.agent.state.predicted_state), and ||y - p|| to the current waypoint;
    a chooser picks one, `choose(idx, k)` applies it (`decision(idx)`: the alternatives and the
    current states s_t together, for the run-time rule);
 3. `advance()`: the reward of Eq. 1 at the current roots, then every root moves by its frame's
@@ -47,15 +47,9 @@ import numpy as np
 from graph.motion_graph import STANDING_SPEED
 from mocap.errors import ConfigError
 
-from .state import (
-    StateSpec,
-    alert,
-    current_state,
-    decision_states,
-    predicted_state,
-    set_patience,
-)
-from .value import goodness, greedy_choice, stochastic_choice
+from .agent.layout import StateSpec
+from .agent.state import alert, current_state, decision_states, predicted_state, set_patience
+from .agent.value import goodness, greedy_choice, stochastic_choice
 from .world.planner import Navigator
 from .world.reward import RewardTerms, RewardWeights, combine, reward_terms
 from .world.sight import enemy_sees_one, nearest_seen_enemy
@@ -100,8 +94,9 @@ class SimGraph:
     def prediction_offsets(self, rules: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
         """(V, K, 1 + C, 3) roots at the look-ahead along each alternative, in the node's frame:
         [..., 0, :] the annotated one (alt_offset), [..., 1 + c, :] the one where every later
-        branch point on the way takes the alternative of rule c (control.state.CONTINUATIONS);
-        zeros for padding. And (V, K, 1 + C) whether each stands there. Once per rule set."""
+        branch point on the way takes the alternative of rule c
+        (control.agent.layout.CONTINUATIONS); zeros for padding. And (V, K, 1 + C) whether each
+        stands there. Once per rule set."""
         return self._prediction(rules)[:2]
 
     def prediction_lengths(self, rules: tuple[str, ...] = ()) -> np.ndarray:

@@ -3,9 +3,9 @@
 For each sample state: a random scenario (control.world.scenario, seeded), a random skeletal
 configuration (a branch node of the motion graph), a start place, heading and scenario time;
 s_0 is recorded; `n_alphas` control parameter vectors are drawn, each held fixed for one rollout of
-`horizon` s with stochastic choices at branch points (softmax(f / T), control.value); the score of
-a rollout is sum_j gamma^j r_j with the reward of Eq. 1; the best alpha is kept: (s_0, alpha*).
-All rollouts of one sample state run in lock step as one batch (control.simulate).
+`horizon` s with stochastic choices at branch points (softmax(f / T), control.agent.value); the
+score of a rollout is sum_j gamma^j r_j with the reward of Eq. 1; the best alpha is kept: (s_0,
+alpha*). All rollouts of one sample state run in lock step as one batch (control.simulate).
 
 Choices (why):
 - Alpha distribution (`AlphaPrior`). Eq. 2's argmax is invariant to a positive scale of alpha, so
@@ -23,14 +23,14 @@ Choices (why):
   8 m (it was U(-8, 2), mean -3). Measured with one constant alpha (bins -1, standing -0.5) in
   hide from 10 start poses: enemy weight 0 keeps 4 runs out of sight until the enemy leaves, -3
   keeps 6, -8 and below 7 (docs/results/notes.md).
-- Standing bit (control.state): on by default (`standing`); its weight ~ U(-2, 1) meters of
+- Standing bit (control.agent.layout): on by default (`standing`); its weight ~ U(-2, 1) meters of
   detour, centred on "standing costs half a meter" so an agent leaves a standing loop unless the
   predicted state (an enemy) makes waiting pay. Measured (3 seeds, 154-clip Bandai graph with
   half-second cells, default budget): patrol reached 3/3 vs 1/3 without the bit, hide 2/3 vs 0/3,
   crate-push 3/3 both.
 - Temperature T = 0.05 (units of f, i.e. 5 cm of predicted distance): near-greedy but smooth, as
-  the paper asks of the stochastic choice (control.value: softmax(f / T), as f / sum f is not a
-  distribution for negative f).
+  the paper asks of the stochastic choice (control.agent.value: softmax(f / T), as f / sum f is not
+  a distribution for negative f).
 - Common random numbers (`common_random`): the uniform deciding an agent's d-th stochastic
   choice is shared by all rollouts of a sample state, so score differences between alphas are
   caused by the alphas, not by luck; with independent draws the best of N rollouts is mostly the
@@ -41,31 +41,31 @@ Choices (why):
   Bandai graph, default budget, extra continuations): in hide every full controller with elite 30
   stays out of sight and arrives after the enemy left; with elite 1, two of 5 do, and the others
   are seen 11-132 frames. Before the continuations, elite > 1 showed no clear gain.
-- Extra continuations (control.state.CONTINUATIONS, `continuations`): each alternative is also
-  judged by where stopping or turning hard at the branch points after it would take the agent
+- Extra continuations (control.agent.layout.CONTINUATIONS, `continuations`): each alternative is
+  also judged by where stopping or turning hard at the branch points after it would take the agent
   within the look-ahead, and counts as its best (control.simulate.Alternatives.goodness). Our
   addition: Bandai's graph steers at about 30 degrees a second and stops only through several
   choices in a row, which one annotated prediction per alternative does not show. Measured with
   the constant alpha above (enemy weight -8) in hide from 10 start poses: 7 runs stay out of
   sight until the enemy leaves either way, but with the continuations all 7 then arrive, without
   them 2 (the other 5 never reach the target).
-- Midway sight test (`midway`, control.state.StateSpec): an alternative's enemy bit is also 1
+- Midway sight test (`midway`, control.agent.layout.StateSpec): an alternative's enemy bit is also 1
   when the agent would be seen halfway along the line to its predicted place, half the
   look-ahead on. Our addition: in patrol the agent crosses the sight line through the opening
   between two out-of-sight places. Measured with 10 seeds (Bandai graph, default budget, patrol,
   default start pose): full controllers -15.5 reward per frame with it, -24.3 without
   (no-enemies: -27.3); better for 6 seeds, worse for 2. Hide: unchanged (8 of 10 unseen and
   arriving after the enemy left, either way).
-- Patience component (`patience`, control.state.StateSpec): 1 in s_t while the agent remembers
-  a present enemy and stands out of its sight, and in s_{t+1} for an alternative whose own way
-  stands out of the enemy's predicted sight; its weight ~ U(0, 8) meters of detour (waiting in
+- Patience component (`patience`, control.agent.layout.StateSpec): 1 in s_t while the agent
+  remembers a present enemy and stands out of its sight, and in s_{t+1} for an alternative whose own
+  way stands out of the enemy's predicted sight; its weight ~ U(0, 8) meters of detour (waiting in
   hiding is never a cost in itself). Our addition: the paper's state cannot tell an unseen enemy
   from none, and the two-second prediction cannot see a patrol come back, so an agent hidden
   from a guard left its cover whenever a way on looked out of sight for two seconds. Measured
   over 10 seeds (Bandai graph, default budget, default start pose): patrol full -10.8 reward per
   frame with it, -15.5 without (no-enemies -27.3), 8 of 10 seen 16 frames or less (without: 6);
   hide -3.7 vs -3.3 (7 vs 8 of 10 unseen and arriving after the enemy left; docs/results).
-- Contact component (`contact`, control.state.StateSpec): 1 where the agent's disc touches a
+- Contact component (`contact`, control.agent.layout.StateSpec): 1 where the agent's disc touches a
   crate, now and at the look-ahead (the reward's I(p) there); its weight ~ U(-16, 0) (a
   collision is never a gain). Our addition: the bins' centres lie inside a crate only once it is
   nearer than 0.25 m, the disc touches it at 0.3 m, so nothing in s_{t+1} priced a collision,
@@ -73,13 +73,13 @@ Choices (why):
   seeds (aware agents, patience, default budget): patrol full controllers in collision at most
   0.94% of frames with it; without it two of ten stand in contact 2.3% and 21.9% of frames
   (patrol -14.4 vs -36.3 reward per frame).
-- Aware agents (`aware`, control.state.StateSpec): the memory is the nearest present enemy, seen
-  or not. Our addition: the paper's agent predicts sight only from an enemy it has seen, so one
+- Aware agents (`aware`, control.agent.layout.StateSpec): the memory is the nearest present enemy,
+  seen or not. Our addition: the paper's agent predicts sight only from an enemy it has seen, so one
   that had not yet seen the guard walked into its view, and in hide two of ten never waited.
   Measured over 10 seeds (contact component on): hide 10 of 10 full controllers out of sight
   until the skull left, then arriving, with it; 5 of 9 without it.
-- Sight spread (`sight_spread` = 0.2 m per m, control.state.StateSpec): an alternative's enemy
-  bit is also 1 when the enemy would see a point 0.2 m per meter between the agent and its
+- Sight spread (`sight_spread` = 0.2 m per m, control.agent.layout.StateSpec): an alternative's
+  enemy bit is also 1 when the enemy would see a point 0.2 m per meter between the agent and its
   predicted place to either side of that place, across the line of sight (a two-second walk:
   about 0.5 m; standing: the centre only). Our addition: a predicted place is an estimate,
   less sure the further it is, and in patrol the caught agents walked to places out of sight
@@ -92,10 +92,10 @@ Choices (why):
   (docs/results/notes.md, session 9).
 - gamma = 0.98 per frame (half-life 1.1 s): the score is about what happens soon after s_0,
   which is what alpha(s_0) controls, while the 4-s horizon still shows the cost of a dead end.
-- State layout: control.state's bins with an extra inner ring at 0.25 m (`RING_EDGES`; 4 rings
-  x 8 sectors + enemy bit + standing bit = 34 components, 36 with patience and contact): measured on
-  held-out random scenarios -460 vs -471 reward/frame, crate-push collisions 2.2% vs 2.9% of
-  frames (before patience).
+- State layout: control.agent.layout's bins with an extra inner ring at 0.25 m (`RING_EDGES`; 4
+  rings x 8 sectors + enemy bit + standing bit = 34 components, 36 with patience and contact):
+  measured on held-out random scenarios -460 vs -471 reward/frame, crate-push collisions 2.2% vs
+  2.9% of frames (before patience).
 - Sample states: scenarios of control.world.scenario (crates near the way, enemies aimed at it,
   moving things); the start is, in equal parts, the scenario's own start, a point 0.35-2.5 m from a
   crate (bins occupied) or a point an enemy sees (enemy bit 1), so both kinds of state are
@@ -130,8 +130,9 @@ import numpy as np
 from mocap.artifacts import load_npz, save_npz
 from mocap.errors import ArtifactError, ConfigError
 
+from .agent.layout import CONTINUATIONS, MODES, StateSpec
+from .agent.state import current_state
 from .simulate import AlphaChooser, SimGraph, rollout
-from .state import CONTINUATIONS, MODES, StateSpec, current_state
 from .world.geometry import point_box_distance
 from .world.reward import RewardWeights
 from .world.scenario import ScenarioSpec, random_scenario
@@ -139,8 +140,8 @@ from .world.sight import nearest_seen_enemy, seen
 
 CHECKPOINT_KIND = "training-checkpoint"
 CHECKPOINT_VERSION = 1
-# control.state's log-polar rings (0.5, 1, 2, 4 m) plus an inner ring 0-0.5 m: its bins (0.25 m
-# from the root) fall inside a crate the agent is predicted to touch, so a predicted collision
+# control.agent.layout's log-polar rings (0.5, 1, 2, 4 m) plus an inner ring 0-0.5 m: its bins (0.25
+# m from the root) fall inside a crate the agent is predicted to touch, so a predicted collision
 # shows in s_{t+1} (without it, bins start 0.75 m out and Eq. 2 cannot see one).
 RING_EDGES = (0.0, 0.5, 1.0, 2.0, 4.0)
 

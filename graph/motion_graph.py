@@ -44,7 +44,7 @@ from mocap.skeleton import Skeleton
 SEGMENT = 0
 TRANSITION = 1
 # Slower than this (root speed over the ground, m/s) a character stands: walks dip to ~0.4 m/s
-# mid-stride, standing clips move ~0.02 m/s. Shared by graph.report and control.state.
+# mid-stride, standing clips move ~0.02 m/s. Shared by graph.report and control.agent.state.
 STANDING_SPEED = 0.3
 
 

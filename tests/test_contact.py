@@ -8,15 +8,10 @@ import json
 import numpy as np
 import pytest
 
+from control.agent.layout import CONTINUATIONS, StateSpec
+from control.agent.state import current_state, decision_states, predicted_state
 from control.controller import Controller
 from control.simulate import SimGraph, Simulation, toy_graph
-from control.state import (
-    CONTINUATIONS,
-    StateSpec,
-    current_state,
-    decision_states,
-    predicted_state,
-)
 from control.training import RING_EDGES, AlphaPrior, TrainSettings
 from control.world.model import Crate, Enemy, Track, World
 from control.world.reward import intersects

@@ -7,11 +7,12 @@ import json
 import numpy as np
 import pytest
 
+from control.agent.layout import CONTINUATIONS, StateSpec
+from control.agent.state import predicted_state
+from control.agent.value import goodness
 from control.controller import Controller
 from control.simulate import SimGraph, Simulation, _move, toy_graph
-from control.state import CONTINUATIONS, StateSpec, predicted_state
 from control.training import TrainSettings
-from control.value import goodness
 from control.world.model import Enemy, Track, World
 from mocap.errors import ConfigError
 

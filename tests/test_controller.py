@@ -11,9 +11,9 @@ import time
 import numpy as np
 import pytest
 
+from control.agent.layout import CONTINUATIONS, StateSpec
 from control.controller import Controller, greedy_path_following, random_walk
 from control.simulate import SimGraph, Simulation, toy_graph
-from control.state import CONTINUATIONS, StateSpec
 from control.training import RING_EDGES, Budget, TrainSettings, train
 from control.world.model import Crate, Track, World
 from graph.io import save_graph

@@ -8,17 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from control.agent.layout import MODES, StateSpec
+from control.agent.state import current_state, decision_states, occupancy, predicted_state
 from control.controller import greedy_path_following, random_samples_controller
 from control.evaluation import decide
 from control.simulate import SimGraph, Simulation
-from control.state import (
-    MODES,
-    StateSpec,
-    current_state,
-    decision_states,
-    occupancy,
-    predicted_state,
-)
 from control.training import TrainSettings
 from control.world.geometry import (
     _blocked_floats,
@@ -70,7 +64,7 @@ def _not_the_fast_path(*args, **kwargs):
 
 @pytest.mark.parametrize("scene_name", list_scenes())
 def test_one_agent_decides_as_in_a_batch(bandai_sim, scene_name, monkeypatch):
-    import control.state
+    import control.agent.state
 
     sim = bandai_sim
     scene = load_scene(scene_name)
@@ -88,8 +82,8 @@ def test_one_agent_decides_as_in_a_batch(bandai_sim, scene_name, monkeypatch):
             alts, f, k = decide(ctl, s, idx)
             with monkeypatch.context() as mp:  # one agent: only the small-size paths
                 if ctl is not trained_layout:  # its four ways a branch may be too many for them
-                    mp.setattr(control.state, "current_state", _not_the_fast_path)
-                    mp.setattr(control.state, "predicted_state", _not_the_fast_path)
+                    mp.setattr(control.agent.state, "current_state", _not_the_fast_path)
+                    mp.setattr(control.agent.state, "predicted_state", _not_the_fast_path)
                 one = [decide(ctl, s, idx[j : j + 1]) for j in range(len(idx))]
             for j, (one_alts, one_f, one_k) in enumerate(one):
                 np.testing.assert_array_equal(one_alts.s_next[0], alts.s_next[j])

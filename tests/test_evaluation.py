@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import shapely
 
+from control.agent.layout import StateSpec
 from control.controller import (
     Controller,
     greedy_path_following,
@@ -23,7 +24,6 @@ from control.evaluation import (
     start_node,
 )
 from control.simulate import SimGraph, toy_graph
-from control.state import StateSpec
 from control.world.geometry import box_corners
 from control.world.reward import RewardWeights
 from control.world.scenes import list_scenes, load_scene

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.interpolator import InverseDistanceInterpolator
+from control.agent.interpolator import InverseDistanceInterpolator
 from mocap.errors import ConfigError
 
 STATES = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])

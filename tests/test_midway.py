@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
+from control.agent.layout import StateSpec
 from control.controller import Controller
 from control.simulate import SimGraph, Simulation, toy_graph
-from control.state import StateSpec
 from control.training import TrainSettings
 from control.world.model import Enemy, Track, World
 

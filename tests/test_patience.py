@@ -7,9 +7,10 @@ import json
 import numpy as np
 import pytest
 
+from control.agent.layout import CONTINUATIONS, StateSpec
+from control.agent.state import alert, set_patience
 from control.controller import Controller
 from control.simulate import SimGraph, Simulation, toy_graph
-from control.state import CONTINUATIONS, StateSpec, alert, set_patience
 from control.training import AlphaPrior, TrainSettings
 from control.world.model import Enemy, Track, World
 

@@ -10,8 +10,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from control.agent.layout import StateSpec
+from control.agent.state import decision_states, predicted_state
 from control.controller import Controller
-from control.state import StateSpec, decision_states, predicted_state
 from control.training import TrainSettings
 from control.world.model import Crate, Enemy, Track, World
 from control.world.sight import enemy_sees, enemy_sees_one, one_enemy_sees
@@ -86,7 +87,7 @@ def test_the_prediction_uses_the_margin_and_the_present_state_does_not():
         assert nxt[:, e].tolist() == [1, 0]
         assert now[0, e] == 0  # s_t is the reward's F(p): the centre, as observed
         if spec.has_patience:  # standing hidden by a few centimetres is not waiting in hiding
-            from control.state import alert, set_patience
+            from control.agent.state import alert, set_patience
 
             set_patience(wide, nxt, alert(ahead, mem), np.array([True, True]))
             assert nxt[:, wide.patience_index].tolist() == [0, 1]

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from control.agent.layout import StateSpec
 from control.simulate import AlphaChooser, SimGraph, Simulation, rollout, run, toy_graph
-from control.state import StateSpec
 from control.world.model import Crate, Enemy, Track, World
 from control.world.reward import reward
 from graph.motion_graph import compose_deltas

@@ -10,7 +10,8 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
-from control.state import StateSpec, current_state, occupancy, predicted_state
+from control.agent.layout import StateSpec
+from control.agent.state import current_state, occupancy, predicted_state
 from control.world.geometry import box_corners
 from control.world.model import Crate, Enemy, Track, World
 from control.world.sight import nearest_seen_enemy

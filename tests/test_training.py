@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from control.agent.layout import StateSpec
 from control.simulate import SimGraph, toy_graph
-from control.state import StateSpec
 from control.training import (
     AlphaPrior,
     Budget,

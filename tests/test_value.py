@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.value import choice_probabilities, goodness, greedy_choice, stochastic_choice
+from control.agent.value import choice_probabilities, goodness, greedy_choice, stochastic_choice
 from mocap.errors import ConfigError
 
 

@@ -21,8 +21,6 @@ The world's API, module by module (all batched over agents: positions (..., 2), 
 - control.world.sight: enemy_sees, agent_sees, enemy_sees_one, seen (F), nearest_seen_enemy
   (memory);
 - control.world.reward: RewardWeights, reward_terms, combine, reward (Eq. 1);
-- control.state: StateSpec (modes "full", "no-obstacles", "no-enemies"), current_state,
-  predicted_state (the prediction at the look-ahead), occupancy;
 - control.world.planner: plan -> Plan.query / Plan.path (one visibility graph per scenario and
   time), Navigator (replans twice a second and when blocked, advances waypoints);
 - control.world.scenes: Scene, load_scene, list_scenes (TOML files); control.world.scenario:

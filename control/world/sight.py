@@ -13,7 +13,7 @@ Two directions are distinguished:
   any range (what updates the agent's memory of its last seen enemy).
 With the default enemies (all around, unlimited range) the two agree.
 
-Predictions may ask for a margin (control.state.StateSpec.sight_margin and sight_spread): the
+Predictions may ask for a margin (control.agent.layout.StateSpec.sight_margin and sight_spread): the
 agent then also counts as seen when a point `margin` m to either side of its centre, across the
 enemy's line of sight, is seen. A predicted place is an estimate, less sure the further it is
 from where the agent stands, so a place hidden by a few centimetres (a sight line grazing a
@@ -223,8 +223,8 @@ def nearest_seen_enemy(
     """(...) int: the nearest enemy the agent at point (..., 2) sees now, else `last_seen` (or -1).
 
     This is the agent's memory of its last visible enemy, used by the prediction at the look-ahead.
-    aware: the agent knows every present enemy, seen or not (control.state.StateSpec.aware): the
-    nearest present one.
+    aware: the agent knows every present enemy, seen or not (control.agent.layout.StateSpec.aware):
+    the nearest present one.
     """
     points = np.asarray(points, dtype=float)
     shape = points.shape[:-1]

@@ -17,9 +17,9 @@ import time
 
 import numpy as np
 
+from control.agent.layout import StateSpec
 from control.evaluation import DEFAULT_ARRIVE_RADIUS, start_node
 from control.simulate import SimGraph, Simulation
-from control.state import StateSpec
 from control.world.scenes import load_scene
 from graph.io import load_graph
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from control.state import current_state
+from control.agent.state import current_state
 from control.training import TrainSettings
 from control.world.planner import plan
 from control.world.reward import reward_terms

@@ -8,9 +8,9 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from control.agent.layout import MODES
 from control.controller import Controller
 from control.simulate import SimGraph
-from control.state import MODES
 from control.training import BUDGETS, CHECKPOINT_KIND, TrainSettings, train
 from mocap.artifacts import stored_kind
 from mocap.errors import ConfigError

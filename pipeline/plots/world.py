@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from control.state import StateSpec, occupancy
+from control.agent.layout import StateSpec
+from control.agent.state import occupancy
 from control.world.geometry import box_corners
 from control.world.planner import plan
 from control.world.scenes import Scene
