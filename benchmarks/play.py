@@ -139,7 +139,7 @@ def main() -> None:
     window = tuple(int(v) for v in args.window.split("x"))
 
     from control.controller import Controller
-    from control.simulate import SimGraph
+    from control.sim.simgraph import SimGraph
     from graph.io import load_graph
 
     with tempfile.TemporaryDirectory() as tmp:

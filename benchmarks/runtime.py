@@ -74,7 +74,7 @@ def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float
     computes once for all its decisions (the snapshot extrapolated over the look-ahead, crate
     constants)."""
     from control.evaluation import decide, evaluate, start_node
-    from control.simulate import Simulation
+    from control.sim.simulation import Simulation
 
     run = evaluate(ctl, sim, scene, 600, node=start_node(g))
     times, first = [], []
@@ -127,7 +127,7 @@ def main() -> None:
     ap.add_argument("--scene", default="patrol", help="scene of the crowd (default patrol)")
     args = ap.parse_args()
 
-    from control.simulate import SimGraph
+    from control.sim.simgraph import SimGraph
     from control.world.scenes import load_scene
 
     g = _graph(args.graph)

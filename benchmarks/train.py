@@ -32,7 +32,9 @@ for _k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
-from control.simulate import AlphaChooser, SimGraph, rollout  # noqa: E402
+from control.sim.choice import AlphaChooser  # noqa: E402
+from control.sim.rollout import rollout  # noqa: E402
+from control.sim.simgraph import SimGraph  # noqa: E402
 from control.training import (  # noqa: E402
     BUDGETS,
     TrainSettings,

@@ -4,7 +4,7 @@
     ctl.save("controller.npz"); ctl = Controller.load("controller.npz", graph=sim)
     ctl.alpha(states)                               # (Q, P) alpha(s) by Eq. 3-4
     ctl.decide(simulation, idx)                     # run-time choice at branch points (greedy)
-    out = ctl.run(sim, scene, n_frames=2000)        # a whole evaluation run (control.simulate)
+    out = ctl.run(sim, scene, n_frames=2000)        # a whole evaluation run (control.sim)
 
 Kinds: "learned" (sample states and their best alphas in an Eq. 3-4 interpolator),
 "greedy-path" (greedy path following: alpha = 0 except alpha_n = -1, i.e. take the alternative
@@ -28,15 +28,10 @@ from mocap.errors import ArtifactError, ConfigError
 
 from .agent.interpolator import InverseDistanceInterpolator
 from .agent.layout import MODES, StateSpec
-from .simulate import (
-    InterpolatedChooser,
-    RandomChooser,
-    RolloutResult,
-    SimGraph,
-    Simulation,
-    choose_by_goodness,
-    run,
-)
+from .sim.choice import InterpolatedChooser, RandomChooser, choose_by_goodness
+from .sim.rollout import RolloutResult, run
+from .sim.simgraph import SimGraph
+from .sim.simulation import Simulation
 from .world.reward import RewardWeights
 
 KIND = "controller"
@@ -112,7 +107,7 @@ class Controller:
         return self.interpolator.predict(states)
 
     def chooser(self, rng: np.random.Generator | None = None, temperature: float | None = None):
-        """A chooser for control.simulate: greedy by default (the run-time rule)."""
+        """A chooser for control.sim: greedy by default (the run-time rule)."""
         if self.kind == "random":
             return RandomChooser(rng if rng is not None else np.random.default_rng(self.seed))
         if self.kind == "greedy-path":
@@ -139,7 +134,7 @@ class Controller:
         elif isinstance(graph, SimGraph):
             checksum = graph.checksum
         else:
-            from .simulate import graph_checksum
+            from .sim.simgraph import graph_checksum
 
             checksum = graph_checksum(graph)
         if checksum != self.graph_checksum:

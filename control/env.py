@@ -35,7 +35,8 @@ import numpy as np
 from mocap.errors import ConfigError
 
 from .agent.layout import StateSpec
-from .simulate import SimGraph, Simulation
+from .sim.simgraph import SimGraph
+from .sim.simulation import Simulation
 from .training import TrainSettings
 from .world.reward import RewardWeights
 

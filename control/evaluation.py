@@ -7,7 +7,7 @@
 
 A run starts the agent at the scene's start (position, heading) waiting at a start node of the
 motion graph (`start_node`: the first branch node of a walking clip) and plays `n_frames` frames
-in lock step with the world (control.simulate): every frame the shared Navigator replans every
+in lock step with the world (control.sim): every frame the shared Navigator replans every
 `replan_every` s and at once when a crate blocks the way, and at every branch point the
 controller takes the alternative with the largest goodness f (Eq. 2) with alpha(s_t) from its
 interpolator (Eq. 3-4). Nothing here looks into the future.
@@ -35,7 +35,9 @@ import numpy as np
 from mocap.errors import ConfigError
 
 from .agent.value import greedy_choice
-from .simulate import RandomChooser, SimGraph, Simulation
+from .sim.choice import RandomChooser
+from .sim.simgraph import SimGraph
+from .sim.simulation import Simulation
 from .world.reward import RewardWeights, combine
 
 DEFAULT_ARRIVE_RADIUS = 0.5  # m: the target counts as reached within this distance of the root

@@ -59,7 +59,8 @@ from mocap.errors import ConfigError
 from mocap.skeleton import forward_kinematics
 
 from .evaluation import DEFAULT_ARRIVE_RADIUS, decide, start_node
-from .simulate import SimGraph, Simulation
+from .sim.simgraph import SimGraph
+from .sim.simulation import Simulation
 from .world.geometry import points_in_boxes
 from .world.model import Track, World
 from .world.planner import Plan

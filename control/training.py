@@ -5,7 +5,7 @@ configuration (a branch node of the motion graph), a start place, heading and sc
 s_0 is recorded; `n_alphas` control parameter vectors are drawn, each held fixed for one rollout of
 `horizon` s with stochastic choices at branch points (softmax(f / T), control.agent.value); the
 score of a rollout is sum_j gamma^j r_j with the reward of Eq. 1; the best alpha is kept: (s_0,
-alpha*). All rollouts of one sample state run in lock step as one batch (control.simulate).
+alpha*). All rollouts of one sample state run in lock step as one batch (control.sim.rollout).
 
 Choices (why):
 - Alpha distribution (`AlphaPrior`). Eq. 2's argmax is invariant to a positive scale of alpha, so
@@ -43,7 +43,7 @@ Choices (why):
   are seen 11-132 frames. Before the continuations, elite > 1 showed no clear gain.
 - Extra continuations (control.agent.layout.CONTINUATIONS, `continuations`): each alternative is
   also judged by where stopping or turning hard at the branch points after it would take the agent
-  within the look-ahead, and counts as its best (control.simulate.Alternatives.goodness). Our
+  within the look-ahead, and counts as its best (control.sim.choice.Alternatives.goodness). Our
   addition: Bandai's graph steers at about 30 degrees a second and stops only through several
   choices in a row, which one annotated prediction per alternative does not show. Measured with
   the constant alpha above (enemy weight -8) in hide from 10 start poses: 7 runs stay out of
@@ -132,7 +132,9 @@ from mocap.errors import ArtifactError, ConfigError
 
 from .agent.layout import CONTINUATIONS, MODES, StateSpec
 from .agent.state import current_state
-from .simulate import AlphaChooser, SimGraph, rollout
+from .sim.choice import AlphaChooser
+from .sim.rollout import rollout
+from .sim.simgraph import SimGraph
 from .world.geometry import point_box_distance
 from .world.reward import RewardWeights
 from .world.scenario import ScenarioSpec, random_scenario

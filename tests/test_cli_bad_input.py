@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from control.simulate import toy_graph
+from control.sim.toy import toy_graph
 from graph.io import save_graph
 from mocap.errors import ConfigError
 from pipeline.cli import main

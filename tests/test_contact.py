@@ -11,13 +11,15 @@ import pytest
 from control.agent.layout import CONTINUATIONS, StateSpec
 from control.agent.state import current_state, decision_states, predicted_state
 from control.controller import Controller
-from control.simulate import SimGraph, Simulation, toy_graph
+from control.sim.simgraph import SimGraph
+from control.sim.simulation import Simulation
+from control.sim.toy import toy_graph
 from control.training import RING_EDGES, AlphaPrior, TrainSettings
 from control.world.model import Crate, Enemy, Track, World
 from control.world.reward import intersects
 from control.world.sight import agent_sees, nearest_seen_enemy
 
-STAND, WALK = 0, 1  # toy gaits (control.simulate.TOY_GAITS)
+STAND, WALK = 0, 1  # toy gaits (control.sim.toy.TOY_GAITS)
 SPEC = StateSpec(
     ring_edges=RING_EDGES, standing=True, continuations=CONTINUATIONS, patience=True, contact=True
 )

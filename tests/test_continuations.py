@@ -11,14 +11,16 @@ from control.agent.layout import CONTINUATIONS, StateSpec
 from control.agent.state import predicted_state
 from control.agent.value import goodness
 from control.controller import Controller
-from control.simulate import SimGraph, Simulation, _move, toy_graph
+from control.sim.simgraph import SimGraph, _move
+from control.sim.simulation import Simulation
+from control.sim.toy import toy_graph
 from control.training import TrainSettings
 from control.world.model import Enemy, Track, World
 from mocap.errors import ConfigError
 
 RULES = ("stop", "left", "right")
 SPEC = StateSpec(continuations=RULES)
-STAND, WALK, TURN_LEFT = 0, 1, 5  # toy gaits (control.simulate.TOY_GAITS)
+STAND, WALK, TURN_LEFT = 0, 1, 5  # toy gaits (control.sim.toy.TOY_GAITS)
 
 
 @pytest.fixture(scope="module")

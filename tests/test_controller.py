@@ -13,7 +13,9 @@ import pytest
 
 from control.agent.layout import CONTINUATIONS, StateSpec
 from control.controller import Controller, greedy_path_following, random_walk
-from control.simulate import SimGraph, Simulation, toy_graph
+from control.sim.simgraph import SimGraph
+from control.sim.simulation import Simulation
+from control.sim.toy import toy_graph
 from control.training import RING_EDGES, Budget, TrainSettings, train
 from control.world.model import Crate, Track, World
 from graph.io import save_graph
@@ -209,7 +211,7 @@ def test_an_interrupt_leaves_one_line_and_a_checkpoint_that_resumes(toy, tmp_pat
 
 def _evaluate(ctl, sim, n_scenes=24, frames=300, agents=8):
     """Mean reward per frame (and collision, seen fractions) over held-out random scenarios."""
-    from control.simulate import run
+    from control.sim.rollout import run
     from control.world.scenario import random_scenario
 
     rewards, hit, seen = [], [], []

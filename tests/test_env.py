@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from control.env import HostileWorldEnv, VectorHostileWorldEnv
-from control.simulate import SimGraph, toy_graph
+from control.sim.simgraph import SimGraph
+from control.sim.toy import toy_graph
 from control.training import TrainSettings
 from control.world.model import Crate, Enemy, Track, World
 from control.world.reward import reward

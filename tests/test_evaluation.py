@@ -23,7 +23,8 @@ from control.evaluation import (
     reward_check,
     start_node,
 )
-from control.simulate import SimGraph, toy_graph
+from control.sim.simgraph import SimGraph
+from control.sim.toy import toy_graph
 from control.world.geometry import box_corners
 from control.world.reward import RewardWeights
 from control.world.scenes import list_scenes, load_scene

@@ -9,7 +9,7 @@ import pytest
 from control.controller import greedy_path_following, random_walk
 from control.evaluation import evaluate, start_node
 from control.export import clip_root_path, run_clip, write_run_bvh
-from control.simulate import SimGraph
+from control.sim.simgraph import SimGraph
 from control.world.scenes import load_scene
 from graph.motion_graph import wrap_angle
 from mocap.bvh import read_bvh
@@ -85,7 +85,7 @@ def test_exported_pose_is_the_stored_frame_moved_rigidly(bandai_graph):
 
 
 def test_export_refuses_a_run_of_another_graph(bandai_graph):
-    from control.simulate import toy_graph
+    from control.sim.toy import toy_graph
 
     g, _, _ = bandai_graph
     toy = toy_graph()

@@ -261,7 +261,7 @@ def test_the_build_hands_on_the_quality_it_measured(built):
 
 
 def test_motion_summary_counts_clip_segments_not_blends():
-    from control.simulate import toy_graph
+    from control.sim.toy import toy_graph
 
     g = toy_graph()  # 8 gaits: 8 self-loop segments and 56 transitions of 15 frames at 30 fps
     assert g.n_frames == 64 * 15

@@ -9,11 +9,13 @@ import pytest
 
 from control.agent.layout import StateSpec
 from control.controller import Controller
-from control.simulate import SimGraph, Simulation, toy_graph
+from control.sim.simgraph import SimGraph
+from control.sim.simulation import Simulation
+from control.sim.toy import toy_graph
 from control.training import TrainSettings
 from control.world.model import Enemy, Track, World
 
-STAND, WALK = 0, 1  # toy gaits (control.simulate.TOY_GAITS)
+STAND, WALK = 0, 1  # toy gaits (control.sim.toy.TOY_GAITS)
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ from nbclient import NotebookClient
 
 from control.controller import Controller
 from control.evaluation import evaluate, start_node
-from control.simulate import SimGraph
+from control.sim.simgraph import SimGraph
 from control.world.scenes import load_scene
 from graph.io import load_graph
 

@@ -253,7 +253,7 @@ def test_pipeline_play_checks_the_script_before_playing(trained, tmp_path, capsy
 
 
 def test_pipeline_play_refuses_a_controller_for_another_graph(trained, tmp_path, capsys):
-    from control.simulate import toy_graph
+    from control.sim.toy import toy_graph
 
     other = save_graph(tmp_path / "toy.npz", toy_graph())
     assert main(["play", str(trained[4]), "--graph", str(other), "--offscreen"]) == 2

@@ -111,7 +111,9 @@ def test_the_spread_widens_the_margin_with_the_distance_travelled():
 
 
 def test_a_decision_widens_each_prediction_by_its_own_way():
-    from control.simulate import SimGraph, Simulation, toy_graph
+    from control.sim.simgraph import SimGraph
+    from control.sim.simulation import Simulation
+    from control.sim.toy import toy_graph
 
     # A guard at (0, 8) facing the agent near the origin; a wall at z = 4 hides it for |x| < 1.
     world = World([Crate((2.0, 0.2), Track.static((0.0, 4.0)))], [Enemy(Track.static((0.0, 8.0)))])

@@ -6,7 +6,11 @@ import numpy as np
 import pytest
 
 from control.agent.layout import StateSpec
-from control.simulate import AlphaChooser, SimGraph, Simulation, rollout, run, toy_graph
+from control.sim.choice import AlphaChooser
+from control.sim.rollout import rollout, run
+from control.sim.simgraph import SimGraph
+from control.sim.simulation import Simulation
+from control.sim.toy import toy_graph
 from control.world.model import Crate, Enemy, Track, World
 from control.world.reward import reward
 from graph.motion_graph import compose_deltas

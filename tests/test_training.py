@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from control.agent.layout import StateSpec
-from control.simulate import SimGraph, toy_graph
+from control.sim.simgraph import SimGraph
+from control.sim.toy import toy_graph
 from control.training import (
     AlphaPrior,
     Budget,

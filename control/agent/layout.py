@@ -23,7 +23,7 @@ import numpy as np
 from mocap.errors import ConfigError
 
 MODES = ("full", "no-obstacles", "no-enemies")
-# Rules of the extra continuations an alternative can be judged by (control.simulate): at every
+# Rules of the extra continuations an alternative can be judged by (control.sim): at every
 # later branch point within the look-ahead take the alternative that travels least ("stop") or
 # turns most to the left or to the right.
 CONTINUATIONS = ("stop", "left", "right")

@@ -19,7 +19,8 @@ import numpy as np
 
 from control.agent.layout import StateSpec
 from control.evaluation import DEFAULT_ARRIVE_RADIUS, start_node
-from control.simulate import SimGraph, Simulation
+from control.sim.simgraph import SimGraph
+from control.sim.simulation import Simulation
 from control.world.scenes import load_scene
 from graph.io import load_graph
 

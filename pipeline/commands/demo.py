@@ -16,7 +16,7 @@ from pathlib import Path
 
 from control.controller import Controller, greedy_path_following, random_walk
 from control.evaluation import compare, markdown_table, start_node
-from control.simulate import SimGraph
+from control.sim.simgraph import SimGraph
 from control.training import BUDGETS, TrainSettings, train
 from control.world.scenes import list_scenes, load_scene
 from mocap.errors import ConfigError

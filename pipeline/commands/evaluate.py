@@ -10,7 +10,7 @@ import pandas as pd
 
 from control.controller import Controller, greedy_path_following, random_walk
 from control.evaluation import compare, markdown_table, run_counts
-from control.simulate import SimGraph
+from control.sim.simgraph import SimGraph
 from control.world.scenes import list_scenes, load_scene
 from pipeline.argtypes import frame_count, positive_int, seed
 from pipeline.inputs import decision_graph, input_file, start_nodes_of

@@ -181,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
     from control.controller import Controller
     from control.evaluation import start_node
     from control.live import LiveSession, load_script
-    from control.simulate import SimGraph
+    from control.sim.simgraph import SimGraph
     from control.world.scenes import load_scene
     from pipeline.inputs import decision_graph, input_file
 

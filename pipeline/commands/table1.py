@@ -15,7 +15,7 @@ from control.evaluation import (
     table1,
     table1_markdown,
 )
-from control.simulate import SimGraph
+from control.sim.simgraph import SimGraph
 from control.training import BUDGETS, TrainSettings
 from control.world.scenes import load_scene
 from mocap.errors import ConfigError

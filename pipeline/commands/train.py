@@ -10,7 +10,7 @@ from pathlib import Path
 
 from control.agent.layout import MODES
 from control.controller import Controller
-from control.simulate import SimGraph
+from control.sim.simgraph import SimGraph
 from control.training import BUDGETS, CHECKPOINT_KIND, TrainSettings, train
 from mocap.artifacts import stored_kind
 from mocap.errors import ConfigError

@@ -1,0 +1,248 @@
+"""The arrays of a motion graph that a simulation needs (`SimGraph`), its checksum, root motion.
+
+sim = SimGraph.from_graph(load_graph("graph.npz"))   # checksum: graph_checksum(graph)
+offsets, still = sim.prediction_offsets(("stop",))   # (V, K, 1 + C, 3), (V, K, 1 + C)
+roots = _move(roots, sim.frame_delta[frames])        # (..., 3) (x, z, heading) m / rad
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from graph.motion_graph import STANDING_SPEED
+from mocap.errors import ConfigError
+
+
+@dataclass(frozen=True, eq=False)
+class SimGraph:
+    """The arrays of a motion graph a rollout needs (N frames, V nodes, K = max out-degree).
+
+    frame_delta (N, 3) (dx, dz, dyaw) to the next frame played, in the frame's heading frame;
+    frame_next (N,) next store frame of the same edge, -1 after an edge's last frame;
+    frame_node (N,) the node the frame's edge arrives at; alt_edge (V, K) out-edges padded with -1;
+    alt_start (V, K) their first store frame; alt_offset (V, K, 3) root at the look-ahead along each
+    (edge_offset_1s); n_alts (V,); branch_nodes (B,); checksum of the source graph; horizon: the
+    seconds those offsets look ahead (the graph's annotation: graph.branches.LOOK_AHEAD = 2 s by
+    default, 1 s in the paper), over which crates and enemies are extrapolated too.
+    alt_still (V, K): the alternative stands (travels under STANDING_SPEED x horizon);
+    frame_speed (N,) root speed m/s from each frame to the next (both derived, not checksummed).
+    node_kind (V,) str: the kind of each node's clip ("walk", "standing", ...), when known, so that
+    control.evaluation.start_node picks the same start node as on the MotionGraph.
+    """
+
+    fps: float
+    frame_delta: np.ndarray
+    frame_next: np.ndarray
+    frame_node: np.ndarray
+    alt_edge: np.ndarray
+    alt_start: np.ndarray
+    alt_offset: np.ndarray
+    n_alts: np.ndarray
+    branch_nodes: np.ndarray
+    checksum: str
+    horizon: float = 1.0
+    node_kind: np.ndarray | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "alt_still", self._stands(_ground_length(self.alt_offset)))
+        speed = np.hypot(self.frame_delta[:, 0], self.frame_delta[:, 1]) * self.fps
+        object.__setattr__(self, "frame_speed", speed)
+        object.__setattr__(self, "_predictions", {})
+
+    def prediction_offsets(self, rules: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
+        """(V, K, 1 + C, 3) roots at the look-ahead along each alternative, in the node's frame:
+        [..., 0, :] the annotated one (alt_offset), [..., 1 + c, :] the one where every later
+        branch point on the way takes the alternative of rule c
+        (control.agent.layout.CONTINUATIONS); zeros for padding. And (V, K, 1 + C) whether each
+        stands there. Once per rule set."""
+        return self._prediction(rules)[:2]
+
+    def prediction_lengths(self, rules: tuple[str, ...] = ()) -> np.ndarray:
+        """(V, K, 1 + C) m: how far each prediction of `prediction_offsets(rules)` is from the
+        root where its agent waits (the ground length of its offset). Once per rule set."""
+        return self._prediction(rules)[2]
+
+    def _prediction(self, rules: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The offsets, standing flags and lengths of `prediction_offsets` and
+        `prediction_lengths`, made together once per rule set."""
+        rules = tuple(rules)
+        if rules not in self._predictions:
+            off = np.concatenate(
+                [self.alt_offset[:, :, None, :], _continuation_offsets(self, rules)], axis=2
+            )
+            lengths = _ground_length(off)
+            self._predictions[rules] = (off, self._stands(lengths), lengths)
+        return self._predictions[rules]
+
+    def _stands(self, lengths: np.ndarray) -> np.ndarray:
+        """(...) bool: roots `lengths` (...) m away at the look-ahead travel under standing
+        speed."""
+        return lengths < STANDING_SPEED * self.horizon
+
+    def standing_at(self, nodes: np.ndarray) -> np.ndarray:
+        """(...) bool: an agent waiting at nodes (...) stands (its first alternative does)."""
+        return self.alt_still[nodes, 0]
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.alt_edge.shape[0])
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.frame_delta.shape[0])
+
+    @property
+    def max_alternatives(self) -> int:
+        return int(self.alt_edge.shape[1])
+
+    @classmethod
+    def from_arrays(
+        cls,
+        fps: float,
+        frame_delta: np.ndarray,
+        edge_start: np.ndarray,
+        edge_len: np.ndarray,
+        edge_dst: np.ndarray,
+        edge_offset_1s: np.ndarray,
+        node_out_ptr: np.ndarray,
+        node_out_edges: np.ndarray,
+        checksum: str | None = None,
+        horizon: float = 1.0,
+        node_kind: np.ndarray | None = None,
+    ) -> SimGraph:
+        """From the MotionGraph layout (graph.motion_graph); checksum defaults to these arrays."""
+        frame_delta = np.asarray(frame_delta, dtype=float)
+        edge_start = np.asarray(edge_start, dtype=np.int64)
+        edge_len = np.asarray(edge_len, dtype=np.int64)
+        edge_dst = np.asarray(edge_dst, dtype=np.int64)
+        ptr = np.asarray(node_out_ptr, dtype=np.int64)
+        out = np.asarray(node_out_edges, dtype=np.int64)
+        n = len(frame_delta)
+        v = len(ptr) - 1
+        n_alts = np.diff(ptr)
+        if v < 1 or n_alts.min() < 1:
+            raise ConfigError("motion graph: every node needs an out-edge (prune the graph first)")
+        frame_next = np.arange(1, n + 1, dtype=np.int64)
+        frame_node = np.full(n, -1, dtype=np.int64)
+        last = edge_start + edge_len - 1
+        frame_next[last] = -1
+        for e in range(len(edge_start)):  # once per graph, E small
+            frame_node[edge_start[e] : last[e] + 1] = edge_dst[e]
+        k = int(n_alts.max())
+        col = np.arange(k)
+        valid = col[None, :] < n_alts[:, None]
+        pos = np.minimum(ptr[:-1, None] + col[None, :], len(out) - 1)
+        alt_edge = np.where(valid, out[pos], -1)
+        safe = np.maximum(alt_edge, 0)
+        alt_start = np.where(valid, edge_start[safe], -1)
+        alt_offset = np.where(valid[..., None], np.asarray(edge_offset_1s, dtype=float)[safe], 0.0)
+        if checksum is None:
+            h = hashlib.sha256()
+            for a in (frame_delta, edge_start, edge_len, edge_dst, edge_offset_1s, ptr, out):
+                h.update(np.ascontiguousarray(a).tobytes())
+            checksum = h.hexdigest()
+        return cls(
+            float(fps),
+            frame_delta,
+            frame_next,
+            frame_node,
+            alt_edge,
+            alt_start,
+            alt_offset,
+            n_alts,
+            np.flatnonzero(n_alts >= 2),
+            checksum,
+            float(horizon),
+            None if node_kind is None else np.asarray(node_kind),
+        )
+
+    @classmethod
+    def from_graph(cls, g) -> SimGraph:
+        """From a graph.motion_graph.MotionGraph (checksum: `graph_checksum(g)`)."""
+        return cls.from_arrays(
+            g.fps,
+            g.frame_delta,
+            g.edge_start,
+            g.edge_len,
+            g.edge_dst,
+            g.edge_offset_1s,
+            g.node_out_ptr,
+            g.node_out_edges,
+            checksum=graph_checksum(g),
+            horizon=float(g.info.get("annotation_seconds", 1.0)),
+            node_kind=np.asarray(g.clip_kinds)[np.asarray(g.node_clip)],
+        )
+
+
+def _continuation_offsets(sim: SimGraph, rules: tuple[str, ...]) -> np.ndarray:
+    """(V, K, C, 3) the continuations of SimGraph.prediction_offsets: every alternative walked
+    frame by frame over the look-ahead, all of them in lock step, once per rule."""
+    off, valid = sim.alt_offset, sim.alt_edge >= 0
+    score = {
+        "stop": -np.hypot(off[..., 0], off[..., 1]),
+        "left": off[..., 2],  # headings grow from +Z toward +X: to the character's left
+        "right": -off[..., 2],
+    }
+    steps = max(1, int(round(sim.horizon * sim.fps)))
+    nodes, cols = np.nonzero(valid)
+    out = np.zeros(off.shape[:2] + (len(rules), 3))
+    for c, rule in enumerate(rules):
+        if rule not in score:
+            raise ConfigError(f"unknown continuation rule {rule!r}")
+        best = np.where(valid, score[rule], -np.inf).argmax(axis=1)
+        pick = sim.alt_start[np.arange(sim.n_nodes), best]  # (V,) first frame of the rule's edge
+        root = np.zeros((len(nodes), 3))
+        f = sim.alt_start[nodes, cols]
+        for _ in range(steps):
+            root = _move(root, sim.frame_delta[f])
+            nxt = sim.frame_next[f]
+            end = nxt < 0
+            nxt[end] = pick[sim.frame_node[f[end]]]
+            f = nxt
+        out[nodes, cols, c] = root
+    return out
+
+
+def graph_checksum(g) -> str:
+    """sha256 hex digest of a MotionGraph's arrays (what a controller was trained on)."""
+    h = hashlib.sha256()
+    for name in (
+        "frame_delta",
+        "edge_src",
+        "edge_dst",
+        "edge_start",
+        "edge_len",
+        "edge_offset_1s",
+        "node_out_ptr",
+        "node_out_edges",
+        "node_default_edge",
+        "positions",
+        "rotations",
+    ):
+        a = np.ascontiguousarray(getattr(g, name))
+        h.update(name.encode())
+        h.update(str(a.dtype).encode() + str(a.shape).encode())
+        h.update(a.tobytes())
+    h.update(repr(float(g.fps)).encode())
+    return h.hexdigest()
+
+
+def _ground_length(offsets: np.ndarray) -> np.ndarray:
+    """(...) m: the ground length of root offsets (..., 3) (x, z, heading)."""
+    return np.hypot(offsets[..., 0], offsets[..., 1])
+
+
+def _move(root: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """graph.motion_graph.apply_delta for (..., 3) roots and deltas, inlined for the hot path."""
+    h = root[..., 2]
+    c, s = np.cos(h), np.sin(h)
+    dx, dz = delta[..., 0], delta[..., 1]
+    x = root[..., 0] + dx * c + dz * s
+    out = np.empty(x.shape + (3,))
+    out[..., 0] = x
+    out[..., 1] = root[..., 1] - dx * s + dz * c
+    out[..., 2] = h + delta[..., 2]
+    return out
