@@ -138,7 +138,7 @@ def main() -> None:
     args = ap.parse_args()
     window = tuple(int(v) for v in args.window.split("x"))
 
-    from control.controller import Controller
+    from control.learn.controller import Controller
     from control.sim.simgraph import SimGraph
     from graph.io import load_graph
 

@@ -58,8 +58,8 @@ def _graph(path: str | None):
 
 
 def _controller(path: str | None, sim):
-    from control.controller import Controller, random_samples_controller
-    from control.training import TrainSettings
+    from control.learn.controller import Controller, random_samples_controller
+    from control.learn.settings import TrainSettings
 
     if path:
         return Controller.load(path, graph=sim)

@@ -32,16 +32,12 @@ for _k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
+from control.learn.runner import local_cluster, train  # noqa: E402
+from control.learn.sampling import make_sample  # noqa: E402
+from control.learn.settings import BUDGETS, TrainSettings  # noqa: E402
 from control.sim.choice import AlphaChooser  # noqa: E402
 from control.sim.rollout import rollout  # noqa: E402
 from control.sim.simgraph import SimGraph  # noqa: E402
-from control.training import (  # noqa: E402
-    BUDGETS,
-    TrainSettings,
-    local_cluster,
-    make_sample,
-    train,
-)
 
 
 def load_sim(path: str | None) -> SimGraph:

@@ -35,9 +35,9 @@ import numpy as np
 from mocap.errors import ConfigError
 
 from .agent.layout import StateSpec
+from .learn.settings import TrainSettings
 from .sim.simgraph import SimGraph
 from .sim.simulation import Simulation
-from .training import TrainSettings
 from .world.reward import RewardWeights
 
 

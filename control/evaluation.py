@@ -380,14 +380,14 @@ def trained_controller(
     progress=None,
 ):
     """The controller of `settings` on `sim`: loaded from `path` when it holds one trained with
-    exactly these settings on this graph, else trained (control.training.train, checkpointed
+    exactly these settings on this graph, else trained (control.learn.runner.train, checkpointed
     next to `path`, resumable) and saved there. Returns (controller, reused: bool)."""
     from pathlib import Path
 
     from mocap.errors import ArtifactError
 
-    from .controller import Controller
-    from .training import train
+    from .learn.controller import Controller
+    from .learn.runner import train
 
     path = Path(path)
     if path.exists():
@@ -424,19 +424,21 @@ def table1(
     Every run starts at `node` (default `start_node(graph)`); starts > 1 runs each controller
     from that node and starts - 1 more (`start_nodes`) too.
 
-    settings: a control.training.TrainSettings (its state and seed are replaced per controller;
-    default TrainSettings()); cache_dir: where controllers are kept as `{mode}-seed{s}.npz`
-    (default: no cache, train in memory). progress(message) is called before each training.
-    Returns (runs_table, summary, runs): one row per (scene, controller, seed, start) with
-    Run.metrics and the start node; the summary (see `summarize`); runs[(scene, controller, seed)]
-    -> the Run from the first start node, runs[(scene, controller, seed, i)] from start i >= 1."""
+    settings: a control.learn.settings.TrainSettings (its state and seed are replaced per
+    controller; default TrainSettings()); cache_dir: where controllers are kept as
+    `{mode}-seed{s}.npz` (default: no cache, train in memory). progress(message) is called before
+    each training. Returns (runs_table, summary, runs): one row per (scene, controller, seed, start)
+    with Run.metrics and the start node; the summary (see `summarize`);
+    runs[(scene, controller, seed)] -> the Run from the first start node,
+    runs[(scene, controller, seed, i)] from start i >= 1."""
     from dataclasses import replace
     from pathlib import Path
 
     import pandas as pd
 
-    from .controller import Controller, greedy_path_following, random_walk
-    from .training import TrainSettings, train
+    from .learn.controller import Controller, greedy_path_following, random_walk
+    from .learn.runner import train
+    from .learn.settings import TrainSettings
     from .world.scenes import load_scene
 
     if seeds < 1:

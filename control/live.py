@@ -322,7 +322,7 @@ def point_along(path: np.ndarray, distance: float) -> np.ndarray:
 class LiveSession:
     """One agent, one controller, one scene at a time, stepped frame by frame with user input.
 
-    controller: control.controller.Controller (trained on `graph`); graph: MotionGraph (poses
+    controller: control.learn.controller.Controller (trained on `graph`); graph: MotionGraph (poses
     come from its frame store); scene: Scene or a scene name / path; sim: its SimGraph if at hand.
     hold_crates: pushed crates wait for the user (see LiveWorld). node: start node (default
     control.evaluation.start_node). Every frame's record is kept in `records` (cleared on

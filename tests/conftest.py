@@ -39,7 +39,7 @@ def train_on_clips(root: Path, bandai_dir: Path, names, *train_args: str):
     """(graph, SimGraph, controller, graph path, controller path): the Bandai clips `names`
     linked into root/clips, their graph, and a controller from `pipeline train ... *train_args`
     (no Dask)."""
-    from control.controller import Controller
+    from control.learn.controller import Controller
     from control.sim.simgraph import SimGraph
     from graph.build import build_graph
     from graph.io import save_graph

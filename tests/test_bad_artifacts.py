@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from control.controller import Controller, greedy_path_following
+from control.learn.controller import Controller, greedy_path_following
 from control.world.scenario import ScenarioSpec
 from control.world.scenes import MAX_CRATES, load_scene
 from graph.io import load_graph

@@ -10,11 +10,11 @@ import pytest
 
 from control.agent.layout import CONTINUATIONS, StateSpec
 from control.agent.state import current_state, decision_states, predicted_state
-from control.controller import Controller
+from control.learn.controller import Controller
+from control.learn.settings import RING_EDGES, AlphaPrior, TrainSettings
 from control.sim.simgraph import SimGraph
 from control.sim.simulation import Simulation
 from control.sim.toy import toy_graph
-from control.training import RING_EDGES, AlphaPrior, TrainSettings
 from control.world.model import Crate, Enemy, Track, World
 from control.world.reward import intersects
 from control.world.sight import agent_sees, nearest_seen_enemy

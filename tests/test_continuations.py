@@ -10,11 +10,11 @@ import pytest
 from control.agent.layout import CONTINUATIONS, StateSpec
 from control.agent.state import predicted_state
 from control.agent.value import goodness
-from control.controller import Controller
+from control.learn.controller import Controller
+from control.learn.settings import TrainSettings
 from control.sim.simgraph import SimGraph, _move
 from control.sim.simulation import Simulation
 from control.sim.toy import toy_graph
-from control.training import TrainSettings
 from control.world.model import Enemy, Track, World
 from mocap.errors import ConfigError
 

@@ -12,11 +12,12 @@ import numpy as np
 import pytest
 
 from control.agent.layout import CONTINUATIONS, StateSpec
-from control.controller import Controller, greedy_path_following, random_walk
+from control.learn.controller import Controller, greedy_path_following, random_walk
+from control.learn.runner import train
+from control.learn.settings import RING_EDGES, Budget, TrainSettings
 from control.sim.simgraph import SimGraph
 from control.sim.simulation import Simulation
 from control.sim.toy import toy_graph
-from control.training import RING_EDGES, Budget, TrainSettings, train
 from control.world.model import Crate, Track, World
 from graph.io import save_graph
 from mocap.errors import ArtifactError
@@ -181,7 +182,7 @@ def _interrupted_training(toy, tmp_path, sig: int, group: bool) -> subprocess.Co
 
 @pytest.mark.parametrize("sig, group", [(signal.SIGINT, True), (signal.SIGTERM, False)])
 def test_an_interrupt_leaves_one_line_and_a_checkpoint_that_resumes(toy, tmp_path, sig, group):
-    from control.training import TrainResult
+    from control.learn.checkpoints import TrainResult
 
     p = _interrupted_training(toy, tmp_path, sig, group)
     assert p.returncode == 130, p.stderr
@@ -239,7 +240,7 @@ def bandai_sim(bandai_dir):
 
 
 def test_default_budget_controller_beats_greedy_path_following(bandai_sim):
-    from control.training import BUDGETS
+    from control.learn.settings import BUDGETS
 
     result = train(bandai_sim, TrainSettings(budget=BUDGETS["default"], seed=0), workers=2)
     learned = Controller.from_training(result)

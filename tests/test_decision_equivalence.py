@@ -10,11 +10,11 @@ import pytest
 
 from control.agent.layout import MODES, StateSpec
 from control.agent.state import current_state, decision_states, occupancy, predicted_state
-from control.controller import greedy_path_following, random_samples_controller
 from control.evaluation import decide
+from control.learn.controller import greedy_path_following, random_samples_controller
+from control.learn.settings import TrainSettings
 from control.sim.simgraph import SimGraph
 from control.sim.simulation import Simulation
-from control.training import TrainSettings
 from control.world.geometry import (
     _blocked_floats,
     box_corners,

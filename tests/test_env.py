@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from control.env import HostileWorldEnv, VectorHostileWorldEnv
+from control.learn.settings import TrainSettings
 from control.sim.simgraph import SimGraph
 from control.sim.toy import toy_graph
-from control.training import TrainSettings
 from control.world.model import Crate, Enemy, Track, World
 from control.world.reward import reward
 from control.world.scenario import random_scenario

@@ -8,12 +8,6 @@ import pytest
 import shapely
 
 from control.agent.layout import StateSpec
-from control.controller import (
-    Controller,
-    greedy_path_following,
-    random_samples_controller,
-    random_walk,
-)
 from control.evaluation import (
     Run,
     batch,
@@ -22,6 +16,12 @@ from control.evaluation import (
     markdown_table,
     reward_check,
     start_node,
+)
+from control.learn.controller import (
+    Controller,
+    greedy_path_following,
+    random_samples_controller,
+    random_walk,
 )
 from control.sim.simgraph import SimGraph
 from control.sim.toy import toy_graph
@@ -221,7 +221,8 @@ def bandai(bandai_dir):
     """All 154 Bandai clips with the default build (two-second look-ahead, graph.branches) and a
     default-budget controller (seed 0) trained on it, run on every scene from the default start
     node: the configuration of docs/results/table1.md (its full controller of seed 0)."""
-    from control.training import TrainSettings, train
+    from control.learn.runner import train
+    from control.learn.settings import TrainSettings
     from graph.build import build_graph
     from graph.sources import load_clips
 

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from control.agent.layout import StateSpec
-from control.controller import Controller
+from control.learn.controller import Controller
+from control.learn.settings import TrainSettings
 from control.sim.simgraph import SimGraph
 from control.sim.simulation import Simulation
 from control.sim.toy import toy_graph
-from control.training import TrainSettings
 from control.world.model import Enemy, Track, World
 
 STAND, WALK = 0, 1  # toy gaits (control.sim.toy.TOY_GAITS)

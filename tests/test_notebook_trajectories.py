@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from nbclient import NotebookClient
 
-from control.controller import Controller
 from control.evaluation import evaluate, start_node
+from control.learn.controller import Controller
 from control.sim.simgraph import SimGraph
 from control.world.scenes import load_scene
 from graph.io import load_graph

@@ -9,11 +9,11 @@ import pytest
 
 from control.agent.layout import CONTINUATIONS, StateSpec
 from control.agent.state import alert, set_patience
-from control.controller import Controller
+from control.learn.controller import Controller
+from control.learn.settings import AlphaPrior, TrainSettings
 from control.sim.simgraph import SimGraph
 from control.sim.simulation import Simulation
 from control.sim.toy import toy_graph
-from control.training import AlphaPrior, TrainSettings
 from control.world.model import Enemy, Track, World
 
 STAND, WALK = 0, 1  # toy gaits (control.sim.toy.TOY_GAITS)

@@ -12,8 +12,8 @@ import pytest
 
 from control.agent.layout import StateSpec
 from control.agent.state import decision_states, predicted_state
-from control.controller import Controller
-from control.training import TrainSettings
+from control.learn.controller import Controller
+from control.learn.settings import TrainSettings
 from control.world.model import Crate, Enemy, Track, World
 from control.world.sight import enemy_sees, enemy_sees_one, one_enemy_sees
 from mocap.errors import ConfigError

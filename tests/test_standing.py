@@ -9,11 +9,11 @@ import pytest
 
 from control.agent.layout import StateSpec
 from control.agent.state import current_state, decision_states, predicted_state
-from control.controller import Controller
+from control.learn.controller import Controller
+from control.learn.settings import AlphaPrior, TrainSettings
 from control.sim.simgraph import SimGraph
 from control.sim.simulation import Simulation
 from control.sim.toy import toy_graph
-from control.training import AlphaPrior, TrainSettings
 from control.world.model import Crate, Enemy, Track, World
 from graph.motion_graph import STANDING_SPEED
 from mocap.errors import ConfigError

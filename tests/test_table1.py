@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 
 from control.evaluation import PAPER_TABLE1, summarize, table1, table1_markdown, trained_controller
+from control.learn.settings import BUDGETS, TrainSettings
 from control.sim.simgraph import SimGraph
 from control.sim.toy import toy_graph
-from control.training import BUDGETS, TrainSettings
 from graph.io import save_graph
 from pipeline.cli import main
 

@@ -8,17 +8,12 @@ import numpy as np
 import pytest
 
 from control.agent.layout import StateSpec
+from control.learn.checkpoints import TrainResult
+from control.learn.runner import train
+from control.learn.sampling import make_sample, train_sample
+from control.learn.settings import AlphaPrior, Budget, TrainSettings
 from control.sim.simgraph import SimGraph
 from control.sim.toy import toy_graph
-from control.training import (
-    AlphaPrior,
-    Budget,
-    TrainResult,
-    TrainSettings,
-    make_sample,
-    train,
-    train_sample,
-)
 from mocap.errors import ArtifactError, ConfigError
 
 SETTINGS = TrainSettings(budget=Budget(6, 2, 48, horizon=2.0), seed=5)
@@ -129,7 +124,7 @@ def test_settings_round_trip_and_validation():
 def test_existing_scheduler_by_address_gives_the_same_controller(sim):
     from dask.distributed import Client
 
-    from control.training import local_cluster
+    from control.learn.runner import local_cluster
 
     cluster = local_cluster(1)
     try:

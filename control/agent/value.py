@@ -13,7 +13,7 @@ each goodness by the sum of all goodnesses, which is only a distribution when ev
 negative whenever alpha_n < 0 (heading for the waypoint), so we use the softmax, which is positive,
 increasing in f, invariant to a constant shift of f and continuous in alpha, which is what the paper
 needs from the stochastic choice (a smooth value function, Baxter & Bartlett 1999). T is in units
-of f; with the alphas of control.training (alpha_n = -1, the other weights of order 1), T = 0.05
+of f; with the alphas of control.learn (alpha_n = -1, the other weights of order 1), T = 0.05
 makes a 0.1 difference in f (0.1 m of predicted distance) a 1 : e^2 odds ratio.
 
 Alternatives are padded to a fixed width K per decision: `valid (..., K)` marks the real ones.

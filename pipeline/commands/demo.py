@@ -14,10 +14,11 @@ import sys
 import time
 from pathlib import Path
 
-from control.controller import Controller, greedy_path_following, random_walk
 from control.evaluation import compare, markdown_table, start_node
+from control.learn.controller import Controller, greedy_path_following, random_walk
+from control.learn.runner import train
+from control.learn.settings import BUDGETS, TrainSettings
 from control.sim.simgraph import SimGraph
-from control.training import BUDGETS, TrainSettings, train
 from control.world.scenes import list_scenes, load_scene
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, seed, workers

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from control.controller import Controller, greedy_path_following, random_walk
 from control.evaluation import compare, markdown_table, run_counts
+from control.learn.controller import Controller, greedy_path_following, random_walk
 from control.sim.simgraph import SimGraph
 from control.world.scenes import list_scenes, load_scene
 from pipeline.argtypes import frame_count, positive_int, seed

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from control.agent.state import current_state
-from control.training import TrainSettings
+from control.learn.settings import TrainSettings
 from control.world.planner import plan
 from control.world.reward import reward_terms
 from control.world.scenario import random_scenario

@@ -15,8 +15,8 @@ from control.evaluation import (
     table1,
     table1_markdown,
 )
+from control.learn.settings import BUDGETS, TrainSettings
 from control.sim.simgraph import SimGraph
-from control.training import BUDGETS, TrainSettings
 from control.world.scenes import load_scene
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int

@@ -9,9 +9,11 @@ from dataclasses import replace
 from pathlib import Path
 
 from control.agent.layout import MODES
-from control.controller import Controller
+from control.learn.checkpoints import CHECKPOINT_KIND
+from control.learn.controller import Controller
+from control.learn.runner import train
+from control.learn.settings import BUDGETS, TrainSettings
 from control.sim.simgraph import SimGraph
-from control.training import BUDGETS, CHECKPOINT_KIND, TrainSettings, train
 from mocap.artifacts import stored_kind
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int, seed

@@ -1,6 +1,6 @@
 """The trained controller (the `controller.npz` artifact) and two baselines that need no training.
 
-    ctl = Controller.from_training(result)          # a TrainResult of control.training.train
+    ctl = Controller.from_training(result)          # a TrainResult of control.learn.runner.train
     ctl.save("controller.npz"); ctl = Controller.load("controller.npz", graph=sim)
     ctl.alpha(states)                               # (Q, P) alpha(s) by Eq. 3-4
     ctl.decide(simulation, idx)                     # run-time choice at branch points (greedy)
@@ -26,13 +26,13 @@ import numpy as np
 from mocap.artifacts import describe_value, load_npz, save_npz
 from mocap.errors import ArtifactError, ConfigError
 
-from .agent.interpolator import InverseDistanceInterpolator
-from .agent.layout import MODES, StateSpec
-from .sim.choice import InterpolatedChooser, RandomChooser, choose_by_goodness
-from .sim.rollout import RolloutResult, run
-from .sim.simgraph import SimGraph
-from .sim.simulation import Simulation
-from .world.reward import RewardWeights
+from ..agent.interpolator import InverseDistanceInterpolator
+from ..agent.layout import MODES, StateSpec
+from ..sim.choice import InterpolatedChooser, RandomChooser, choose_by_goodness
+from ..sim.rollout import RolloutResult, run
+from ..sim.simgraph import SimGraph
+from ..sim.simulation import Simulation
+from ..world.reward import RewardWeights
 
 KIND = "controller"
 VERSION = 1
@@ -84,7 +84,7 @@ class Controller:
 
     @classmethod
     def from_training(cls, result, k: int | None = None, eps: float = 1e-6) -> Controller:
-        """The controller of a complete control.training.TrainResult."""
+        """The controller of a complete control.learn.checkpoints.TrainResult."""
         if not result.complete:
             raise ConfigError(
                 f"training is incomplete: {int(result.done.sum())} of {len(result.done)} states"
@@ -134,7 +134,7 @@ class Controller:
         elif isinstance(graph, SimGraph):
             checksum = graph.checksum
         else:
-            from .sim.simgraph import graph_checksum
+            from ..sim.simgraph import graph_checksum
 
             checksum = graph_checksum(graph)
         if checksum != self.graph_checksum:

@@ -1,0 +1,1 @@
+"""Learning the controller (section 5): settings, sample states, checkpoints, training runs."""
