@@ -65,7 +65,7 @@ def make_inputs(folder: Path) -> tuple[Path, Path]:
 
 
 def session(graph, sim, controller, scene: str):
-    from control.evaluation import start_node
+    from control.evaluate.starts import start_node
     from control.live import Event, LiveSession
 
     s = LiveSession(

@@ -4,7 +4,7 @@
                                                 [--agents 100,1000,2000,3000] [--frames 90]
 
 1. Decision: the median cost for ONE agent at a branch point of everything the run-time rule does
-   (control.evaluation.decide): the current state s_t (shape-context bins + enemy bit), the
+   (control.evaluate.runs.decide): the current state s_t (shape-context bins + enemy bit), the
    prediction of every alternative at the look-ahead (root from the branch annotation, crates and
    the last seen enemy extrapolated, the predicted state), alpha(s_t) from the Eq. 3-4
    interpolator, Eq. 2 for every alternative and the argmax. Reference: the goal of 200 us.
@@ -13,7 +13,7 @@
    frame's planning), which pays as well for what a frame computes once for all its decisions:
    the snapshot extrapolated over the look-ahead and the crate constants
    (control.world.geometry.box_frame).
-2. Crowd: the mean time of one frame of a batched evaluation (control.evaluation.batch:
+2. Crowd: the mean time of one frame of a batched evaluation (control.evaluate.runs.batch:
    A agents of one controller in the scene "patrol", with world sampling, the shared planner,
    decisions and Eq. 1 reward) for several A; an A keeps real time at 30 fps when a frame takes
    under 1/30 s. Reference: the goal of 1000 agents.
@@ -73,7 +73,8 @@ def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float
     median CPU microseconds of the first decision at each point, which also pays for what a frame
     computes once for all its decisions (the snapshot extrapolated over the look-ahead, crate
     constants)."""
-    from control.evaluation import decide, evaluate, start_node
+    from control.evaluate.runs import decide, evaluate
+    from control.evaluate.starts import start_node
     from control.sim.simulation import Simulation
 
     run = evaluate(ctl, sim, scene, 600, node=start_node(g))
@@ -103,7 +104,7 @@ def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float
 def crowd_frame_time(ctl, sim, scene, agents: int, frames: int) -> float:
     """Mean CPU and wall seconds of one frame for `agents` agents in lock step (after 5 warm-up
     frames)."""
-    from control.evaluation import batch
+    from control.evaluate.runs import batch
 
     b = batch(ctl, sim, scene, agents, spread=2.0, seed=0)
     for _ in range(5):

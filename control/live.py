@@ -1,7 +1,7 @@
 """The live session (the paper's Figure 1 demo): the user moves crates while the agent runs.
 
 A `LiveSession` plays one agent through a scene frame by frame, exactly as an evaluation run does
-(control.evaluation): at every branch point of the motion graph the controller takes the
+(control.evaluate.runs): at every branch point of the motion graph the controller takes the
 alternative with the largest goodness (Eq. 2, alpha(s_t) by Eq. 3-4), and the shared planner
 replans every `replan_every` s. On top of that the user acts between frames:
 
@@ -58,7 +58,8 @@ import numpy as np
 from mocap.errors import ConfigError
 from mocap.skeleton import forward_kinematics
 
-from .evaluation import DEFAULT_ARRIVE_RADIUS, decide, start_node
+from .evaluate.runs import DEFAULT_ARRIVE_RADIUS, decide
+from .evaluate.starts import start_node
 from .sim.simgraph import SimGraph
 from .sim.simulation import Simulation
 from .world.geometry import points_in_boxes
@@ -325,7 +326,7 @@ class LiveSession:
     controller: control.learn.controller.Controller (trained on `graph`); graph: MotionGraph (poses
     come from its frame store); scene: Scene or a scene name / path; sim: its SimGraph if at hand.
     hold_crates: pushed crates wait for the user (see LiveWorld). node: start node (default
-    control.evaluation.start_node). Every frame's record is kept in `records` (cleared on
+    control.evaluate.starts.start_node). Every frame's record is kept in `records` (cleared on
     restart / scene switch unless keep_records).
     """
 

@@ -27,8 +27,9 @@ def with_decisions(graph, where: str | os.PathLike, hint: str = ""):
 
 
 def start_nodes_of(graph, starts: int, path: str | os.PathLike) -> list[int]:
-    """control.evaluation.start_nodes for --starts, a shortage named by the flag and the file."""
-    from control.evaluation import start_nodes
+    """control.evaluate.starts.start_nodes for --starts, a shortage named by the flag and the
+    file."""
+    from control.evaluate.starts import start_nodes
 
     try:
         return start_nodes(graph, starts)

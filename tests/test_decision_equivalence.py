@@ -10,7 +10,7 @@ import pytest
 
 from control.agent.layout import MODES, StateSpec
 from control.agent.state import current_state, decision_states, occupancy, predicted_state
-from control.evaluation import decide
+from control.evaluate.runs import decide
 from control.learn.controller import greedy_path_following, random_samples_controller
 from control.learn.settings import TrainSettings
 from control.sim.simgraph import SimGraph

@@ -8,15 +8,9 @@ import pytest
 import shapely
 
 from control.agent.layout import StateSpec
-from control.evaluation import (
-    Run,
-    batch,
-    compare,
-    evaluate,
-    markdown_table,
-    reward_check,
-    start_node,
-)
+from control.evaluate.runs import Run, batch, compare, evaluate, reward_check
+from control.evaluate.starts import start_node
+from control.evaluate.tables import markdown_table
 from control.learn.controller import (
     Controller,
     greedy_path_following,

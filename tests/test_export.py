@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.evaluation import evaluate, start_node
-from control.export import clip_root_path, run_clip, write_run_bvh
+from control.evaluate.export import clip_root_path, run_clip, write_run_bvh
+from control.evaluate.runs import evaluate
+from control.evaluate.starts import start_node
 from control.learn.controller import greedy_path_following, random_walk
 from control.sim.simgraph import SimGraph
 from control.world.scenes import load_scene

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from conftest import train_on_clips
 
-from control.evaluation import evaluate, start_node
+from control.evaluate.runs import evaluate
+from control.evaluate.starts import start_node
 from control.live import (
     BLOCK_ROOM,
     Event,

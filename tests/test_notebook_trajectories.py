@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from nbclient import NotebookClient
 
-from control.evaluation import evaluate, start_node
+from control.evaluate.runs import evaluate
+from control.evaluate.starts import start_node
 from control.learn.controller import Controller
 from control.sim.simgraph import SimGraph
 from control.world.scenes import load_scene

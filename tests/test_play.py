@@ -12,7 +12,7 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from control.evaluation import start_node
+from control.evaluate.starts import start_node
 from control.live import Event, LiveSession
 from control.world.scenes import list_scenes
 from graph.io import save_graph

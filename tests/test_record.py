@@ -12,7 +12,7 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
-from control.evaluation import start_node
+from control.evaluate.starts import start_node
 from control.live import LiveSession
 from pipeline.cli import main
 from pipeline.plots.live import EXTRA_COLORS, Recorder, movie_format, run_offscreen

@@ -9,7 +9,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from control.evaluation import PAPER_TABLE1, summarize, table1, table1_markdown, trained_controller
+from control.evaluate.table1 import (
+    PAPER_TABLE1,
+    summarize,
+    table1,
+    table1_markdown,
+    trained_controller,
+)
 from control.learn.settings import BUDGETS, TrainSettings
 from control.sim.simgraph import SimGraph
 from control.sim.toy import toy_graph
@@ -133,7 +139,7 @@ def test_pipeline_table1_bad_input(tmp_path, capsys):
 
 
 def test_start_nodes_spread_over_the_walking_branch_nodes(toy):
-    from control.evaluation import start_node, start_nodes
+    from control.evaluate.starts import start_node, start_nodes
     from mocap.errors import ConfigError
 
     g, sim = toy

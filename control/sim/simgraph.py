@@ -30,7 +30,7 @@ class SimGraph:
     alt_still (V, K): the alternative stands (travels under STANDING_SPEED x horizon);
     frame_speed (N,) root speed m/s from each frame to the next (both derived, not checksummed).
     node_kind (V,) str: the kind of each node's clip ("walk", "standing", ...), when known, so that
-    control.evaluation.start_node picks the same start node as on the MotionGraph.
+    control.evaluate.starts.start_node picks the same start node as on the MotionGraph.
     """
 
     fps: float

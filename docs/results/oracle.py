@@ -18,7 +18,8 @@ import time
 import numpy as np
 
 from control.agent.layout import StateSpec
-from control.evaluation import DEFAULT_ARRIVE_RADIUS, start_node
+from control.evaluate.runs import DEFAULT_ARRIVE_RADIUS
+from control.evaluate.starts import start_node
 from control.sim.simgraph import SimGraph
 from control.sim.simulation import Simulation
 from control.world.scenes import load_scene

@@ -14,7 +14,9 @@ import sys
 import time
 from pathlib import Path
 
-from control.evaluation import compare, markdown_table, start_node
+from control.evaluate.runs import compare
+from control.evaluate.starts import start_node
+from control.evaluate.tables import markdown_table
 from control.learn.controller import Controller, greedy_path_following, random_walk
 from control.learn.runner import train
 from control.learn.settings import BUDGETS, TrainSettings
@@ -163,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _pictures(g, scene, runs, out: Path, args) -> dict[str, str]:
     """Every picture and motion file of one scene; name -> file name inside `out`."""
-    from control.export import write_run_bvh
+    from control.evaluate.export import write_run_bvh
     from pipeline.plots.evaluation import (
         animate_run,
         plot_pose_strip,

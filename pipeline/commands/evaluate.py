@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from control.evaluation import compare, markdown_table, run_counts
+from control.evaluate.runs import compare
+from control.evaluate.tables import markdown_table, run_counts
 from control.learn.controller import Controller, greedy_path_following, random_walk
 from control.sim.simgraph import SimGraph
 from control.world.scenes import list_scenes, load_scene
@@ -65,7 +66,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=positive_int,
         default=1,
         help="run from this many start poses and report the mean (default 1: the default start "
-        "node; more: control.evaluation.start_nodes). Motion and pictures show the first",
+        "node; more: control.evaluate.starts.start_nodes). Motion and pictures show the first",
     )
     parser.add_argument("--seed", type=seed, default=0, help="seed of the random walk (default 0)")
     parser.add_argument("--bvh", action="store_true", help="write each run's motion as BVH")
@@ -166,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
         every.to_csv(out / "evaluation-runs.csv", index=False)
     (out / "evaluation.md").write_text(f"# {head}\n\n" + markdown_table(shown) + "\n")
     if args.bvh:
-        from control.export import write_run_bvh
+        from control.evaluate.export import write_run_bvh
 
         for stem, r in zip(stems, runs, strict=True):
             write_run_bvh(graph, r, out / f"{scene.name}-{stem}.bvh")

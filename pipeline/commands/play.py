@@ -178,7 +178,7 @@ def _frames_held(folder: Path | None, every: int, frames: int | None) -> list[st
 
 
 def run(args: argparse.Namespace) -> int:
-    from control.evaluation import start_node
+    from control.evaluate.starts import start_node
     from control.learn.controller import Controller
     from control.live import LiveSession, load_script
     from control.sim.simgraph import SimGraph

@@ -8,13 +8,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from control.evaluation import (
-    TABLE1_MODES,
-    TABLE1_SCENES,
-    markdown_table,
-    table1,
-    table1_markdown,
-)
+from control.evaluate.table1 import TABLE1_MODES, TABLE1_SCENES, table1, table1_markdown
+from control.evaluate.tables import markdown_table
 from control.learn.settings import BUDGETS, TrainSettings
 from control.sim.simgraph import SimGraph
 from control.world.scenes import load_scene
@@ -178,7 +173,7 @@ def _note(summary, args, budget, scenes) -> str:
     if args.starts > 1:
         over += (
             f" x {args.starts} start poses (the default start node and {args.starts - 1} walking "
-            "branch nodes spread over the clips: control.evaluation.start_nodes)"
+            "branch nodes spread over the clips: control.evaluate.starts.start_nodes)"
         )
     lines = [
         f"Ours: mean +- standard deviation over {over} (greedy path following is "

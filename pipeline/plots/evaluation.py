@@ -275,7 +275,7 @@ class ScenePainter:
     def __init__(self, graph, run, scene, window=(960, 600), ghosts: float = 1.0, top=False):
         import pyvista as pv
 
-        from control.export import run_clip
+        from control.evaluate.export import run_clip
 
         self.scene, self.run, self.window = scene, run, window
         clip = run_clip(graph, run)
