@@ -66,7 +66,8 @@ def make_inputs(folder: Path) -> tuple[Path, Path]:
 
 def session(graph, sim, controller, scene: str):
     from control.evaluate.starts import start_node
-    from control.live import Event, LiveSession
+    from control.live.events import Event
+    from control.live.session import LiveSession
 
     s = LiveSession(
         controller, graph, scene, sim=sim, hold_crates=True, node=start_node(graph, ("walk",))

@@ -13,16 +13,9 @@ from conftest import train_on_clips
 
 from control.evaluate.runs import evaluate
 from control.evaluate.starts import start_node
-from control.live import (
-    BLOCK_ROOM,
-    Event,
-    LiveSession,
-    LiveWorld,
-    load_script,
-    parse_events,
-    path_distance,
-    point_along,
-)
+from control.live.events import Event, load_script, parse_events
+from control.live.session import BLOCK_ROOM, LiveSession
+from control.live.world import LiveWorld, path_distance, point_along
 from control.world.geometry import segments_hit_boxes
 from control.world.scenes import list_scenes, load_scene
 from graph.branches import LOOK_AHEAD

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from control.evaluate.starts import start_node
-from control.live import Event, LiveSession
+from control.live.events import Event
+from control.live.session import LiveSession
 from control.world.scenes import list_scenes
 from graph.io import save_graph
 from pipeline.cli import main

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from control.evaluate.starts import start_node
-from control.live import LiveSession
+from control.live.session import LiveSession
 from pipeline.cli import main
 from pipeline.plots.live import EXTRA_COLORS, Recorder, movie_format, run_offscreen
 from pipeline.plots.world import COLORS

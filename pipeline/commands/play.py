@@ -3,7 +3,7 @@
 A window shows the scene from above at an angle; the agent runs on the trained controller while
 you drag crates into its way, set targets, pause, restart and switch scenes (see
 pipeline/plots/live.py for the controls). `--offscreen` runs the same loop without a window,
-driven by a `--script` of timed events (control/live.py documents the format), and writes PNG
+driven by a `--script` of timed events (control/live/events.py documents the format), and writes PNG
 frames (`--frames-dir`) and / or a movie (`--record out.mp4`: H.264 at the clip frame rate, or
 .gif). The result table (frames, collisions, arrival, frame and decision times) goes to stdout.
 
@@ -180,7 +180,8 @@ def _frames_held(folder: Path | None, every: int, frames: int | None) -> list[st
 def run(args: argparse.Namespace) -> int:
     from control.evaluate.starts import start_node
     from control.learn.controller import Controller
-    from control.live import LiveSession, load_script
+    from control.live.events import load_script
+    from control.live.session import LiveSession
     from control.sim.simgraph import SimGraph
     from control.world.scenes import load_scene
     from pipeline.inputs import decision_graph, input_file

@@ -181,8 +181,8 @@ def _note(summary, args, budget, scenes) -> str:
         f"per seed), {frames}, "
         f"training budget `{args.budget}` ({budget.states} sample states x {budget.alphas} "
         f"alphas x {budget.horizon:g} s). Reward weights w_I = w_F = 1000 per frame, w_Y = 1 per "
-        "meter (control/reward.py); the paper's figures use its own (unpublished) weights and "
-        "units, so compare ratios, not values. 'x worse than full' = controller's mean reward "
+        "meter (control/world/reward.py); the paper's figures use its own (unpublished) weights "
+        "and units, so compare ratios, not values. 'x worse than full' = controller's mean reward "
         "/ full controller's mean reward (the bar: >= 5 for both reduced controllers).",
     ]
     for scene in summary.scene.unique():

@@ -1,9 +1,9 @@
 """The live demo's picture: a pyvista scene updated in place every frame, off-screen or in a window.
 
-`LiveView(session)` draws a control.live.LiveSession seen from above at an angle (the camera sits
-on the +z side looking toward -z, so x grows to the right as in the top-down pictures): the ground
-with a meter grid, the enemies' sight (cells some present enemy sees, `sight_step` m), crates as
-boxes, enemies with their facing, the planner's path and next waypoint, the target, the agent's
+`LiveView(session)` draws a control.live.session.LiveSession seen from above at an angle (the camera
+sits on the +z side looking toward -z, so x grows to the right as in the top-down pictures): the
+ground with a meter grid, the enemies' sight (cells some present enemy sees, `sight_step` m), crates
+as boxes, enemies with their facing, the planner's path and next waypoint, the target, the agent's
 trail and its skeleton posed from the motion graph, and a counter of frame, decision and drawing
 times. Every actor is made once per scene; a frame only moves points (`update`).
 

@@ -1,263 +1,44 @@
-"""The live session (the paper's Figure 1 demo): the user moves crates while the agent runs.
-
-A `LiveSession` plays one agent through a scene frame by frame, exactly as an evaluation run does
-(control.evaluate.runs): at every branch point of the motion graph the controller takes the
-alternative with the largest goodness (Eq. 2, alpha(s_t) by Eq. 3-4), and the shared planner
-replans every `replan_every` s. On top of that the user acts between frames:
-
-- `move_crate(i, (x, z), duration)`: crate i slides from where it is now to (x, z) in `duration` s
-  (0: it jumps). Its track is overridden from that moment on (`LiveWorld`): whatever the scene had
-  scripted for it is dropped, and it stays where the user left it.
-- `block(i, ahead)`: the adversarial user's move: crate i lands on the agent's current planned
-  path, `ahead` m along it from the agent, but neither on the target nor on the agent (when the
-  agent is too near the target to leave room for both, the crate stays where it is).
-- `set_target((x, z))`, `pause()` / `resume()`, `restart()`, `load(scene)`.
-
-Every user change to the world or the target replans at once (the next frame's waypoints come from
-a fresh plan); the agent reacts from its next branch point. Nothing looks into the future: the
-planner and the prediction see the crates as they are (and move on at their current velocity).
-
-Two clocks: the session clock (`clock`, s) counts every frame stepped, paused or not, since the
-session was made; the world time (`t`, s) is the time of the scene run and stops while paused.
-Scripted input is a list of timed `Event`s on the session clock (`load_script` reads TOML or
-JSON), applied at the start of the first frame at or after their time:
+"""The live session (the paper's Figure 1 demo): one agent runs a scene while the user moves crates.
 
     session = LiveSession(controller, graph, "crate-push")
-    session.schedule(load_script("events.toml"))
+    session.schedule(load_script("events.toml"))   # control.live.events
     for _ in range(600):
         rec = session.step()          # FrameRecord: what was played, the path, the timings
         joints = session.joints()     # (J, 3) m skeleton of the frame just played, in the world
 
-Script format (times in seconds, lengths in meters):
-
-    [[events]]
-    t = 1.0
-    action = "block"          # move | block | target | pause | resume | toggle-pause | restart
-    crate = 0                 #   | scene;  crate: index or name (move, block)
-    ahead = 3.0               # block: meters along the agent's current path
-    duration = 0.3            # move, block: seconds the crate slides (0 = jump)
-    # to = [x, z]             # move, target: where
-    # scene = "hide"          # scene: shipped name or TOML path
-
-A JSON script is the same list of tables: `[{"t": 1.0, "action": "block", "crate": 0}, ...]` or
-`{"events": [...]}`.
+The agent plays as in an evaluation run (control.evaluate.runs.decide at every branch point, the
+shared planner replanning every `replan_every` s). Between frames the user can `move_crate(i,
+(x, z), duration)` (crate i slides there in `duration` s, 0: it jumps, and stays; LiveWorld),
+`block(i, ahead)` (crate i lands on the agent's planned path `ahead` m on), `set_target((x, z))`,
+`pause()` / `resume()`, `restart()` and `load(scene)`; a change to the world or the target
+replans at once. Clocks: `clock` s counts every frame stepped, paused or not (scripted events run
+on it); `t` s is the world time of the scene run and stops while paused.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
-import tomllib
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from mocap.errors import ConfigError
 from mocap.skeleton import forward_kinematics
 
-from .evaluate.runs import DEFAULT_ARRIVE_RADIUS, decide
-from .evaluate.starts import start_node
-from .sim.simgraph import SimGraph
-from .sim.simulation import Simulation
-from .world.geometry import points_in_boxes
-from .world.model import Track, World
-from .world.planner import Plan
-from .world.reward import RewardWeights
-from .world.scenes import Scene, load_scene
+from ..evaluate.runs import DEFAULT_ARRIVE_RADIUS, decide
+from ..evaluate.starts import start_node
+from ..sim.simgraph import SimGraph
+from ..sim.simulation import Simulation
+from ..world.planner import Plan
+from ..world.reward import RewardWeights
+from ..world.scenes import Scene, load_scene
+from .events import DEFAULT_AHEAD, Event
+from .world import LiveWorld, point_along
 
-ACTIONS = ("move", "block", "target", "pause", "resume", "toggle-pause", "restart", "scene")
-DEFAULT_AHEAD = 3.0  # m along the path where a `block` lands a crate
 BLOCK_ROOM = 1.0  # m of free way a `block` leaves the agent, beyond the crate and agent radii
 PATH_CHANGE = 0.25  # m: a plan whose polyline moves by more than this counts as a new path
-
-
-@dataclass(frozen=True)
-class Event:
-    """A timed user action on the session clock t (s); see the module docstring for the fields."""
-
-    t: float
-    action: str
-    crate: int | str | None = None
-    to: tuple[float, float] | None = None
-    duration: float = 0.0
-    ahead: float = DEFAULT_AHEAD
-    scene: str | None = None
-
-    def __post_init__(self):
-        if self.action not in ACTIONS:
-            raise ConfigError(
-                f"event action must be one of {', '.join(ACTIONS)}, got {self.action!r}"
-            )
-        if not (math.isfinite(self.t) and self.t >= 0):
-            raise ConfigError(f"event time must be a number of seconds >= 0, got {self.t}")
-        if self.action in ("move", "block") and self.crate is None:
-            raise ConfigError(f"a {self.action} event needs a crate (index or name)")
-        if self.action in ("move", "target") and self.to is None:
-            raise ConfigError(f"a {self.action} event needs to = [x, z]")
-        if self.action == "scene" and not self.scene:
-            raise ConfigError("a scene event needs scene = NAME")
-        if not (math.isfinite(self.duration) and self.duration >= 0):
-            raise ConfigError(f"event duration must be >= 0 s, got {self.duration}")
-        if not (math.isfinite(self.ahead) and self.ahead > 0):
-            raise ConfigError(f"event ahead must be > 0 m, got {self.ahead}")
-
-
-_EVENT_KEYS = {"t", "action", "crate", "to", "duration", "ahead", "scene"}
-
-
-def parse_events(items, source: str = "<script>") -> list[Event]:
-    """Events from a list of dicts (parsed TOML / JSON), sorted by time; ConfigError names the
-    source file, the entry and the problem."""
-    if isinstance(items, dict):
-        if set(items) != {"events"}:
-            extra = sorted(set(items) - {"events"}) or ["events"]
-            raise ConfigError(
-                f"{source}: expected a list of events under 'events', got {extra[0]!r}"
-            )
-        items = items["events"]
-    if not isinstance(items, list):
-        raise ConfigError(f"{source}: expected a list of events")
-    out = []
-    for i, item in enumerate(items):
-        where = f"{source}: events[{i}]"
-        if not isinstance(item, dict):
-            raise ConfigError(f"{where}: expected a table, got {item!r}")
-        extra = sorted(set(item) - _EVENT_KEYS)
-        if extra:
-            raise ConfigError(f"{where}: unknown key {extra[0]!r}")
-        kw = dict(item)
-        for key in ("t", "duration", "ahead"):
-            if key in kw and (isinstance(kw[key], bool) or not isinstance(kw[key], int | float)):
-                raise ConfigError(f"{where}.{key}: expected a number, got {kw[key]!r}")
-        if "t" not in kw:
-            raise ConfigError(f"{where}.t: missing")
-        if "action" not in kw or not isinstance(kw["action"], str):
-            raise ConfigError(f"{where}.action: expected one of {', '.join(ACTIONS)}")
-        if "to" in kw:
-            to = kw["to"]
-            ok = isinstance(to, list) and len(to) == 2
-            ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) for v in to)
-            if not ok or not all(math.isfinite(v) for v in to):
-                raise ConfigError(f"{where}.to: expected [x, z] numbers, got {to!r}")
-            kw["to"] = (float(to[0]), float(to[1]))
-        crate = kw.get("crate")
-        if crate is not None and (isinstance(crate, bool) or not isinstance(crate, int | str)):
-            raise ConfigError(f"{where}.crate: expected an index or a name, got {crate!r}")
-        try:
-            out.append(
-                Event(
-                    **{
-                        k: (float(v) if k in ("t", "duration", "ahead") else v)
-                        for k, v in kw.items()
-                    }
-                )
-            )
-        except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from None
-    return sorted(out, key=lambda e: e.t)
-
-
-def load_script(path: str | os.PathLike) -> list[Event]:
-    """Timed events from a .toml ([[events]] tables) or .json file."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such script file")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a text file") from None
-    if path.suffix.lower() == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ConfigError(f"{path}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
-    elif path.suffix.lower() == ".toml":
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: not valid TOML ({str(exc).splitlines()[0]})") from None
-        data = {"events": data.get("events", [])} if set(data) <= {"events"} else data
-    else:
-        raise ConfigError(f"{path}: a script must be a .toml or .json file")
-    return parse_events(data, path.name)
-
-
-class LiveWorld:
-    """A scene's World whose crates the user can move; duck-types control.world.model.World.
-
-    hold=True keeps crates the scene moves on a "push" (clamped keyframe) track at their t = 0
-    pose: the user, not the script, pushes them. Sliding crates and enemies keep their motion.
-    """
-
-    def __init__(self, world: World, hold: bool = False):
-        self.base = world
-        self.tracks = [c.track for c in world.crates]
-        self.moved = np.zeros(len(self.tracks), dtype=bool)
-        self.settle = -np.inf  # s: world time the last user-moved crate comes to rest
-        if hold:
-            for i, tr in enumerate(self.tracks):
-                if tr.wrap == "clamp" and len(tr.times) > 1:
-                    v = tr.values[0]
-                    self.tracks[i] = Track.static(v[:2], v[2])
-        self._build()
-
-    def _build(self) -> None:
-        crates = [replace(c, track=tr) for c, tr in zip(self.base.crates, self.tracks, strict=True)]
-        self.world = World(crates, self.base.enemies, self.base.fps, self.base.agent_radius)
-
-    @property
-    def fps(self) -> float:
-        return self.world.fps
-
-    @property
-    def agent_radius(self) -> float:
-        return self.world.agent_radius
-
-    @property
-    def crates(self):
-        return self.world.crates
-
-    @property
-    def enemies(self):
-        return self.world.enemies
-
-    def present(self, t: float) -> np.ndarray:
-        return self.world.present(t)
-
-    def at(self, t: float):
-        """The world's Snapshot at time t s (control.world.model.World.at)."""
-        return self.world.at(t)
-
-    def at_frame(self, frame: int):
-        return self.world.at(frame / self.world.fps)
-
-    def move_crate(self, i: int, to, t: float, duration: float = 0.0) -> None:
-        """From time t s on, crate i slides in a straight line to `to` (x, z) m over `duration`
-        s (0: jumps there at t) and then stays; its heading is kept."""
-        snap = self.world.at(t)
-        h = float(snap.crates.headings[i])
-        to = np.asarray(to, dtype=float).reshape(2)
-        if duration > 0:
-            here = snap.crates.centers[i]
-            self.tracks[i] = Track.keyframes([t, t + duration], [here, to], [h, h], "clamp")
-        else:
-            self.tracks[i] = Track.static(to, h)
-        self.moved[i] = True
-        self.settle = max(self.settle, t + duration)
-        self._build()
-
-    def crate_at(self, point, t: float) -> int:
-        """Index of the crate covering ground point (x, z) at time t s, -1 if none."""
-        snap = self.world.at(t)
-        if snap.n_crates == 0:
-            return -1
-        hit = np.flatnonzero(
-            points_in_boxes(np.asarray(point, dtype=float).reshape(1, 2), snap.crates)[0]
-        )
-        return int(hit[0]) if len(hit) else -1
 
 
 @dataclass
@@ -286,38 +67,6 @@ class FrameRecord:
     replanned: bool = False
     paused: bool = False
     events: list = field(default_factory=list)
-
-
-def path_distance(a: np.ndarray, b: np.ndarray, step: float = 0.1) -> float:
-    """Symmetric Hausdorff distance (m) between two polylines (K, 2), sampled every `step` m."""
-
-    def dense(p):
-        p = np.asarray(p, dtype=float).reshape(-1, 2)
-        if len(p) < 2:
-            return p
-        pts = [p[:1]]
-        for a0, a1 in zip(p[:-1], p[1:], strict=True):
-            n = max(1, int(np.ceil(np.hypot(*(a1 - a0)) / step)))
-            u = np.arange(1, n + 1)[:, None] / n
-            pts.append(a0 + u * (a1 - a0))
-        return np.vstack(pts)
-
-    pa, pb = dense(a), dense(b)
-    d = np.hypot(*np.moveaxis(pa[:, None] - pb[None], -1, 0))
-    return float(max(d.min(axis=1).max(), d.min(axis=0).max()))
-
-
-def point_along(path: np.ndarray, distance: float) -> np.ndarray:
-    """The point (2,) `distance` m along polyline (K, 2) from its start (its end if shorter)."""
-    path = np.asarray(path, dtype=float).reshape(-1, 2)
-    seg = np.diff(path, axis=0)
-    lengths = np.hypot(seg[:, 0], seg[:, 1])
-    cum = np.concatenate([[0.0], np.cumsum(lengths)])
-    if len(path) < 2 or distance >= cum[-1]:
-        return path[-1].copy()
-    k = int(np.searchsorted(cum, distance, side="right") - 1)
-    u = (distance - cum[k]) / max(lengths[k], 1e-12)
-    return path[k] + u * seg[k]
 
 
 class LiveSession:
