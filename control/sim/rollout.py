@@ -1,4 +1,9 @@
-"""Rollouts: a Simulation run for n frames with a chooser, its reward summed per agent.
+"""Rollouts: a Simulation run for n frames with a chooser at branch points, scored per agent.
+
+    sim = SimGraph.from_graph(load_graph("graph.npz"))
+    out = rollout(sim, world, spec, AlphaChooser(alphas, temperature=0.05, rng=rng),
+                  target=(10, 0), root=(0, 0, 0), node=start_node, n_agents=3000, n_frames=120)
+    out.score   # (A,) sum_j gamma^j r_j (Eq. 1, discounted as in section 5)
 
 Grouped rollouts (`grouped_run`, the default of `rollout` for one start and an AlphaChooser):
 agents that have made the same choices so far are at the same place with the same memory and
@@ -7,11 +12,6 @@ sight, reward, prediction) once per group; only Eq. 2 and the choice are per age
 splits when its agents choose differently. With common random numbers most of a sample state's
 3000 rollouts share a few hundred groups, which is where the training speed comes from. The
 result equals the agent-by-agent batch exactly (tested).
-
-    sim = SimGraph.from_graph(load_graph("graph.npz"))
-    out = rollout(sim, world, spec, AlphaChooser(alphas, temperature=0.05, rng=rng),
-                  target=(10, 0), root=(0, 0, 0), node=start_node, n_agents=3000, n_frames=120)
-    out.score   # (A,) sum_j gamma^j r_j (Eq. 1, discounted as in section 5)
 """
 
 from __future__ import annotations
