@@ -65,8 +65,9 @@ def make_inputs(folder: Path) -> tuple[Path, Path]:
 
 
 def session(graph, sim, controller, scene: str):
-    from control.evaluation import start_node
-    from control.live import Event, LiveSession
+    from control.evaluate.starts import start_node
+    from control.live.events import Event
+    from control.live.session import LiveSession
 
     s = LiveSession(
         controller, graph, scene, sim=sim, hold_crates=True, node=start_node(graph, ("walk",))
@@ -138,8 +139,8 @@ def main() -> None:
     args = ap.parse_args()
     window = tuple(int(v) for v in args.window.split("x"))
 
-    from control.controller import Controller
-    from control.simulate import SimGraph
+    from control.learn.controller import Controller
+    from control.sim.simgraph import SimGraph
     from graph.io import load_graph
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -5,7 +5,7 @@ graph. `step` applies it and plays frames until the agent reaches its next branc
 episode is truncated after `max_frames`); the reward is the sum of Eq. 1 over the frames played.
 
 Observation (dict of arrays, K = the graph's largest out-degree, D = state components):
-    "state"        (D,)    s_t, the agent's current state (control.state)
+    "state"        (D,)    s_t, the agent's current state (control.agent.state)
     "alternatives" (K, D)  s_{t+1} predicted at the look-ahead of each alternative (along its
                            annotated way; the spec's extra continuations are not observed)
     "distance"     (K,)    m from each predicted position to the current waypoint
@@ -13,7 +13,7 @@ Observation (dict of arrays, K = the graph's largest out-degree, D = state compo
                            "alternatives" and "distance" are 0)
     "frame"        ()      frames played so far
 
-    env = HostileWorldEnv(sim, scene_factory)          # scene_factory(seed) -> control.scenes.Scene
+    env = HostileWorldEnv(sim, scene_factory)    # scene_factory(seed) -> control.world.scenes.Scene
     obs, info = env.reset(seed=0)
     nearest = np.where(obs["valid"], obs["distance"], np.inf).argmin()  # greedy path following
     obs, r, terminated, truncated, info = env.step(int(nearest))
@@ -34,10 +34,11 @@ import numpy as np
 
 from mocap.errors import ConfigError
 
-from .reward import RewardWeights
-from .simulate import SimGraph, Simulation
-from .state import StateSpec
-from .training import TrainSettings
+from .agent.layout import StateSpec
+from .learn.settings import TrainSettings
+from .sim.simgraph import SimGraph
+from .sim.simulation import Simulation
+from .world.reward import RewardWeights
 
 
 class Discrete:

@@ -8,21 +8,18 @@ import json
 import numpy as np
 import pytest
 
-from control.controller import Controller
-from control.reward import intersects
-from control.sight import agent_sees, nearest_seen_enemy
-from control.simulate import SimGraph, Simulation, toy_graph
-from control.state import (
-    CONTINUATIONS,
-    StateSpec,
-    current_state,
-    decision_states,
-    predicted_state,
-)
-from control.training import RING_EDGES, AlphaPrior, TrainSettings
-from control.world import Crate, Enemy, Track, World
+from control.agent.layout import CONTINUATIONS, StateSpec
+from control.agent.state import current_state, decision_states, predicted_state
+from control.learn.controller import Controller
+from control.learn.settings import RING_EDGES, AlphaPrior, TrainSettings
+from control.sim.simgraph import SimGraph
+from control.sim.simulation import Simulation
+from control.sim.toy import toy_graph
+from control.world.model import Crate, Enemy, Track, World
+from control.world.reward import intersects
+from control.world.sight import agent_sees, nearest_seen_enemy
 
-STAND, WALK = 0, 1  # toy gaits (control.simulate.TOY_GAITS)
+STAND, WALK = 0, 1  # toy gaits (control.sim.toy.TOY_GAITS)
 SPEC = StateSpec(
     ring_edges=RING_EDGES, standing=True, continuations=CONTINUATIONS, patience=True, contact=True
 )

@@ -7,26 +7,21 @@ import numpy as np
 import pytest
 import shapely
 
-from control.controller import (
+from control.agent.layout import StateSpec
+from control.evaluate.runs import Run, batch, compare, evaluate, reward_check
+from control.evaluate.starts import start_node
+from control.evaluate.tables import markdown_table
+from control.learn.controller import (
     Controller,
     greedy_path_following,
     random_samples_controller,
     random_walk,
 )
-from control.evaluation import (
-    Run,
-    batch,
-    compare,
-    evaluate,
-    markdown_table,
-    reward_check,
-    start_node,
-)
-from control.geometry import box_corners
-from control.reward import RewardWeights
-from control.scenes import list_scenes, load_scene
-from control.simulate import SimGraph, toy_graph
-from control.state import StateSpec
+from control.sim.simgraph import SimGraph
+from control.sim.toy import toy_graph
+from control.world.geometry import box_corners
+from control.world.reward import RewardWeights
+from control.world.scenes import list_scenes, load_scene
 from graph.branches import LOOK_AHEAD
 from graph.motion_graph import apply_delta, wrap_angle
 from mocap.errors import ConfigError
@@ -220,7 +215,8 @@ def bandai(bandai_dir):
     """All 154 Bandai clips with the default build (two-second look-ahead, graph.branches) and a
     default-budget controller (seed 0) trained on it, run on every scene from the default start
     node: the configuration of docs/results/table1.md (its full controller of seed 0)."""
-    from control.training import TrainSettings, train
+    from control.learn.runner import train
+    from control.learn.settings import TrainSettings
     from graph.build import build_graph
     from graph.sources import load_clips
 

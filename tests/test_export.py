@@ -6,11 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.controller import greedy_path_following, random_walk
-from control.evaluation import evaluate, start_node
-from control.export import clip_root_path, run_clip, write_run_bvh
-from control.scenes import load_scene
-from control.simulate import SimGraph
+from control.evaluate.export import clip_root_path, run_clip, write_run_bvh
+from control.evaluate.runs import evaluate
+from control.evaluate.starts import start_node
+from control.learn.controller import greedy_path_following, random_walk
+from control.sim.simgraph import SimGraph
+from control.world.scenes import load_scene
 from graph.motion_graph import wrap_angle
 from mocap.bvh import read_bvh
 from mocap.errors import ConfigError
@@ -85,7 +86,7 @@ def test_exported_pose_is_the_stored_frame_moved_rigidly(bandai_graph):
 
 
 def test_export_refuses_a_run_of_another_graph(bandai_graph):
-    from control.simulate import toy_graph
+    from control.sim.toy import toy_graph
 
     g, _, _ = bandai_graph
     toy = toy_graph()

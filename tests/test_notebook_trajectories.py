@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 from nbclient import NotebookClient
 
-from control.controller import Controller
-from control.evaluation import evaluate, start_node
-from control.scenes import load_scene
-from control.simulate import SimGraph
+from control.evaluate.runs import evaluate
+from control.evaluate.starts import start_node
+from control.learn.controller import Controller
+from control.sim.simgraph import SimGraph
+from control.world.scenes import load_scene
 from graph.io import load_graph
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "trajectories.ipynb"

@@ -7,13 +7,16 @@ import json
 import numpy as np
 import pytest
 
-from control.controller import Controller
-from control.simulate import SimGraph, Simulation, toy_graph
-from control.state import CONTINUATIONS, StateSpec, alert, set_patience
-from control.training import AlphaPrior, TrainSettings
-from control.world import Enemy, Track, World
+from control.agent.layout import CONTINUATIONS, StateSpec
+from control.agent.state import alert, set_patience
+from control.learn.controller import Controller
+from control.learn.settings import AlphaPrior, TrainSettings
+from control.sim.simgraph import SimGraph
+from control.sim.simulation import Simulation
+from control.sim.toy import toy_graph
+from control.world.model import Enemy, Track, World
 
-STAND, WALK = 0, 1  # toy gaits (control.simulate.TOY_GAITS)
+STAND, WALK = 0, 1  # toy gaits (control.sim.toy.TOY_GAITS)
 SPEC = StateSpec(standing=True, continuations=CONTINUATIONS, patience=True)
 
 

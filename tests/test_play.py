@@ -12,9 +12,10 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from control.evaluation import start_node
-from control.live import Event, LiveSession
-from control.scenes import list_scenes
+from control.evaluate.starts import start_node
+from control.live.events import Event
+from control.live.session import LiveSession
+from control.world.scenes import list_scenes
 from graph.io import save_graph
 from pipeline.cli import main
 from pipeline.plots.live import (
@@ -253,7 +254,7 @@ def test_pipeline_play_checks_the_script_before_playing(trained, tmp_path, capsy
 
 
 def test_pipeline_play_refuses_a_controller_for_another_graph(trained, tmp_path, capsys):
-    from control.simulate import toy_graph
+    from control.sim.toy import toy_graph
 
     other = save_graph(tmp_path / "toy.npz", toy_graph())
     assert main(["play", str(trained[4]), "--graph", str(other), "--offscreen"]) == 2

@@ -10,11 +10,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from control.controller import Controller
-from control.sight import enemy_sees, enemy_sees_one, one_enemy_sees
-from control.state import StateSpec, decision_states, predicted_state
-from control.training import TrainSettings
-from control.world import Crate, Enemy, Track, World
+from control.agent.layout import StateSpec
+from control.agent.state import decision_states, predicted_state
+from control.learn.controller import Controller
+from control.learn.settings import TrainSettings
+from control.world.model import Crate, Enemy, Track, World
+from control.world.sight import enemy_sees, enemy_sees_one, one_enemy_sees
 from mocap.errors import ConfigError
 
 # An enemy at the origin; a crate 0.2 m square at (2, 0) hides z in [-0.1, 0.1] at x = 2 m.
@@ -86,7 +87,7 @@ def test_the_prediction_uses_the_margin_and_the_present_state_does_not():
         assert nxt[:, e].tolist() == [1, 0]
         assert now[0, e] == 0  # s_t is the reward's F(p): the centre, as observed
         if spec.has_patience:  # standing hidden by a few centimetres is not waiting in hiding
-            from control.state import alert, set_patience
+            from control.agent.state import alert, set_patience
 
             set_patience(wide, nxt, alert(ahead, mem), np.array([True, True]))
             assert nxt[:, wide.patience_index].tolist() == [0, 1]
@@ -110,7 +111,9 @@ def test_the_spread_widens_the_margin_with_the_distance_travelled():
 
 
 def test_a_decision_widens_each_prediction_by_its_own_way():
-    from control.simulate import SimGraph, Simulation, toy_graph
+    from control.sim.simgraph import SimGraph
+    from control.sim.simulation import Simulation
+    from control.sim.toy import toy_graph
 
     # A guard at (0, 8) facing the agent near the origin; a wall at z = 4 hides it for |x| < 1.
     world = World([Crate((2.0, 0.2), Track.static((0.0, 4.0)))], [Enemy(Track.static((0.0, 8.0)))])

@@ -7,16 +7,14 @@ import json
 import numpy as np
 import pytest
 
-from control.controller import Controller
-from control.simulate import SimGraph, Simulation, toy_graph
-from control.state import (
-    StateSpec,
-    current_state,
-    decision_states,
-    predicted_state,
-)
-from control.training import AlphaPrior, TrainSettings
-from control.world import Crate, Enemy, Track, World
+from control.agent.layout import StateSpec
+from control.agent.state import current_state, decision_states, predicted_state
+from control.learn.controller import Controller
+from control.learn.settings import AlphaPrior, TrainSettings
+from control.sim.simgraph import SimGraph
+from control.sim.simulation import Simulation
+from control.sim.toy import toy_graph
+from control.world.model import Crate, Enemy, Track, World
 from graph.motion_graph import STANDING_SPEED
 from mocap.errors import ConfigError
 

@@ -17,10 +17,12 @@ import time
 
 import numpy as np
 
-from control.evaluation import DEFAULT_ARRIVE_RADIUS, start_node
-from control.scenes import load_scene
-from control.simulate import SimGraph, Simulation
-from control.state import StateSpec
+from control.agent.layout import StateSpec
+from control.evaluate.runs import DEFAULT_ARRIVE_RADIUS
+from control.evaluate.starts import start_node
+from control.sim.simgraph import SimGraph
+from control.sim.simulation import Simulation
+from control.world.scenes import load_scene
 from graph.io import load_graph
 
 

@@ -14,11 +14,14 @@ import sys
 import time
 from pathlib import Path
 
-from control.controller import Controller, greedy_path_following, random_walk
-from control.evaluation import compare, markdown_table, start_node
-from control.scenes import list_scenes, load_scene
-from control.simulate import SimGraph
-from control.training import BUDGETS, TrainSettings, train
+from control.evaluate.runs import compare
+from control.evaluate.starts import start_node
+from control.evaluate.tables import markdown_table
+from control.learn.controller import Controller, greedy_path_following, random_walk
+from control.learn.runner import train
+from control.learn.settings import BUDGETS, TrainSettings
+from control.sim.simgraph import SimGraph
+from control.world.scenes import list_scenes, load_scene
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, seed, workers
 from pipeline.commands.distances import add_units_arguments, fps_of, scale_of
@@ -162,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _pictures(g, scene, runs, out: Path, args) -> dict[str, str]:
     """Every picture and motion file of one scene; name -> file name inside `out`."""
-    from control.export import write_run_bvh
+    from control.evaluate.export import write_run_bvh
     from pipeline.plots.evaluation import (
         animate_run,
         plot_pose_strip,

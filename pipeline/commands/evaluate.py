@@ -8,10 +8,11 @@ from pathlib import Path
 
 import pandas as pd
 
-from control.controller import Controller, greedy_path_following, random_walk
-from control.evaluation import compare, markdown_table, run_counts
-from control.scenes import list_scenes, load_scene
-from control.simulate import SimGraph
+from control.evaluate.runs import compare
+from control.evaluate.tables import markdown_table, run_counts
+from control.learn.controller import Controller, greedy_path_following, random_walk
+from control.sim.simgraph import SimGraph
+from control.world.scenes import list_scenes, load_scene
 from pipeline.argtypes import frame_count, positive_int, seed
 from pipeline.inputs import decision_graph, input_file, start_nodes_of
 from pipeline.outputs import output_files, output_folder, safe_name, write_csv, write_text
@@ -65,7 +66,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=positive_int,
         default=1,
         help="run from this many start poses and report the mean (default 1: the default start "
-        "node; more: control.evaluation.start_nodes). Motion and pictures show the first",
+        "node; more: control.evaluate.starts.start_nodes). Motion and pictures show the first",
     )
     parser.add_argument("--seed", type=seed, default=0, help="seed of the random walk (default 0)")
     parser.add_argument("--bvh", action="store_true", help="write each run's motion as BVH")
@@ -166,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
     if args.starts > 1:
         written.append(write_csv(every, out / "evaluation-runs.csv"))
     if args.bvh:
-        from control.export import write_run_bvh
+        from control.evaluate.export import write_run_bvh
 
         for stem, r in zip(stems, runs, strict=True):
             written.append(write_run_bvh(graph, r, out / f"{place}-{stem}.bvh"))

@@ -8,16 +8,11 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from control.evaluation import (
-    TABLE1_MODES,
-    TABLE1_SCENES,
-    markdown_table,
-    table1,
-    table1_markdown,
-)
-from control.scenes import load_scene
-from control.simulate import SimGraph
-from control.training import BUDGETS, TrainSettings
+from control.evaluate.table1 import TABLE1_MODES, TABLE1_SCENES, table1, table1_markdown
+from control.evaluate.tables import markdown_table
+from control.learn.settings import BUDGETS, TrainSettings
+from control.sim.simgraph import SimGraph
+from control.world.scenes import load_scene
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int
 from pipeline.inputs import decision_graph, input_file, start_nodes_of
@@ -184,7 +179,7 @@ def _note(summary, args, budget, scenes) -> str:
     if args.starts > 1:
         over += (
             f" x {args.starts} start poses (the default start node and {args.starts - 1} walking "
-            "branch nodes spread over the clips: control.evaluation.start_nodes)"
+            "branch nodes spread over the clips: control.evaluate.starts.start_nodes)"
         )
     lines = [
         f"Ours: mean +- standard deviation over {over} (greedy path following is "
@@ -192,8 +187,8 @@ def _note(summary, args, budget, scenes) -> str:
         f"per seed), {frames}, "
         f"training budget `{args.budget}` ({budget.states} sample states x {budget.alphas} "
         f"alphas x {budget.horizon:g} s). Reward weights w_I = w_F = 1000 per frame, w_Y = 1 per "
-        "meter (control/reward.py); the paper's figures use its own (unpublished) weights and "
-        "units, so compare ratios, not values. 'x worse than full' = controller's mean reward "
+        "meter (control/world/reward.py); the paper's figures use its own (unpublished) weights "
+        "and units, so compare ratios, not values. 'x worse than full' = controller's mean reward "
         "/ full controller's mean reward (the bar: >= 5 for both reduced controllers).",
     ]
     for scene in summary.scene.unique():

@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from control.geometry import box_corners
-from control.sight import enemy_sees
+from control.world.geometry import box_corners
+from control.world.sight import enemy_sees
 from pipeline.plots import new_plotter, save_png
 from pipeline.plots.ground import grid_lines, polygons, polyline, segments, top_camera, xyz
 
@@ -275,7 +275,7 @@ class ScenePainter:
     def __init__(self, graph, run, scene, window=(960, 600), ghosts: float = 1.0, top=False):
         import pyvista as pv
 
-        from control.export import run_clip
+        from control.evaluate.export import run_clip
 
         self.scene, self.run, self.window = scene, run, window
         clip = run_clip(graph, run)

@@ -1,9 +1,9 @@
 """The live demo's picture: a pyvista scene updated in place every frame, off-screen or in a window.
 
-`LiveView(session)` draws a control.live.LiveSession seen from above at an angle (the camera sits
-on the +z side looking toward -z, so x grows to the right as in the top-down pictures): the ground
-with a meter grid, the enemies' sight (cells some present enemy sees, `sight_step` m), crates as
-boxes, enemies with their facing, the planner's path and next waypoint, the target, the agent's
+`LiveView(session)` draws a control.live.session.LiveSession seen from above at an angle (the camera
+sits on the +z side looking toward -z, so x grows to the right as in the top-down pictures): the
+ground with a meter grid, the enemies' sight (cells some present enemy sees, `sight_step` m), crates
+as boxes, enemies with their facing, the planner's path and next waypoint, the target, the agent's
 trail and its skeleton posed from the motion graph, and a counter of frame, decision and drawing
 times. Every actor is made once per scene; a frame only moves points (`update`).
 
@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from control.geometry import box_corners
-from control.sight import enemy_sees
+from control.world.geometry import box_corners
+from control.world.sight import enemy_sees
 from pipeline.plots import new_plotter
 from pipeline.plots.ground import grid_lines, polyline, segments, xyz
 from pipeline.plots.world import COLORS
@@ -486,7 +486,7 @@ class Interaction:
     same code runs in the window and in tests (pass display pixels and key names)."""
 
     def __init__(self, view: LiveView, scenes: list[str] | None = None):
-        from control.scenes import list_scenes
+        from control.world.scenes import list_scenes
 
         self.view = view
         self.scenes = list_scenes() if scenes is None else list(scenes)

@@ -1,10 +1,10 @@
 """The trained controller (the `controller.npz` artifact) and two baselines that need no training.
 
-    ctl = Controller.from_training(result)          # a TrainResult of control.training.train
+    ctl = Controller.from_training(result)          # a TrainResult of control.learn.runner.train
     ctl.save("controller.npz"); ctl = Controller.load("controller.npz", graph=sim)
     ctl.alpha(states)                               # (Q, P) alpha(s) by Eq. 3-4
     ctl.decide(simulation, idx)                     # run-time choice at branch points (greedy)
-    out = ctl.run(sim, scene, n_frames=2000)        # a whole evaluation run (control.simulate)
+    out = ctl.run(sim, scene, n_frames=2000)        # a whole evaluation run (control.sim)
 
 Kinds: "learned" (sample states and their best alphas in an Eq. 3-4 interpolator),
 "greedy-path" (greedy path following: alpha = 0 except alpha_n = -1, i.e. take the alternative
@@ -26,18 +26,13 @@ import numpy as np
 from mocap.artifacts import describe_value, load_npz, save_npz
 from mocap.errors import ArtifactError, ConfigError
 
-from .interpolator import InverseDistanceInterpolator
-from .reward import RewardWeights
-from .simulate import (
-    InterpolatedChooser,
-    RandomChooser,
-    RolloutResult,
-    SimGraph,
-    Simulation,
-    choose_by_goodness,
-    run,
-)
-from .state import MODES, StateSpec
+from ..agent.interpolator import InverseDistanceInterpolator
+from ..agent.layout import MODES, StateSpec
+from ..sim.choice import InterpolatedChooser, RandomChooser, choose_by_goodness
+from ..sim.rollout import RolloutResult, run
+from ..sim.simgraph import SimGraph
+from ..sim.simulation import Simulation
+from ..world.reward import RewardWeights
 
 KIND = "controller"
 VERSION = 1
@@ -89,7 +84,7 @@ class Controller:
 
     @classmethod
     def from_training(cls, result, k: int | None = None, eps: float = 1e-6) -> Controller:
-        """The controller of a complete control.training.TrainResult."""
+        """The controller of a complete control.learn.checkpoints.TrainResult."""
         if not result.complete:
             raise ConfigError(
                 f"training is incomplete: {int(result.done.sum())} of {len(result.done)} states"
@@ -112,7 +107,7 @@ class Controller:
         return self.interpolator.predict(states)
 
     def chooser(self, rng: np.random.Generator | None = None, temperature: float | None = None):
-        """A chooser for control.simulate: greedy by default (the run-time rule)."""
+        """A chooser for control.sim: greedy by default (the run-time rule)."""
         if self.kind == "random":
             return RandomChooser(rng if rng is not None else np.random.default_rng(self.seed))
         if self.kind == "greedy-path":
@@ -139,7 +134,7 @@ class Controller:
         elif isinstance(graph, SimGraph):
             checksum = graph.checksum
         else:
-            from .simulate import graph_checksum
+            from ..sim.simgraph import graph_checksum
 
             checksum = graph_checksum(graph)
         if checksum != self.graph_checksum:
@@ -162,7 +157,8 @@ class Controller:
         record: bool = True,
         rng: np.random.Generator | None = None,
     ) -> RolloutResult:
-        """Run greedily in a control.scenes.Scene from its start (n_frames default: the scene's).
+        """Run greedily in a control.world.scenes.Scene from its start (n_frames default: the
+        scene's).
 
         node: start node(s) (default: the first branch node)."""
         self.check_graph(sim)
