@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from control import geometry, planner, sight
-from control.geometry import make_boxes, segments_hit_boxes
-from control.planner import plan
-from control.scenario import random_scenario
-from control.sight import enemy_sees
+from control.world import geometry, planner, sight
+from control.world.geometry import make_boxes, segments_hit_boxes
+from control.world.planner import plan
+from control.world.scenario import random_scenario
+from control.world.sight import enemy_sees
 
 
 def _scene_with_enemies(seed: int = 0):

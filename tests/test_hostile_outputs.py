@@ -10,12 +10,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from control.simulate import toy_graph
+from control.sim.toy import toy_graph
 from graph.io import save_graph
 from pipeline.cli import main
 from pipeline.outputs import safe_name, write_csv, write_text
 
-SCENE = Path(__file__).resolve().parents[1] / "control" / "scenes" / "crate-push.toml"
+SCENE = Path(__file__).resolve().parents[1] / "control" / "world" / "scenes" / "crate-push.toml"
 
 
 @pytest.mark.parametrize(

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import re
 
-from control.simulate import toy_graph
+from control.sim.toy import toy_graph
 from graph.io import save_graph
 from pipeline.cli import main
 

@@ -387,7 +387,7 @@ def test_planner_followers_get_through_every_scene():
 
 
 def test_enemy_count_and_file_size_are_bounded(tmp_path):
-    from control.scenes import MAX_ENEMIES, MAX_FILE_BYTES
+    from control.world.scenes import MAX_ENEMIES, MAX_FILE_BYTES
 
     path = tmp_path / "mine.toml"
     many = "".join(f"[[enemies]]\nposition = [{i}.0, 9.0]\n" for i in range(MAX_ENEMIES + 1))
