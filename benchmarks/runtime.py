@@ -4,7 +4,7 @@
                                                 [--agents 100,1000,2000,3000] [--frames 90]
 
 1. Decision: the median cost for ONE agent at a branch point of everything the run-time rule does
-   (control.evaluate.runs.decide): the current state s_t (shape-context bins + enemy bit), the
+   (Controller.decide): the current state s_t (shape-context bins + enemy bit), the
    prediction of every alternative at the look-ahead (root from the branch annotation, crates and
    the last seen enemy extrapolated, the predicted state), alpha(s_t) from the Eq. 3-4
    interpolator, Eq. 2 for every alternative and the argmax. Reference: the goal of 200 us.
@@ -73,7 +73,7 @@ def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float
     median CPU microseconds of the first decision at each point, which also pays for what a frame
     computes once for all its decisions (the snapshot extrapolated over the look-ahead, crate
     constants)."""
-    from control.evaluate.runs import decide, evaluate
+    from control.evaluate.runs import evaluate
     from control.evaluate.starts import start_node
     from control.sim.simulation import Simulation
 
@@ -88,7 +88,7 @@ def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float
             continue
         for i in range(per):
             t, w = time.process_time(), time.perf_counter()
-            decide(ctl, s, idx)
+            ctl.decide(s, idx)
             times.append((time.process_time() - t, time.perf_counter() - w))
             if i == 0:
                 first.append(times[-1][0])

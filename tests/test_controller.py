@@ -79,9 +79,11 @@ def test_greedy_path_following_takes_the_alternative_closest_to_the_waypoint(toy
     s = Simulation(sim, world, ctl.spec, (0.0, 8.0), (0, 0, 0.4), 1, n_agents=1)
     idx = s.observe()
     alts = s.alternatives(idx)
-    edges = ctl.decide(s, idx)
+    chosen_alts, f, chosen = ctl.decide(s, idx)
+    s.choose(idx, chosen)
     k = int(np.argmin(np.where(alts.valid[0], alts.distance[0], np.inf)))
-    assert edges[0] == alts.edges[0, k]
+    assert chosen[0] == k and chosen_alts.edges[0, k] == alts.edges[0, k]
+    np.testing.assert_allclose(f[0][alts.valid[0]], -alts.distance[0][alts.valid[0]])
     assert s.frame[0] == sim.alt_start[1, k]
 
 
@@ -90,7 +92,8 @@ def test_random_walk_uses_every_alternative(toy):
     ctl = random_walk(seed=3)
     s = Simulation(sim, World(), ctl.spec, (0, 5), (0, 0, 0), 0, n_agents=400)
     idx = s.observe()
-    edges = ctl.decide(s, idx)
+    alts, _, k = ctl.decide(s, idx, np.random.default_rng(3))
+    edges = alts.edges[np.arange(len(idx)), k]
     counts = np.bincount(edges, minlength=8)[:8]
     assert counts.min() > 25  # 8 alternatives, 400 agents: 50 each on average
 

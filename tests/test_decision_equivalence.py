@@ -10,7 +10,6 @@ import pytest
 
 from control.agent.layout import MODES, StateSpec
 from control.agent.state import current_state, decision_states, occupancy, predicted_state
-from control.evaluate.runs import decide
 from control.learn.controller import greedy_path_following, random_samples_controller
 from control.learn.settings import TrainSettings
 from control.sim.simgraph import SimGraph
@@ -80,12 +79,12 @@ def test_one_agent_decides_as_in_a_batch(bandai_sim, scene_name, monkeypatch):
             idx = np.flatnonzero(s.frame < 0)
             # The reference: every waiting agent decided together, through the batched paths
             # (distinct places predicted once, crates near each agent, numpy sight lines).
-            alts, f, k = decide(ctl, s, idx)
+            alts, f, k = ctl.decide(s, idx)
             with monkeypatch.context() as mp:  # one agent: only the small-size paths
                 if ctl is not trained_layout:  # its four ways a branch may be too many for them
                     mp.setattr(control.agent.state, "current_state", _not_the_fast_path)
                     mp.setattr(control.agent.state, "predicted_state", _not_the_fast_path)
-                one = [decide(ctl, s, idx[j : j + 1]) for j in range(len(idx))]
+                one = [ctl.decide(s, idx[j : j + 1]) for j in range(len(idx))]
             for j, (one_alts, one_f, one_k) in enumerate(one):
                 np.testing.assert_array_equal(one_alts.s_next[0], alts.s_next[j])
                 np.testing.assert_array_equal(one_alts.distance[0], alts.distance[j])

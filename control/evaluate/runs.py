@@ -35,41 +35,13 @@ import numpy as np
 
 from mocap.errors import ConfigError
 
-from ..agent.value import greedy_choice
-from ..sim.choice import RandomChooser
+from ..sim.episode import play
 from ..sim.simgraph import SimGraph
 from ..sim.simulation import Simulation
 from ..world.reward import RewardWeights, combine
 from .starts import start_node
 
 DEFAULT_ARRIVE_RADIUS = 0.5  # m: the target counts as reached within this distance of the root
-
-
-def _alpha_source(controller):
-    """alpha(s_t) for agents (m, D) -> (m, P) of a learned or greedy-path controller."""
-    if controller.kind == "greedy-path":
-        a = controller.alphas[0]
-        return lambda s: np.broadcast_to(a, (len(s), len(a)))
-    return controller.alpha
-
-
-def decide(controller, simulation: Simulation, idx: np.ndarray, alpha_of=None, rng=None):
-    """The run-time decision for agents idx (m,) at branch points of `simulation`.
-
-    State s_t, prediction of every alternative at the look-ahead, alpha(s_t) (Eq. 3-4), goodness
-    (Eq. 2) and the largest f. Returns (alternatives, f (m, K), choice (m,)); not yet applied.
-    A random-walk controller chooses uniformly with `rng` (f all 0)."""
-    if controller.kind == "random":
-        if rng is None:
-            raise ConfigError("a random-walk controller needs an rng")
-        alts = simulation.alternatives(idx)
-        k = RandomChooser(rng)(simulation, alts)
-        return alts, np.where(alts.valid, 0.0, np.nan), k
-    alts, s_t = simulation.decision(idx)
-    alpha = (alpha_of or _alpha_source(controller))(s_t)
-    f = alts.goodness(alpha)
-    k = greedy_choice(f, alts.valid)
-    return alts, np.where(alts.valid, f, np.nan), k
 
 
 @dataclass
@@ -184,7 +156,6 @@ def evaluate(
         sim, scene.world, controller.spec, scene.target, root, node, 1, 0.0, weights, replan_every
     )
     rng = np.random.default_rng(seed)
-    alpha_of = None if controller.kind == "random" else _alpha_source(controller)
     roots = np.empty((n + 1, 3))
     frames = np.empty(n, dtype=np.int64)
     waypoints = np.empty((n, 2))
@@ -194,24 +165,28 @@ def evaluate(
     reward = np.empty(n)
     d_frame, d_node, d_edges, d_f, d_k = [], [], [], [], []
     k_max = sim.max_alternatives
-    for j in range(n):  # frames are sequential: the world and the agent move in lock step
-        idx = s.observe()
-        if len(idx):
-            d_node.append(int(s.node[idx[0]]))
-            alts, f, k = decide(controller, s, idx, alpha_of, rng)
-            s.choose(idx, k)
-            d_frame.append(j)
-            d_edges.append(alts.edges[0])
-            d_f.append(f[0])
-            d_k.append(int(k[0]))
+
+    def decide(idx: np.ndarray) -> None:
+        d_node.append(int(s.node[idx[0]]))
+        alts, f, k = controller.decide(s, idx, rng)
+        s.choose(idx, k)
+        d_frame.append(s.j)
+        d_edges.append(alts.edges[0])
+        d_f.append(f[0])
+        d_k.append(int(k[0]))
+
+    def before(j: int) -> None:
         roots[j] = s.root[0]
         frames[j] = s.frame[0]
         waypoints[j] = s.waypoints[0]
-        r, terms = s.advance()
+
+    def after(j: int, r: np.ndarray, terms) -> None:
         collide[j] = terms.intersect[0]
         seen[j] = terms.seen[0]
         dist[j] = terms.distance[0]
         reward[j] = r[0]
+
+    play(s, n, decide, before, after)
     roots[n] = s.root[0]
     q = len(d_frame)
     return Run(
@@ -271,13 +246,13 @@ class Batch:
 
     def step(self) -> np.ndarray:
         """One frame for every agent; returns the reward (A,)."""
-        s = self.simulation
-        idx = s.observe()
-        if len(idx):
-            _, _, k = decide(self.controller, s, idx, None, self.rng)
-            s.choose(idx, k)
-        r, _ = s.advance()
-        return r
+        s, out = self.simulation, []
+
+        def decide(idx: np.ndarray) -> None:
+            s.choose(idx, self.controller.decide(s, idx, self.rng)[2])
+
+        play(s, 1, decide, after=lambda j, r, terms: out.append(r))
+        return out[0]
 
 
 def batch(

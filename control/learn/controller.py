@@ -3,7 +3,7 @@
     ctl = Controller.from_training(result)          # a TrainResult of control.learn.runner.train
     ctl.save("controller.npz"); ctl = Controller.load("controller.npz", graph=sim)
     ctl.alpha(states)                               # (Q, P) alpha(s) by Eq. 3-4
-    ctl.decide(simulation, idx)                     # run-time choice at branch points (greedy)
+    alts, f, k = ctl.decide(simulation, idx)        # run-time choice at branch points (greedy)
     out = ctl.run(sim, scene, n_frames=2000)        # a whole evaluation run (control.sim)
 
 Kinds: "learned" (sample states and their best alphas in an Eq. 3-4 interpolator),
@@ -28,15 +28,14 @@ from mocap.errors import ArtifactError, ConfigError
 
 from ..agent.interpolator import InverseDistanceInterpolator
 from ..agent.layout import MODES, StateSpec
-from ..sim.choice import InterpolatedChooser, RandomChooser, choose_by_goodness
 from ..sim.rollout import RolloutResult, run
 from ..sim.simgraph import SimGraph
 from ..sim.simulation import Simulation
 from ..world.reward import RewardWeights
+from .policies import KINDS, POLICIES
 
 KIND = "controller"
 VERSION = 1
-KINDS = ("learned", "greedy-path", "random")
 
 
 @dataclass
@@ -77,10 +76,13 @@ class Controller:
         )
 
     @property
+    def policy(self):
+        """The kind as an object (control.learn.policies): its decision and its chooser."""
+        return POLICIES[self.kind]
+
+    @property
     def name(self) -> str:
-        return {"learned": self.spec.mode, "greedy-path": "greedy path", "random": "random walk"}[
-            self.kind
-        ]
+        return self.policy.label(self.spec)
 
     @classmethod
     def from_training(cls, result, k: int | None = None, eps: float = 1e-6) -> Controller:
@@ -107,27 +109,19 @@ class Controller:
         return self.interpolator.predict(states)
 
     def chooser(self, rng: np.random.Generator | None = None, temperature: float | None = None):
-        """A chooser for control.sim: greedy by default (the run-time rule)."""
-        if self.kind == "random":
-            return RandomChooser(rng if rng is not None else np.random.default_rng(self.seed))
-        if self.kind == "greedy-path":
-            a = self.alphas[0]
-            return lambda sim, alts: choose_by_goodness(a, alts, temperature, rng)
-        return InterpolatedChooser(self.interpolator, temperature, rng)
+        """A chooser for control.sim rollouts: greedy by default (the run-time rule)."""
+        return self.policy.chooser(self, rng, temperature)
 
-    def decide(self, simulation: Simulation, idx: np.ndarray) -> np.ndarray:
-        """Choose for agents idx (m,) waiting at branch points of `simulation` and apply it;
-        returns the chosen edge ids (m,). Greedy: the largest f of Eq. 2 with alpha(s_t)."""
-        alts = simulation.alternatives(idx)
-        k = self.chooser()(simulation, alts)
-        simulation.choose(idx, k)
-        return alts.edges[np.arange(len(idx)), k]
+    def decide(self, simulation: Simulation, idx: np.ndarray, rng=None):
+        """The run-time decision for agents idx (m,) waiting at branch points of `simulation`:
+        (alternatives, f (m, K), choice (m,)), not yet applied (control.learn.policies)."""
+        return self.policy.decide(self, simulation, idx, rng)
 
     def check_graph(self, graph, where: str = "controller") -> None:
         """Raise ArtifactError unless `graph` (SimGraph, MotionGraph or checksum) is the one
         this controller was trained on (baselines, and controllers made by hand without a
         checksum, fit any graph)."""
-        if self.kind != "learned" or graph is None or not self.graph_checksum:
+        if self.policy.fits_any_graph or graph is None or not self.graph_checksum:
             return
         if isinstance(graph, str):
             checksum = graph

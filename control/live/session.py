@@ -6,7 +6,7 @@
         rec = session.step()          # FrameRecord: what was played, the path, the timings
         joints = session.joints()     # (J, 3) m skeleton of the frame just played, in the world
 
-The agent plays as in an evaluation run (control.evaluate.runs.decide at every branch point, the
+The agent plays as in an evaluation run (Controller.decide at every branch point, the
 shared planner replanning every `replan_every` s). Between frames the user can `move_crate(i,
 (x, z), duration)` (crate i slides there in `duration` s, 0: it jumps, and stays; LiveWorld),
 `block(i, ahead)` (crate i lands on the agent's planned path `ahead` m on), `set_target((x, z))`,
@@ -27,8 +27,9 @@ import numpy as np
 from mocap.errors import ConfigError
 from mocap.skeleton import forward_kinematics
 
-from ..evaluate.runs import DEFAULT_ARRIVE_RADIUS, decide
+from ..evaluate.runs import DEFAULT_ARRIVE_RADIUS
 from ..evaluate.starts import start_node
+from ..sim.episode import play
 from ..sim.simgraph import SimGraph
 from ..sim.simulation import Simulation
 from ..world.planner import Plan
@@ -335,24 +336,29 @@ class LiveSession:
         if (self._replan_now or sliding) and s.j > 0:
             s.navigator.reset(s.t, s.root[:, :2], self.world.at(s.t))
         self._replan_now = False
-        idx = s.observe()
-        decided, n_alts, decide_ms = False, 0, 0.0
-        if len(idx):
+        seen: dict = {"decided": False, "n_alts": 0, "decide_ms": 0.0}
+
+        def decide(idx: np.ndarray) -> None:
             t1 = time.perf_counter()
-            alts, _, k = decide(self.controller, s, idx)
+            alts, _, k = self.controller.decide(s, idx)
             s.choose(idx, k)
-            decide_ms = 1e3 * (time.perf_counter() - t1)
-            decided, n_alts = True, int(alts.valid[0].sum())
-        plan = s.navigator.plan
+            seen.update(decide_ms=1e3 * (time.perf_counter() - t1), decided=True)
+            seen["n_alts"] = int(alts.valid[0].sum())
+
+        def before(j: int) -> None:
+            seen.update(plan=s.navigator.plan, root=s.root[0].copy(), frame=int(s.frame[0]))
+            seen.update(waypoint=s.waypoints[0].copy(), path=self.current_path(), t=s.t)
+
+        def after(j: int, r: np.ndarray, terms) -> None:
+            seen.update(r=r, terms=terms)
+
+        play(s, 1, decide, before, after)
+        sim_ms = 1e3 * (time.perf_counter() - t0)
+        decided, n_alts, decide_ms = seen["decided"], seen["n_alts"], seen["decide_ms"]
+        plan, root, frame, t = seen["plan"], seen["root"], seen["frame"], seen["t"]
+        waypoint, path, r, terms = seen["waypoint"], seen["path"], seen["r"], seen["terms"]
         replanned = plan is not self._plan_seen
         self._plan_seen = plan
-        root = s.root[0].copy()
-        frame = int(s.frame[0])
-        waypoint = s.waypoints[0].copy()
-        path = self.current_path()
-        t = s.t
-        r, terms = s.advance()
-        sim_ms = 1e3 * (time.perf_counter() - t0)
         if self.reached_at is None and np.hypot(*(root[:2] - self.target)) <= self.arrive_radius:
             self.reached_at = t
         return FrameRecord(

@@ -25,6 +25,7 @@ from mocap.errors import ConfigError
 from ..agent.layout import StateSpec
 from ..world.reward import RewardWeights
 from .choice import AlphaChooser, Chooser
+from .episode import play
 from .simgraph import SimGraph
 from .simulation import Simulation
 
@@ -114,15 +115,18 @@ def run(sim: Simulation, chooser: Chooser, n_frames: int, gamma: float = 1.0, re
     """Run a Simulation n_frames frames with a chooser at branch points; returns a RolloutResult."""
     tally = _Tally(sim.n_agents, n_frames, gamma, record)
     every = slice(None)
-    for j in range(n_frames):
-        idx = sim.observe()
-        if len(idx):
-            alts = sim.alternatives(idx)
-            sim.choose(idx, chooser(sim, alts))
-            tally.decisions[idx] += 1
-        tally.before(j, sim, every)
-        r, terms = sim.advance()
-        tally.add(j, r, terms, every)
+
+    def decide(idx: np.ndarray) -> None:
+        sim.choose(idx, chooser(sim, sim.alternatives(idx)))
+        tally.decisions[idx] += 1
+
+    play(
+        sim,
+        n_frames,
+        decide,
+        lambda j: tally.before(j, sim, every),
+        lambda j, r, terms: tally.add(j, r, terms, every),
+    )
     return tally.result(sim, every)
 
 
@@ -154,31 +158,35 @@ def grouped_run(
     proxy = _Count(a)
     k_max = sim.sim.max_alternatives
     tally = _Tally(a, n_frames, gamma, record)
-    for j in range(n_frames):
-        widx = sim.observe()
-        if len(widx):
-            alts = sim.alternatives(widx)
-            row_of = np.full(sim.n_agents, -1, dtype=np.int64)
-            row_of[widx] = np.arange(len(widx))
-            rows_all = row_of[group]
-            agents = np.flatnonzero(rows_all >= 0)
-            rows = rows_all[agents]
-            sub = alts.rows(agents, rows)
-            k = np.asarray(chooser(proxy, sub), dtype=np.int64)
-            tally.decisions[agents] += 1
-            # Split: one group per distinct (group, choice); the first keeps the group's id.
-            key = group[agents] * k_max + k
-            uk, inv = np.unique(key, return_inverse=True)
-            pg, pk = uk // k_max, uk % k_max
-            first = np.r_[True, pg[1:] != pg[:-1]]
-            ids = pg.copy()
-            if not first.all():
-                ids[~first] = sim._split(pg[~first])
-            group[agents] = ids[inv.reshape(-1)]
-            sim._take(ids, pk)
-        tally.before(j, sim, group)
-        r, terms = sim.advance()
-        tally.add(j, r, terms, group)
+
+    def decide(widx: np.ndarray) -> None:
+        alts = sim.alternatives(widx)
+        row_of = np.full(sim.n_agents, -1, dtype=np.int64)
+        row_of[widx] = np.arange(len(widx))
+        rows_all = row_of[group]
+        agents = np.flatnonzero(rows_all >= 0)
+        rows = rows_all[agents]
+        sub = alts.rows(agents, rows)
+        k = np.asarray(chooser(proxy, sub), dtype=np.int64)
+        tally.decisions[agents] += 1
+        # Split: one group per distinct (group, choice); the first keeps the group's id.
+        key = group[agents] * k_max + k
+        uk, inv = np.unique(key, return_inverse=True)
+        pg, pk = uk // k_max, uk % k_max
+        first = np.r_[True, pg[1:] != pg[:-1]]
+        ids = pg.copy()
+        if not first.all():
+            ids[~first] = sim._split(pg[~first])
+        group[agents] = ids[inv.reshape(-1)]
+        sim._take(ids, pk)
+
+    play(
+        sim,
+        n_frames,
+        decide,
+        lambda j: tally.before(j, sim, group),
+        lambda j, r, terms: tally.add(j, r, terms, group),
+    )
     out = tally.result(sim, group)
     out.extra["groups"] = sim.n_agents
     return out
