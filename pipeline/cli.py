@@ -21,6 +21,7 @@ COMMANDS = {
     "train": "train",
     "evaluate": "evaluate",
     "table1": "table1",
+    "benchmark": "benchmark",
     "demo": "demo",
     "play": "play",
 }
