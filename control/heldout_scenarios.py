@@ -73,12 +73,12 @@ class Layout:
 
     @property
     def normal(self) -> np.ndarray:
-        """(2,) unit vector across the way (to its right, facing the target)."""
+        """(2,) unit vector across the way, at the way's heading plus 90 degrees."""
         u = (self.target - self.start) / max(self.length, 1e-9)
         return np.array([u[1], -u[0]])
 
     def at(self, along: float, across: float = 0.0) -> np.ndarray:
-        """(2,) m: `along` (0 start, 1 target) the way, `across` m to its right."""
+        """(2,) m: `along` (0 start, 1 target) the way, `across` m along `normal`."""
         return self.start + along * (self.target - self.start) + across * self.normal
 
     @property

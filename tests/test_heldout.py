@@ -353,7 +353,7 @@ def test_benchmark_command_end_to_end(toy_files, capsys):
     out = root / "out"
     args = ["benchmark", str(gpath), str(root / "full-s0.npz"), str(root / "full-s1.npz")]
     args += ["-o", str(out), "--per-kind", "1", "--kinds", "corridor", "sentry"]
-    assert main([*args, "--time-limit", "14"]) == 0
+    assert main([*args, "--time-limit", "14", "--plot"]) == 0
     rows = pd.read_csv(out / "benchmark-runs.csv")
     names = ["full-s0", "full-s1", "prior mean", "greedy path", "random walk"]
     assert len(rows) == 2 * len(names) and list(rows.controller.unique()) == names
@@ -367,6 +367,9 @@ def test_benchmark_command_end_to_end(toy_files, capsys):
     assert row.reward_per_frame == pytest.approx(run.reward.mean())
     md = (out / "benchmark.md").read_text()
     assert "full (mean over 2 seeds)" in md and "| random walk |" in md
+    for kind in ("sentry", "corridor"):  # the first controller's worst run of each kind
+        assert f"`benchmark-worst-{kind}.png`" in md
+        assert (out / f"benchmark-worst-{kind}.png").stat().st_size > 10_000
     assert "| controller | sentry | corridor | overall |" in capsys.readouterr().out
 
 

@@ -126,6 +126,24 @@ def _prior_settings(ctls: list[Controller]) -> tuple[TrainSettings, str]:
     return TrainSettings(), "the default training settings'"
 
 
+def _picture(kind: str) -> str:
+    """The file name of the worst run's picture of `kind`."""
+    return f"benchmark-worst-{kind}.png"
+
+
+def _trained(name: str, ctl: Controller) -> str:
+    """One line on how a controller file was made, from the settings saved in it."""
+    try:
+        s = TrainSettings.from_json(ctl.settings_json)
+    except (KeyError, TypeError, ValueError, json.JSONDecodeError):
+        return f"{name}: {ctl.kind} controller, {len(ctl.states)} sample states"
+    b = s.budget
+    return (
+        f"{name}: {s.state} controller, seed {s.seed}, {b.states} sample states x {b.alphas} "
+        f"alphas x {b.horizon:g} s"
+    )
+
+
 def _bar(total: int, desc: str, unit: str):
     from tqdm import tqdm
 
@@ -142,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
     kinds = tuple(k for k in KIND_NAMES if k in args.kinds)
     files = ["benchmark-runs.csv", "benchmark.md"]
     if args.plot:
-        files += [f"worst-{k}.png" for k in kinds]
+        files += [_picture(k) for k in kinds]
     output_files(args.out_dir, files, inputs=[args.graph, *args.controllers])
     graph = decision_graph(args.graph)
     sim = SimGraph.from_graph(graph)
@@ -186,7 +204,8 @@ def run(args: argparse.Namespace) -> int:
     out = args.out_dir
     out.mkdir(parents=True, exist_ok=True)
     table.to_csv(out / "benchmark-runs.csv", index=False)
-    note = _note(args, graph, sim, scenarios, ctls, prior_from, t1 - t0, t2 - t1)
+    trained = [_trained(n, c) for n, c in zip(names, loaded, strict=True)]
+    note = _note(args, graph, sim, scenarios, ctls, trained, prior_from, t1 - t0, t2 - t1)
     text = benchmark_markdown(summary, note, start_matrix(table, groups))
     (out / "benchmark.md").write_text("# Held-out benchmark\n\n" + text)
     if args.plot:
@@ -201,7 +220,7 @@ def run(args: argparse.Namespace) -> int:
             plot_trajectories(
                 sc.scene,
                 {first: run},
-                out / f"worst-{kind}.png",
+                out / _picture(kind),
                 title=f"{name}: {first}'s worst {kind} run ({verdict}; seen {row.seen_frames}, "
                 f"allowed {row.seen_allowed}; contact {row.contact_pct:.1f}%)",
             )
@@ -211,7 +230,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _note(args, graph, sim, scenarios, ctls, prior_from, gen_s, run_s) -> str:
+def _note(args, graph, sim, scenarios, ctls, trained, prior_from, gen_s, run_s) -> str:
     hidden = sum(sc.route.hidden for sc in scenarios)
     cmd = " ".join(["pipeline benchmark", str(args.graph), *map(str, args.controllers)])
     cmd += f" -o {args.out_dir} --per-kind {args.per_kind}"
@@ -223,6 +242,8 @@ def _note(args, graph, sim, scenarios, ctls, prior_from, gen_s, run_s) -> str:
         cmd += " --kinds " + " ".join(args.kinds)
     if args.time_limit != TIME_LIMIT:
         cmd += f" --time-limit {args.time_limit:g}"
+    if args.plot:
+        cmd += " --plot"
     frames = scenarios[0].scene.frames
     where = f"a route never in sight exists in {hidden} of them (the space-time grid check)"
     if hidden < len(scenarios):
@@ -239,6 +260,8 @@ def _note(args, graph, sim, scenarios, ctls, prior_from, gen_s, run_s) -> str:
         "graph's walking and standing branch nodes (control.heldout_scenarios.start_pool). Seed "
         "groups: the runs of all seeds pooled, +- the standard deviation of the seeds' success %.",
     ]
+    if trained:
+        lines.append("\nController files: " + "; ".join(trained) + ".")
     if "prior mean" in ctls:
         lines.append(
             f"\nPrior mean: alpha = the middle of every range of {prior_from} AlphaPrior, in "
@@ -250,4 +273,12 @@ def _note(args, graph, sim, scenarios, ctls, prior_from, gen_s, run_s) -> str:
         f"`{cmd}` in {gen_s + run_s:.0f} s ({gen_s:.0f} s making the scenarios, {run_s:.0f} s "
         "running)."
     )
+    if args.plot:
+        first = next(iter(ctls))
+        lines.append(
+            f"\nPictures: {first}'s worst run of each kind (a failure before a success, then the "
+            "lowest reward per frame): "
+            + ", ".join(f"`{_picture(k)}`" for k in KIND_NAMES if k in args.kinds)
+            + "."
+        )
     return "\n".join(lines)
