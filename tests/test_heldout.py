@@ -11,10 +11,7 @@ import pandas as pd
 import pytest
 from shapely.geometry import LineString, Polygon
 
-from control.controller import greedy_path_following
-from control.evaluation import Run, evaluate
-from control.geometry import box_corners, discs_hit_boxes
-from control.heldout_bench import (
+from control.evaluate.benchmark import (
     outcome,
     prior_mean_controller,
     seed_groups,
@@ -22,14 +19,23 @@ from control.heldout_bench import (
     success,
     summarize_benchmark,
 )
-from control.heldout_routes import RouteGrid, route_check
-from control.heldout_scenarios import HELDOUT_TAG, KIND_NAMES, heldout_rng, heldout_scenario
-from control.reward import RewardWeights
-from control.scenario import random_scenario
-from control.scenes import Scene
-from control.simulate import SimGraph, toy_graph
-from control.training import TrainSettings
-from control.world import Crate, Enemy, Track, World
+from control.evaluate.heldout_scenarios import (
+    HELDOUT_TAG,
+    KIND_NAMES,
+    heldout_rng,
+    heldout_scenario,
+)
+from control.evaluate.routes import RouteGrid, route_check
+from control.evaluate.runs import Run, evaluate
+from control.learn.controller import greedy_path_following
+from control.learn.settings import TrainSettings
+from control.sim.simgraph import SimGraph
+from control.sim.toy import toy_graph
+from control.world.geometry import box_corners, discs_hit_boxes
+from control.world.model import Crate, Enemy, Track, World
+from control.world.reward import RewardWeights
+from control.world.scenario import random_scenario
+from control.world.scenes import Scene
 from graph.io import save_graph
 from pipeline.argtypes import SEED_MAX
 from pipeline.cli import main
@@ -133,7 +139,7 @@ def arena(door_shield: bool, guard_heading: float = -0.5 * math.pi) -> Scene:
 
 def shapely_seen(scene: Scene, points: np.ndarray) -> np.ndarray:
     """(N,) bool: the guard sees each point (N, 2), computed with shapely instead of
-    control.sight: within its field of view, and its sight line meets no crate polygon."""
+    control.world.sight: within its field of view, and its sight line meets no crate polygon."""
     snap = scene.world.at(0.0)
     eye = snap.enemy_position[0]
     polys = [Polygon(c) for c in box_corners(snap.crates)]

@@ -11,7 +11,7 @@ import numpy as np
 from mocap.errors import ConfigError
 
 
-def _node_kinds(graph) -> np.ndarray | None:
+def node_kinds(graph) -> np.ndarray | None:
     """(V,) str clip kind of every node, or None when the graph does not know them."""
     kinds = getattr(graph, "node_kind", None)  # a SimGraph
     if kinds is None and getattr(graph, "clip_kinds", None) is not None:  # a MotionGraph
@@ -30,7 +30,7 @@ def start_node(graph, kinds: tuple[str, ...] = ("walk", "standing")) -> int:
     branch = np.asarray(graph.branch_nodes, dtype=np.int64)
     if len(branch) == 0:
         return 0
-    node_kind = _node_kinds(graph)
+    node_kind = node_kinds(graph)
     if node_kind is not None:
         for kind in kinds:
             hit = np.flatnonzero(node_kind[branch] == kind)
@@ -49,7 +49,7 @@ def start_nodes(graph, n: int = 1, kinds: tuple[str, ...] = ("walk", "standing")
     if n == 1:
         return [first]
     pool = np.asarray(graph.branch_nodes, dtype=np.int64)
-    node_kind = _node_kinds(graph)
+    node_kind = node_kinds(graph)
     if node_kind is not None:
         pool = pool[node_kind[pool] == node_kind[first]]
     pool = pool[pool != first]

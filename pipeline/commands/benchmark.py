@@ -8,9 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from control.controller import Controller, greedy_path_following, random_walk
-from control.evaluation import markdown_table
-from control.heldout_bench import (
+from control.evaluate.benchmark import (
     CONTACT_LIMIT,
     benchmark_markdown,
     prior_mean_controller,
@@ -21,9 +19,11 @@ from control.heldout_bench import (
     summarize_benchmark,
     worst_runs,
 )
-from control.heldout_scenarios import KIND_NAMES, TIME_LIMIT, heldout_scenarios
-from control.simulate import SimGraph
-from control.training import TrainSettings
+from control.evaluate.heldout_scenarios import KIND_NAMES, TIME_LIMIT, heldout_scenarios
+from control.evaluate.tables import markdown_table
+from control.learn.controller import Controller, greedy_path_following, random_walk
+from control.learn.settings import TrainSettings
+from control.sim.simgraph import SimGraph
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_range, positive_int
 from pipeline.inputs import decision_graph, input_file

@@ -3,17 +3,15 @@ without ever being in an enemy's sight?
 
     check = route_check(scene)       # RouteCheck: reachable, hidden, seen_frames, earliest, path
 
-A dynamic programme over a grid of 0.25 m cells and time steps of 0.5 s, walking at up to
-1.3 m/s in any direction, waiting allowed. A cell is blocked where the agent's disc there touches
-a crate, and seen where an enemy sees its centre (control.sight), both sampled on `world.at(t)`
-every half step; a step needs its middle and end cells free, and costs the frames (half a step
-each) its middle and end are seen. The result is the fewest seen frames of a route that reaches
-the target (within the arrival radius) and stays there to the time limit: 0 means a hidden route
-exists. Coarse by design: gaps narrower than a cell, or sight sweeping past between samples, are
-not resolved. The moves reach 1.0 m/s along the grid's axes and up to 1.12 m/s at other angles
-(cell centres within 1.3 m/s x 0.5 s): slower than the agent walks, so a route found is one it
-can walk.
-"""
+A dynamic programme over a grid of 0.25 m cells and time steps of 0.5 s, walking at up to 1.3 m/s in
+any direction, waiting allowed. A cell is blocked where the agent's disc there touches a crate, and
+seen where an enemy sees its centre (control.world.sight), both sampled on `world.at(t)` every half
+step; a step needs its middle and end cells free, and costs the frames (half a step each) its middle
+and end are seen. The result is the fewest seen frames of a route that reaches the target (within
+the arrival radius) and stays there to the time limit: 0 means a hidden route exists. Coarse by
+design: gaps narrower than a cell, or sight sweeping past between samples, are not resolved. The
+moves reach 1.0 m/s along the grid's axes and up to 1.12 m/s at other angles (cell centres within
+1.3 m/s x 0.5 s): slower than the agent walks, so a route found is one it can walk."""
 
 from __future__ import annotations
 
@@ -22,11 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .evaluation import DEFAULT_ARRIVE_RADIUS
-from .geometry import discs_hit_boxes
-from .scenes import Scene
-from .sight import seen
-from .world import World
+from ..world.geometry import discs_hit_boxes
+from ..world.model import World
+from ..world.scenes import Scene
+from ..world.sight import seen
+from .runs import DEFAULT_ARRIVE_RADIUS
 
 
 @dataclass(frozen=True)

@@ -1,20 +1,20 @@
 """The held-out benchmark: the success rule, the prior-mean controller, the runs and their summary.
 
-    scenarios = heldout_scenarios(10, fps=sim.fps)            # control.heldout_scenarios
+    scenarios = heldout_scenarios(10, fps=sim.fps)            # control.evaluate.heldout_scenarios
     ctls = {"full-s0": full, "prior mean": prior_mean_controller(), ...}
     table, runs = run_benchmark(ctls, sim, scenarios)         # one row per controller x scenario
     summary = summarize_benchmark(table, {"full": ["full-s0", "full-s1"]})
     text = benchmark_markdown(summary)
 
 Success of a run (`outcome`, `success`): the agent arrives within the arrival radius (0.5 m,
-control.evaluation.DEFAULT_ARRIVE_RADIUS) of the target within the time limit (the run's length)
+control.evaluate.runs.DEFAULT_ARRIVE_RADIUS) of the target within the time limit (the run's length)
 and stays within it to the end (a run that touches the radius, drifts out and comes back counts
 from its last entry: `settle_frame`), its disc touches a crate on fewer than 1% of the frames, and
 it is seen on no more frames than the scenario allows (`HeldoutScenario.seen_allowed`: 0 where a
 hidden route exists).
 
 The prior-mean controller (`prior_mean_controller`): the learned kind with one sample state whose
-alpha is the mean of every range of the training prior (control.training.AlphaPrior), so the
+alpha is the mean of every range of the training prior (control.learn.settings.AlphaPrior), so the
 interpolator returns it in every state: what a controller knows before training, and what the
 trained controllers are measured against.
 """
@@ -29,10 +29,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .controller import Controller
-from .evaluation import Run, _node_kinds, evaluate, markdown_table
+from ..learn.controller import Controller
+from ..learn.settings import AlphaPrior, TrainSettings
 from .heldout_scenarios import KIND_NAMES, HeldoutScenario
-from .training import AlphaPrior, TrainSettings
+from .runs import Run, evaluate
+from .starts import node_kinds
+from .tables import markdown_table
 
 CONTACT_LIMIT = 1.0  # % of frames: a successful run touches crates on fewer
 
@@ -164,7 +166,7 @@ def run_benchmark(
     run."""
     import pandas as pd
 
-    kinds = _node_kinds(sim)
+    kinds = node_kinds(sim)
     rows, runs = [], {}
     for sc in scenarios:
         node = sc.start_node(sim)

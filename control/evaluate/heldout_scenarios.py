@@ -1,5 +1,5 @@
 """Held-out scenarios for the generalization benchmark: seven kinds a user would build, many seeded
-variants of each, each with its hidden-route check (control.heldout_routes).
+variants of each, each with its hidden-route check (control.evaluate.routes).
 
     scenarios = heldout_scenarios(10, seed_base=0)   # 70 HeldoutScenario, kind by kind
     sc = scenarios[0]; sc.kind, sc.scene, sc.seen_allowed, sc.route.hidden
@@ -24,8 +24,8 @@ exists. The start node is drawn among the motion graph's walking and standing br
 Seeds: variant i of kind k is drawn from SeedSequence(HELDOUT_TAG, spawn_key=(seed_base, k,
 i, attempt)), the first attempt that passes its checks. HELDOUT_TAG is a 128-bit number whose top
 32 bits are not zero, so the words SeedSequence hashes for it can never be those of a training
-stream: training (control.training, control.scenario) seeds SeedSequence with integers below 2**63,
-whose fourth word is always 0.
+stream: training (control.learn, control.world.scenario) seeds SeedSequence with integers
+below 2**63, whose fourth word is always 0.
 """
 
 from __future__ import annotations
@@ -38,12 +38,12 @@ import numpy as np
 
 from mocap.errors import SkulkError
 
-from .evaluation import _node_kinds
-from .geometry import discs_hit_boxes, heading_of
-from .heldout_routes import RouteCheck, RouteGrid, route_check, static_world
-from .scenes import Scene
-from .sight import seen
-from .world import DEFAULT_AGENT_RADIUS, DEFAULT_FPS, Crate, Enemy, Track, World
+from ..world.geometry import discs_hit_boxes, heading_of
+from ..world.model import DEFAULT_AGENT_RADIUS, DEFAULT_FPS, Crate, Enemy, Track, World
+from ..world.scenes import Scene
+from ..world.sight import seen
+from .routes import RouteCheck, RouteGrid, route_check, static_world
+from .starts import node_kinds
 
 # "skulk-heldout-v1" as a 128-bit number: no training stream hashes these words (module docstring).
 HELDOUT_TAG = int.from_bytes(b"skulk-heldout-v1", "little")
@@ -367,7 +367,7 @@ def start_pool(graph) -> np.ndarray:
     branch = np.asarray(graph.branch_nodes, dtype=np.int64)
     if len(branch) == 0:
         raise SkulkError("the motion graph has no branch points: no start node to draw")
-    kinds = _node_kinds(graph)
+    kinds = node_kinds(graph)
     if kinds is not None:
         mine = branch[np.isin(kinds[branch], START_KINDS)]
         if len(mine):
@@ -434,7 +434,7 @@ def heldout_scenario(
             frames,
             f"held-out {kind.name}: {kind.description}",
             (-half, half, -half, half),
-            "control.heldout_scenarios",
+            "control.evaluate.heldout_scenarios",
         )
         route = route_check(scene, grid)
         if route.reachable and (route.hidden or not kind.hidden_route):
