@@ -8,6 +8,7 @@ import logging
 import sys
 
 from mocap.errors import SkulkError
+from pipeline.signals import term_as_interrupt
 
 # Subcommand name -> module under pipeline.commands, in pipeline order.
 COMMANDS = {
@@ -67,7 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a usage error (2, printed): a code, as for run errors
         return int(exc.code or 0)
     try:
-        return int(args._run(args) or 0)
+        with term_as_interrupt():  # a `kill` cleans up as Ctrl-C does: no temporary file left
+            return int(args._run(args) or 0)
     except SkulkError as exc:
         print(f"pipeline {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -80,3 +80,26 @@ def test_a_scene_name_never_leaves_the_output_folder(tmp_path, monkeypatch, name
     assert not Path("/tmp/skulk-escaped-abs-greedy-path.bvh").exists()
     assert len([p for p in written if p.endswith(".bvh")]) == 1
     assert all("\n" not in p for p in written)
+
+
+def test_sigterm_while_an_artifact_is_written_leaves_no_file(tmp_path, monkeypatch, capsys):
+    import signal
+
+    import numpy as np
+
+    import mocap.artifacts
+
+    save_graph(tmp_path / "toy.npz", toy_graph())
+    real = np.savez_compressed
+
+    def killed_halfway(fh, **arrays):
+        fh.write(b"PK partial")  # some bytes are in the temporary file when the signal lands
+        os.kill(os.getpid(), signal.SIGTERM)
+        real(fh, **arrays)
+
+    monkeypatch.setattr(mocap.artifacts.np, "savez_compressed", killed_halfway)
+    argv = ["annotate", str(tmp_path / "toy.npz"), "-o", str(tmp_path / "out.npz")]
+    assert main(argv) == 130
+    assert capsys.readouterr().err.strip() == "pipeline annotate: interrupted"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["toy.npz"]
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # the handler is put back

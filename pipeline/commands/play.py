@@ -21,7 +21,6 @@ from pathlib import Path
 from mocap.errors import ConfigError
 from pipeline.argtypes import frame_count, positive_int
 from pipeline.outputs import output_file, output_files
-from pipeline.signals import term_as_interrupt
 
 HELP = "live demo: drag crates into the agent's way while the controller replans in real time"
 EXAMPLE = (
@@ -212,8 +211,7 @@ def run(args: argparse.Namespace) -> int:
         session.schedule(events)
     except ConfigError as exc:
         raise ConfigError(f"{args.script}: {exc}") from None
-    with term_as_interrupt():
-        frame_ms, out = _play(args, session, scene, movie)
+    frame_ms, out = _play(args, session, scene, movie)
     _report(session, frame_ms, out)
     return 0
 

@@ -19,7 +19,6 @@ from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int, seed
 from pipeline.inputs import decision_graph
 from pipeline.outputs import output_file, same_file
-from pipeline.signals import term_as_interrupt
 
 HELP = "learn a controller by sampling control parameters for random sample states (Dask)"
 EXAMPLE = (
@@ -147,16 +146,15 @@ def run(args: argparse.Namespace) -> int:
 
     t = time.perf_counter()
     try:
-        with term_as_interrupt():  # a `kill` keeps the checkpoint as Ctrl-C does
-            result = train(
-                sim,
-                settings,
-                workers=args.workers,
-                scheduler=args.scheduler,
-                checkpoint=checkpoint,
-                resume=args.resume,
-                progress=progress,
-            )
+        result = train(
+            sim,
+            settings,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            checkpoint=checkpoint,
+            resume=args.resume,
+            progress=progress,
+        )
     finally:
         if bar is not None:
             bar.close()
