@@ -240,3 +240,39 @@ def test_a_mutated_artifact_loads_correctly_or_raises_an_artifact_error(
         assert "\n" not in str(exc) and str(exc).startswith(f"{path}: ")
         return
     save_graph(folder / "again.npz", g)  # a loaded graph is one the writer accepts
+
+
+SCENE_TOML = Path(__file__).resolve().parents[1] / "control" / "world" / "scenes" / "hide.toml"
+SCENE_TOKENS = [
+    "1e300", "-1e300", "nan", "inf", "[", "]", "[[", "{", "}", '"x"', "true", "-1", "0", "1e9",
+    "[[crates]]", "[[enemies]]", "[agent]", "=", ",", "\n", "\x00", "\u00b2", "[" * 400,
+]  # fmt: skip
+
+
+@FUZZ
+@given(
+    cuts=st.lists(
+        st.tuples(st.integers(0, 4000), st.integers(0, 40), st.sampled_from(SCENE_TOKENS)),
+        min_size=1,
+        max_size=6,
+    )
+)
+def test_mutated_scene_files_load_or_raise_a_config_error(cuts):
+    from control.world.scenes import load_scene
+    from mocap.errors import ConfigError
+
+    text = SCENE_TOML.read_text()
+    for at, width, token in cuts:  # replace `width` characters at `at` by a token
+        at = at % (len(text) + 1)
+        text = text[:at] + token + text[at + width :]
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "mutant.toml"
+        path.write_text(text, encoding="utf-8", errors="surrogatepass")
+        try:
+            scene = load_scene(path)
+        except ConfigError as exc:
+            assert "\n" not in str(exc) and len(str(exc)) < 400
+            return
+    # A scene that loads is one the world can be asked about at any time.
+    snap = scene.world.at(0.0)
+    assert np.isfinite(snap.crates.centers).all() and np.isfinite(scene.start).all()
