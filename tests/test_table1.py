@@ -1,4 +1,4 @@
-"""Table 1: training (or reusing) the three controllers over seeds, evaluating them with the two
+"""Table 1: training (or reusing) the three controllers over seeds, evaluating them with the three
 baselines, the summary beside the paper's numbers, and the `pipeline table1` command."""
 
 from __future__ import annotations
@@ -41,8 +41,8 @@ def result(toy, tmp_path_factory):
 
 def test_every_controller_runs_on_every_scene(result):
     (table, summary, runs), cache = result
-    # 3 learned modes x 2 seeds + greedy path + 2 random walks, on 2 scenes.
-    assert len(table) == 2 * (3 * 2 + 1 + 2) == len(runs)
+    # 3 learned modes x 2 seeds + greedy path + prior mean + 2 random walks, on 2 scenes.
+    assert len(table) == 2 * (3 * 2 + 1 + 1 + 2) == len(runs)
     assert sorted(p.name for p in cache.glob("*.npz")) == sorted(
         f"{m}-seed{s}.npz" for m in ("full", "no-obstacles", "no-enemies") for s in (0, 1)
     )
@@ -160,7 +160,7 @@ def test_table1_from_several_start_nodes(toy):
         sim, seeds=1, settings=TINY, scenes=(("hide", 60),), workers=0, starts=2
     )
     # 4: the middle of the other walking branch nodes (2, 3, 4, 7).
-    assert len(table) == 2 * (3 + 1 + 1) and sorted(set(table.start)) == [1, 4]
+    assert len(table) == 2 * (3 + 1 + 1 + 1) and sorted(set(table.start)) == [1, 4]
     assert ("hide", "full", 0) in runs and ("hide", "full", 0, 1) in runs
     a, b = runs[("hide", "full", 0)], runs[("hide", "full", 0, 1)]
     assert a.roots[0].tolist() == b.roots[0].tolist() and a.frames[0] != b.frames[0]

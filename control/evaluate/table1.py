@@ -72,7 +72,8 @@ def table1(
     starts: int = 1,
 ):
     """Train (or reuse) the paper's three controllers over `seeds` seeds and evaluate them with
-    the greedy-path and random-walk baselines on hide (2000 frames) and patrol (5000 frames).
+    the greedy-path, prior-mean and random-walk baselines on hide (2000 frames) and patrol (5000
+    frames).
     Every run starts at `node` (default `start_node(graph)`); starts > 1 runs each controller
     from that node and starts - 1 more (`start_nodes`) too.
 
@@ -92,6 +93,7 @@ def table1(
     from ..learn.runner import train
     from ..learn.settings import TrainSettings
     from ..world.scenes import load_scene
+    from .benchmark import prior_mean_controller
 
     if seeds < 1:
         raise ConfigError(f"table1 needs at least one seed, got {seeds}")
@@ -113,6 +115,7 @@ def table1(
                 ctl, _ = trained_controller(sim, st, path, workers=workers)
             controllers.append((mode, seed, ctl))
     controllers.append(("greedy path", 0, greedy_path_following()))
+    controllers.append(("prior mean", 0, prior_mean_controller(base)))  # what training adds
     for seed in range(seeds):
         controllers.append(("random walk", seed, random_walk(seed=seed)))
     rows, runs = [], {}

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from control.evaluate.benchmark import prior_mean_controller
 from control.evaluate.runs import compare
 from control.evaluate.tables import markdown_table, run_counts
 from control.learn.controller import Controller, greedy_path_following, random_walk
@@ -22,7 +23,9 @@ EXAMPLE = (
     "pipeline evaluate full.npz no-enemies.npz greedy-path --graph graph.npz --scene hide "
     "--frames 2000 --out-dir eval/ --bvh --plot --animate"
 )
-BASELINES = ("greedy-path", "random")
+# Baselines by name, and the row name each gets: the prior-mean controller is a learned-kind
+# controller (alpha = the training prior's mean everywhere), so its own name would be its mode.
+BASELINES = {"greedy-path": "greedy path", "random": "random walk", "prior-mean": "prior mean"}
 TABLE_COLUMNS = [
     "controller",
     "mean_reward",
@@ -42,7 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "controllers",
         nargs="+",
         help="controller.npz artifacts from `pipeline train`, or the baselines "
-        "greedy-path (distance term only) and random (a random walk)",
+        "greedy-path (distance term only), random (a random walk) and prior-mean (alpha = the "
+        "training prior's mean in every state: what training adds)",
     )
     parser.add_argument(
         "--graph", type=Path, default=Path("graph.npz"), help="the motion graph (default graph.npz)"
@@ -100,6 +104,8 @@ def load_controllers(names: list[str], graph) -> list[Controller]:
             out.append(greedy_path_following())
         elif name == "random":
             out.append(random_walk())
+        elif name == "prior-mean":
+            out.append(prior_mean_controller())
         else:
             input_file(name, "controller", f" (or baseline: {', '.join(BASELINES)})")
             out.append(Controller.load(name, graph=graph))
@@ -110,7 +116,7 @@ def unique_names(names: list[str], controllers: list[Controller]) -> list[str]:
     """Row names: the controller's own name, with the file stem when two would clash, and a
     count when even those do (one file given twice, or a/full.npz and b/full.npz): every row
     and every file written for it must be its own."""
-    own = [c.name for c in controllers]
+    own = [BASELINES.get(n, c.name) for n, c in zip(names, controllers, strict=True)]
     out = [
         own[i] if own.count(own[i]) == 1 else f"{own[i]} ({Path(n).stem})"
         for i, n in enumerate(names)
