@@ -99,6 +99,9 @@ def test_masks_agree_with_the_alternatives_on_every_step_of_a_random_rollout():
         obs, r, terminated, truncated, info = env.step(env.action_space.sample(obs["action_mask"]))
         steps += 1
     assert padded > 0 and steps > 10 and env.simulation.j == 300 and obs["frame"][0] == 300
+    assert not obs["action_mask"].any() and not env.action_masks().any()  # no action after the end
+    with pytest.raises(ConfigError, match="ended"):
+        env.step(0)
 
 
 def rollout(env, seed: int, n: int) -> tuple[list, list]:

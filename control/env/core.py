@@ -102,11 +102,6 @@ class AgentEpisode:
         return self.simulation is not None
 
     @property
-    def frame(self) -> int:
-        """Frames played since start."""
-        return self.simulation.j
-
-    @property
     def ended(self) -> bool:
         """The episode has played max_frames frames (truncation; there is no terminal state)."""
         return self.simulation.j >= self.max_frames
@@ -159,7 +154,7 @@ class AgentEpisode:
             waiting = s.observe()
             if len(waiting) or self.ended:
                 break
-        self._observe(bool(len(waiting)))
+        self._observe(bool(len(waiting)) and not self.ended)
         return total
 
     def _observe(self, waiting: bool) -> None:
