@@ -24,9 +24,9 @@ DEFAULT_MAX_FRAMES = 600  # 20 s at 30 fps: a random scenario's 4-12 m walk with
 METADATA = {"render_modes": ["rgb_array"], "render_fps": 3}
 
 
-def observation_space(graph: SimGraph, spec: StateSpec, episode: AgentEpisode) -> spaces.Dict:
+def observation_space(episode: AgentEpisode) -> spaces.Dict:
     """The observation space of one agent (K alternatives, D state components)."""
-    k, d = graph.max_alternatives, spec.dim
+    k, d = episode.graph.max_alternatives, episode.spec.dim
     return spaces.Dict(
         {
             "state": spaces.Box(0.0, 1.0, (d,), np.float32),
@@ -104,9 +104,7 @@ class HostileWorldEnv(gymnasium.Env):
         )
         self.render_mode = render_mode
         self.render_size = render_size
-        self.observation_space = observation_space(
-            self.episode.graph, self.episode.spec, self.episode
-        )
+        self.observation_space = observation_space(self.episode)
         self.action_space = spaces.Discrete(self.episode.graph.max_alternatives)
 
     @property

@@ -70,7 +70,7 @@ class HostileWorldVectorEnv(VectorEnv):
         first = self.episodes[0]
         self.render_mode = render_mode
         self.render_size = render_size
-        self.single_observation_space = observation_space(first.graph, first.spec, first)
+        self.single_observation_space = observation_space(first)
         self.single_action_space = spaces.Discrete(first.graph.max_alternatives)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
