@@ -61,7 +61,7 @@ def load_sim(path: str | None) -> SimGraph:
 def throughput(sim: SimGraph, settings: TrainSettings, loop_agents: int) -> None:
     spec = settings.spec
     b = settings.budget
-    frames = int(round(b.horizon * sim.fps))
+    frames = int(round(b.rollout * sim.fps))
     scene, root, node, t0 = make_sample(sim, settings, 0)
     rng = np.random.default_rng(0)
     alphas = settings.prior.sample(rng, b.alphas, spec)

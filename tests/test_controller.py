@@ -22,7 +22,7 @@ from control.world.model import Crate, Track, World
 from graph.io import save_graph
 from mocap.errors import ArtifactError
 
-SETTINGS = TrainSettings(budget=Budget(4, 2, 32, horizon=2.0), seed=1)
+SETTINGS = TrainSettings(budget=Budget(4, 2, 32, rollout=2.0), seed=1)
 PIPELINE = [sys.executable, "-m", "pipeline"]
 
 

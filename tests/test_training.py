@@ -16,7 +16,7 @@ from control.sim.simgraph import SimGraph
 from control.sim.toy import toy_graph
 from mocap.errors import ArtifactError, ConfigError
 
-SETTINGS = TrainSettings(budget=Budget(6, 2, 48, horizon=2.0), seed=5)
+SETTINGS = TrainSettings(budget=Budget(6, 2, 48, rollout=2.0), seed=5)
 
 
 @pytest.fixture(scope="module")

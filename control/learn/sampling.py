@@ -7,10 +7,10 @@ Sample state i belongs to scenario s = i // configurations (control.world.scenar
 start node is a uniform branch node (the paper's skeletal configuration), its start the
 scenario's own, a point near a crate or a point an enemy sees (a third each), its heading uniform
 and its scenario time uniform in [0, t0_max] s. `alphas` control parameter vectors are drawn, each
-held fixed for one rollout of `horizon` s with stochastic choices at branch points (softmax(f / T),
-control.agent.value), all in lock step as one batch (control.sim.rollout); a rollout scores
-sum_j gamma^j r_j (Eq. 1) and the mean of the `elite` best alphas is kept. Random numbers come
-from SeedSequence(seed, spawn_key=(s, ...)) only.
+held fixed for one rollout of `rollout` s (the budget's) with stochastic choices at branch points
+(softmax(f / T), control.agent.value), all in lock step as one batch (control.sim.rollout); a
+rollout scores sum_j gamma^j r_j (Eq. 1) and the mean of the `elite` best alphas is kept. Random
+numbers come from SeedSequence(seed, spawn_key=(s, ...)) only.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def make_sample(sim: SimGraph, settings: TrainSettings, index: int):
     """The scenario and start of sample state `index`: (scene, start root (3,), node, t0 s)."""
     b = settings.budget
     s, c = divmod(index, b.configurations)
-    spec = replace(settings.scenario, fps=sim.fps, frames=int(round(b.horizon * sim.fps)))
+    spec = replace(settings.scenario, fps=sim.fps, frames=int(round(b.rollout * sim.fps)))
     scene = random_scenario(_rng(settings.seed, s, 0), spec)
     rng = _rng(settings.seed, s, 1 + c)
     t0 = float(rng.uniform(0.0, settings.t0_max))
@@ -110,7 +110,7 @@ def train_sample(sim: SimGraph, settings: TrainSettings, index: int) -> SampleRe
         root=root,
         node=node,
         n_agents=b.alphas,
-        n_frames=int(round(b.horizon * sim.fps)),
+        n_frames=int(round(b.rollout * sim.fps)),
         t0=t0,
         gamma=settings.gamma,
         weights=settings.weights,

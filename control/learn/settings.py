@@ -32,12 +32,12 @@ RING_EDGES = (0.0, 0.5, 1.0, 2.0, 4.0)
 @dataclass(frozen=True)
 class Budget:
     """Sampling budget: sample states, `configurations` of them per random scenario, alphas per
-    state, rollout horizon s."""
+    state, seconds of each rollout."""
 
     states: int
     configurations: int
     alphas: int
-    horizon: float = 4.0
+    rollout: float = 4.0
 
     @property
     def scenarios(self) -> int:
@@ -112,8 +112,8 @@ class TrainSettings:
         if self.state not in MODES:
             raise ConfigError(f"--state must be one of {', '.join(MODES)}, got {self.state!r}")
         b = self.budget
-        if min(b.states, b.configurations, b.alphas) < 1 or not b.horizon > 0:
-            raise ConfigError(f"budget needs positive counts and horizon, got {b}")
+        if min(b.states, b.configurations, b.alphas) < 1 or not b.rollout > 0:
+            raise ConfigError(f"budget needs positive counts and rollout seconds, got {b}")
         if not self.temperature > 0:
             raise ConfigError(f"temperature must be > 0, got {self.temperature}")
         if not 0 < self.gamma <= 1:

@@ -201,7 +201,7 @@ def _write_index(out, folder, clips, skipped, excluded, g, ctl, settings, sectio
         f"unreadable). Motion graph: {g.n_nodes} nodes, {g.n_edges} edges, "
         f"{len(g.branch_nodes)} branch points, {g.motion_summary()}, "
         f"alternatives predicted {g.info.get('annotation_seconds', 1.0):g} s ahead. "
-        f"Full controller: {b.states} sample states x {b.alphas} alphas x {b.horizon:g} s rollouts "
+        f"Full controller: {b.states} sample states x {b.alphas} alphas x {b.rollout:g} s rollouts "
         f"(seed {settings.seed}). Made in {seconds:.0f} s.",
         "",
         "Each scene: the three controllers run greedily from the scene's start (the full "

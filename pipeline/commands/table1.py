@@ -186,7 +186,7 @@ def _note(summary, args, budget, scenes) -> str:
         f"deterministic: 1 run{' a start' if args.starts > 1 else ''}; the random walk: one run "
         f"per seed), {frames}, "
         f"training budget `{args.budget}` ({budget.states} sample states x {budget.alphas} "
-        f"alphas x {budget.horizon:g} s). Reward weights w_I = w_F = 1000 per frame, w_Y = 1 per "
+        f"alphas x {budget.rollout:g} s). Reward weights w_I = w_F = 1000 per frame, w_Y = 1 per "
         "meter (control/world/reward.py); the paper's figures use its own (unpublished) weights "
         "and units, so compare ratios, not values. 'x worse than full' = controller's mean reward "
         "/ full controller's mean reward (the bar: >= 5 for both reduced controllers).",
