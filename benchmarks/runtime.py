@@ -58,13 +58,13 @@ def _graph(path: str | None):
 
 
 def _controller(path: str | None, sim):
+    from control.agent.layout import TRAINING_SPEC
     from control.learn.controller import Controller, random_samples_controller
-    from control.learn.settings import TrainSettings
 
     if path:
         return Controller.load(path, graph=sim)
     # The layout `pipeline train` gives (4 rings, enemy, standing), 200 samples as its budget.
-    return random_samples_controller(TrainSettings().spec, 200, 0, graph_checksum=sim.checksum)
+    return random_samples_controller(TRAINING_SPEC, 200, 0, graph_checksum=sim.checksum)
 
 
 def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float, int, float]:

@@ -34,8 +34,7 @@ import numpy as np
 
 from mocap.errors import ConfigError
 
-from .agent.layout import StateSpec
-from .learn.settings import TrainSettings
+from .agent.layout import TRAINING_SPEC, StateSpec
 from .sim.simgraph import SimGraph
 from .sim.simulation import Simulation
 from .world.reward import RewardWeights
@@ -73,7 +72,7 @@ class VectorHostileWorldEnv:
         self.sim = sim
         self.scene_factory = scene_factory if callable(scene_factory) else (lambda s: scene_factory)
         self.num_envs = int(n_envs)
-        self.spec = spec or TrainSettings().spec  # the layout trained controllers use
+        self.spec = spec or TRAINING_SPEC  # the layout trained controllers use
         self.max_frames = max_frames
         self.weights = weights
         self.replan_every = replan_every

@@ -189,11 +189,10 @@ def controller_path(tmp_path) -> Path:
         ("seed", np.array("x"), "must be a whole number, got 'x'"),
         ("seed", np.array([1, 2]), "shape (2,)"),
         ("seed", np.array(-3), "must be >= 0"),
-        ("sectors", np.array("many"), "must be a whole number"),
-        ("standing", np.array("no"), "must be true or false"),
         ("kind", np.array(3), "must be a string, got 3"),
         ("graph_checksum", np.array(["a", "b"]), "must be a string"),
-        ("ring_edges", np.array("far"), "'ring_edges' must be a list of numbers"),
+        ("state_spec", np.array(8), "must be a string, got 8"),
+        ("settings", np.array(["{}"]), "must be a string"),
     ],
 )
 def test_controller_scalar_fields_of_the_wrong_type(tmp_path, controller_path, field, value, words):
@@ -201,6 +200,52 @@ def test_controller_scalar_fields_of_the_wrong_type(tmp_path, controller_path, f
     with pytest.raises(ArtifactError) as e:
         Controller.load(path)
     _check(e, path, f"controller field {field!r}", words)
+
+
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        ({"sectors": "many"}, "state sectors must be a whole number, got 'many'"),
+        ({"sectors": 8.0}, "state sectors must be a whole number, got 8.0"),
+        ({"sectors": 0}, "state sectors must be >= 1, got 0"),
+        ({"standing": "no"}, "state standing must be true or false, got 'no'"),
+        ({"standing": 1}, "state standing must be true or false, got 1"),
+        ({"ring_edges": "far"}, "state ring_edges must be a list of numbers, got 'far'"),
+        ({"ring_edges": [0.5, 0.25]}, "state ring_edges must be >= 2 increasing finite radii"),
+        ({"mode": "all"}, "state mode must be one of full, no-obstacles, no-enemies, got 'all'"),
+        ({"sight_spread": -1}, "state sight_spread must be a finite number >= 0 m per m"),
+        ({"colour": "red"}, "unknown colour"),
+        ({"aware": None}, "state aware must be true or false, got None"),
+    ],
+)
+def test_controller_state_layouts_of_the_wrong_form(tmp_path, controller_path, change, words):
+    import json
+
+    spec = json.loads(str(_raw(controller_path)["state_spec"]))
+    spec.update(change)
+    if change == {"aware": None}:
+        del spec["aware"]  # a missing field is named too
+        words = "missing aware"
+    text = np.array(json.dumps(spec))
+    path = _rewrite(controller_path, tmp_path / "bad.npz", state_spec=text)
+    with pytest.raises(ArtifactError) as e:
+        Controller.load(path)
+    _check(e, path, "bad state layout", words)
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("[1, 2", "bad state layout"),
+        ("[]", "state layout must be an object of fields, got list"),
+        ("[" * 100_000, "bad state layout"),
+    ],
+)
+def test_controller_state_layouts_that_are_no_layout(tmp_path, controller_path, text, words):
+    path = _rewrite(controller_path, tmp_path / "bad.npz", state_spec=np.array(text))
+    with pytest.raises(ArtifactError) as e:
+        Controller.load(path)
+    _check(e, path, words)
 
 
 def test_the_good_controller_still_loads(controller_path):

@@ -3,15 +3,15 @@ aware agents (the memory is the nearest present enemy, seen or not)."""
 
 from __future__ import annotations
 
-import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from control.agent.layout import CONTINUATIONS, StateSpec
+from control.agent.layout import CONTINUATIONS, RING_EDGES, StateSpec
 from control.agent.state import current_state, decision_states, predicted_state
 from control.learn.controller import Controller
-from control.learn.settings import RING_EDGES, AlphaPrior, TrainSettings
+from control.learn.settings import AlphaPrior, TrainSettings
 from control.sim.simgraph import SimGraph
 from control.sim.simulation import Simulation
 from control.sim.toy import toy_graph
@@ -129,14 +129,6 @@ def test_prior_settings_and_controller_carry_contact_and_awareness(tmp_path):
     )
     assert Controller.load(ctl.save(tmp_path / "c.npz")).spec == SPEC
     assert Controller.load(aware.save(tmp_path / "a.npz")).spec.aware
-    # Written before either existed: neither.
-    old = json.loads(TrainSettings().to_json())
-    del old["contact"], old["aware"]
-    back = TrainSettings.from_json(json.dumps(old))
-    assert not back.contact and not back.aware and back.spec.dim == 35
-    plain = StateSpec(standing=True, patience=True)
-    ctl = Controller(plain, np.zeros((1, plain.dim)), np.zeros((1, plain.dim + 1)), np.zeros(1))
-    with np.load(ctl.save(tmp_path / "plain.npz")) as z:
-        arrays = {k: z[k] for k in z.files if k not in ("contact", "aware")}
-    np.savez(tmp_path / "old.npz", **arrays)
-    assert Controller.load(tmp_path / "old.npz").spec == plain
+    plain = replace(TrainSettings().spec, contact=False, aware=False)
+    back = TrainSettings.from_json(TrainSettings(spec=plain).to_json()).spec
+    assert not back.contact and not back.aware and back.dim == 35  # 32 bins and 3 bits

@@ -102,14 +102,8 @@ def test_spec_settings_and_controller_carry_the_rules(tmp_path):
         StateSpec(continuations=("stop", "stop"))
     ctl = Controller(SPEC, np.zeros((1, SPEC.dim)), np.zeros((1, SPEC.dim + 1)), np.zeros(1))
     assert Controller.load(ctl.save(tmp_path / "c.npz")).spec.continuations == RULES
-    # Written before the continuations existed: the paper's single prediction.
-    old = json.loads(TrainSettings().to_json())
-    del old["continuations"]
-    assert TrainSettings.from_json(json.dumps(old)).continuations == ()
-    with np.load(tmp_path / "c.npz") as z:
-        arrays = {k: z[k] for k in z.files if k != "continuations"}
-    np.savez(tmp_path / "old.npz", **arrays)
-    assert Controller.load(tmp_path / "old.npz").spec.continuations == ()
+    paper = TrainSettings(spec=StateSpec())  # the paper's single prediction
+    assert TrainSettings.from_json(paper.to_json()).spec.continuations == ()
 
 
 def test_a_controller_with_unknown_continuations_is_refused_in_one_line(tmp_path):
@@ -118,8 +112,9 @@ def test_a_controller_with_unknown_continuations_is_refused_in_one_line(tmp_path
     ctl = Controller(SPEC, np.zeros((1, SPEC.dim)), np.zeros((1, SPEC.dim + 1)), np.zeros(1))
     with np.load(ctl.save(tmp_path / "c.npz")) as z:
         arrays = {k: z[k] for k in z.files}
-    for bad, says in ((np.array(["stop", "backwards"]), "continuations"), (np.zeros(2), "names")):
-        np.savez(tmp_path / "bad.npz", **{**arrays, "continuations": bad})
+    for bad, says in ((["stop", "backwards"], "continuations"), ([0, 0], "a list of strings")):
+        text = json.dumps({**SPEC.to_dict(), "continuations": bad})
+        np.savez(tmp_path / "bad.npz", **{**arrays, "state_spec": np.array(text)})
         with pytest.raises(ArtifactError) as err:
             Controller.load(tmp_path / "bad.npz")
         text = str(err.value)

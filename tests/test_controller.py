@@ -11,10 +11,10 @@ import time
 import numpy as np
 import pytest
 
-from control.agent.layout import CONTINUATIONS, StateSpec
+from control.agent.layout import CONTINUATIONS, RING_EDGES, TRAINING_SPEC, StateSpec
 from control.learn.controller import Controller, greedy_path_following, random_walk
 from control.learn.runner import train
-from control.learn.settings import RING_EDGES, Budget, TrainSettings
+from control.learn.settings import Budget, TrainSettings
 from control.sim.simgraph import SimGraph
 from control.sim.simulation import Simulation
 from control.sim.toy import toy_graph
@@ -96,7 +96,10 @@ def test_random_walk_uses_every_alternative(toy):
 
 
 def test_reduced_state_controller_layout(toy):
-    r = train(toy[1], TrainSettings(budget=Budget(2, 2, 16, 1.0), state="no-obstacles"), workers=0)
+    reduced = TrainSettings(
+        budget=Budget(2, 2, 16, 1.0), spec=TRAINING_SPEC.with_mode("no-obstacles")
+    )
+    r = train(toy[1], reduced, workers=0)
     ctl = Controller.from_training(r)
     # Enemy bit, standing bit, patience, alpha_n (no contact component: it belongs to the bins).
     assert ctl.spec == StateSpec(

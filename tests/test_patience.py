@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -96,13 +94,7 @@ def test_prior_settings_and_controller_carry_patience(tmp_path):
     np.testing.assert_array_equal(alphas[:, -1], -1.0)  # the distance weight stays last
     ctl = Controller(SPEC, np.zeros((1, SPEC.dim)), np.zeros((1, SPEC.dim + 1)), np.zeros(1))
     assert Controller.load(ctl.save(tmp_path / "c.npz")).spec.has_patience
-    # Written before the patience component existed: none.
-    old = json.loads(TrainSettings().to_json())
-    del old["patience"]
-    assert not TrainSettings.from_json(json.dumps(old)).patience
     plain = StateSpec(standing=True, continuations=CONTINUATIONS)
     ctl = Controller(plain, np.zeros((1, plain.dim)), np.zeros((1, plain.dim + 1)), np.zeros(1))
-    with np.load(ctl.save(tmp_path / "plain.npz")) as z:
-        arrays = {k: z[k] for k in z.files if k != "patience"}
-    np.savez(tmp_path / "old.npz", **arrays)
-    assert Controller.load(tmp_path / "old.npz").spec == plain
+    assert Controller.load(ctl.save(tmp_path / "plain.npz")).spec == plain
+    assert not TrainSettings.from_json(TrainSettings(spec=plain).to_json()).spec.patience

@@ -4,7 +4,6 @@ of sight, the margin growing with the distance from the agent to the place."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 
 import numpy as np
@@ -145,16 +144,8 @@ def test_margin_is_validated_saved_and_defaults_to_the_paper(tmp_path):
             StateSpec(sight_spread=bad)
     assert TrainSettings().spec.sight_margin == 0.0 == StateSpec().sight_margin  # off: the paper's
     assert TrainSettings().spec.sight_spread == 0.2 and StateSpec().sight_spread == 0.0
-    spec = TrainSettings(sight_margin=0.3).spec
-    assert spec.sight_margin == 0.3
+    spec = replace(TrainSettings().spec, sight_margin=0.3, sight_spread=0.0)
     ctl = Controller(spec, np.zeros((1, spec.dim)), np.zeros((1, spec.dim + 1)), np.zeros(1))
     assert Controller.load(ctl.save(tmp_path / "c.npz")).spec == spec
-    with np.load(tmp_path / "c.npz") as z:  # written before the margin existed: 0
-        arrays = {k: z[k] for k in z.files if k not in ("sight_margin", "sight_spread")}
-    np.savez(tmp_path / "old.npz", **arrays)
-    back = Controller.load(tmp_path / "old.npz").spec
-    assert back.sight_margin == 0.0 == back.sight_spread
-    old = json.loads(TrainSettings(sight_margin=0.3).to_json())
-    del old["sight_margin"], old["sight_spread"]
-    back = TrainSettings.from_json(json.dumps(old)).spec
-    assert back.sight_margin == 0.0 == back.sight_spread
+    back = TrainSettings.from_json(TrainSettings(spec=spec).to_json()).spec
+    assert back.sight_margin == 0.3 and back.sight_spread == 0.0

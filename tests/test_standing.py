@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -118,19 +116,10 @@ def test_prior_samples_a_standing_weight_before_alpha_n():
     assert plain.shape == (10, 26)
 
 
-def test_settings_and_controllers_written_before_the_bit_load_without_it(tmp_path, sim):
-    old = json.loads(TrainSettings().to_json())
-    del old["standing"]
-    assert TrainSettings.from_json(json.dumps(old)).standing is False
-    settings = TrainSettings()
-    assert settings.standing and settings.spec.standing
-    spec = StateSpec("no-enemies", standing=True)
-    ctl = Controller(spec, np.zeros((1, spec.dim)), np.zeros((1, spec.dim + 1)), np.zeros(1))
-    assert Controller.load(ctl.save(tmp_path / "c.npz")).spec == spec
-    # A controller artifact without the "standing" entry (as written before it existed).
-    plain = StateSpec("no-enemies")
-    ctl = Controller(plain, np.zeros((1, plain.dim)), np.zeros((1, plain.dim + 1)), np.zeros(1))
-    with np.load(ctl.save(tmp_path / "plain.npz")) as z:
-        arrays = {k: z[k] for k in z.files if k != "standing"}
-    np.savez(tmp_path / "old.npz", **arrays)
-    assert Controller.load(tmp_path / "old.npz").spec == plain
+def test_settings_and_controllers_carry_the_bit(tmp_path):
+    assert TrainSettings().spec.standing and not StateSpec().standing  # training's, the paper's
+    for spec in (StateSpec("no-enemies", standing=True), StateSpec("no-enemies")):
+        ctl = Controller(spec, np.zeros((1, spec.dim)), np.zeros((1, spec.dim + 1)), np.zeros(1))
+        assert Controller.load(ctl.save(tmp_path / "c.npz")).spec == spec
+        settings = TrainSettings(spec=spec)
+        assert TrainSettings.from_json(settings.to_json()).spec.standing == spec.standing

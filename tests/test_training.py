@@ -56,7 +56,7 @@ def test_sample_state_keeps_the_best_alpha(sim):
 
 
 def test_elite_mean_and_reduced_state(sim):
-    s = dataclasses.replace(SETTINGS, state="no-obstacles", elite=4)
+    s = dataclasses.replace(SETTINGS, spec=SETTINGS.spec.with_mode("no-obstacles"), elite=4)
     r = train_sample(sim, s, 0)
     # Enemy and standing bits, patience, alpha_n.
     assert r.state.shape == (3,) and r.alpha.shape == (4,)
@@ -113,10 +113,12 @@ def test_checkpoint_of_other_settings_or_graph_is_refused(sim, tmp_path):
 
 
 def test_settings_round_trip_and_validation():
-    s = dataclasses.replace(SETTINGS, state="no-enemies", temperature=0.3)
+    s = dataclasses.replace(SETTINGS, spec=SETTINGS.spec.with_mode("no-enemies"), temperature=0.3)
     assert TrainSettings.from_json(s.to_json()) == s
-    with pytest.raises(ConfigError):
-        TrainSettings(state="nothing")
+    with pytest.raises(ConfigError, match="state mode must be one of"):
+        TrainSettings(spec=SETTINGS.spec.with_mode("nothing"))
+    with pytest.raises(ConfigError, match="must be a StateSpec"):
+        TrainSettings(spec="full")
     with pytest.raises(ConfigError):
         TrainSettings(temperature=0.0)
 

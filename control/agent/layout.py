@@ -9,13 +9,16 @@ The state vector (float64 zeros and ones, D = `StateSpec.dim`) is laid out as `[
 (ring 0 sectors 0..S-1, ring 1 ...) | enemy bit | standing bit | patience | contact]`; the reduced
 modes of the paper's comparison drop a part: "full" (R*S + 1), "no-obstacles" (1: enemy bit only),
 "no-enemies" (R*S). The standing bit, patience and contact components are ours and optional
-(docs/design-notes.md); control.agent.state computes the vectors.
+(docs/design-notes.md); control.agent.state computes the vectors. `StateSpec()` is the paper's
+layout, `TRAINING_SPEC` the one the project trains with; `to_dict` / `from_dict` are the one form
+every artifact and settings file stores a layout in.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+import typing
+from dataclasses import dataclass, fields, replace
 from functools import cached_property
 
 import numpy as np
@@ -66,10 +69,13 @@ class StateSpec:
         edges = tuple(float(e) for e in self.ring_edges)
         if (
             len(edges) < 2
+            or not all(math.isfinite(e) for e in edges)
             or edges[0] < 0
             or any(b <= a for a, b in zip(edges, edges[1:], strict=False))
         ):
-            raise ConfigError(f"state ring_edges must be >= 2 increasing radii >= 0 m, got {edges}")
+            raise ConfigError(
+                f"state ring_edges must be >= 2 increasing finite radii >= 0 m, got {edges}"
+            )
         if int(self.sectors) < 1:
             raise ConfigError(f"state sectors must be >= 1, got {self.sectors}")
         object.__setattr__(self, "ring_edges", edges)
@@ -120,7 +126,36 @@ class StateSpec:
         return cls(mode, tuple(np.geomspace(inner, outer, rings + 1)), sectors)
 
     def with_mode(self, mode: str) -> StateSpec:
+        """This layout in another mode (see MODES)."""
         return replace(self, mode=mode)
+
+    def to_dict(self) -> dict:
+        """The layout as plain JSON types: one key per field, tuples as lists."""
+        return {
+            f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
+            for f in fields(self)
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> StateSpec:
+        """The layout `to_dict` gave: every field, of its JSON type, and nothing else; values
+        checked as by the constructor (ConfigError)."""
+        if not isinstance(d, dict):
+            raise ConfigError(f"state layout must be an object of fields, got {type(d).__name__}")
+        names = [f.name for f in fields(cls)]
+        unknown = sorted(set(d) - set(names), key=str)
+        missing = [n for n in names if n not in d]
+        if unknown or missing:
+            raise ConfigError(
+                f"state layout needs exactly the fields {', '.join(names)}"
+                + (f"; unknown {', '.join(map(str, unknown))}" if unknown else "")
+                + (f"; missing {', '.join(missing)}" if missing else "")
+            )
+        hints = typing.get_type_hints(cls)
+        for n in names:
+            if not _json_is(d[n], hints[n]):
+                raise ConfigError(f"state {n} must be {_json_name(hints[n])}, got {d[n]!r}")
+        return cls(**{n: tuple(d[n]) if isinstance(d[n], list) else d[n] for n in names})
 
     # The layout's numbers are read several times per decision: computed once per spec.
     @cached_property
@@ -228,3 +263,42 @@ class StateSpec:
     def bin_centers(self, positions: np.ndarray, headings: np.ndarray) -> np.ndarray:
         """(..., R*S, 2) world bin centres of agents at positions (..., 2) with headings (...)."""
         return np.stack(self.bin_xz(positions, headings), axis=-1)
+
+
+def _json_is(value, hint) -> bool:
+    """Whether the JSON value is of the field type `hint`: bool, int, float (an int too), str,
+    or tuple[X, ...] (a list of X)."""
+    if typing.get_origin(hint) is tuple:
+        item = typing.get_args(hint)[0]
+        return isinstance(value, list) and all(_json_is(v, item) for v in value)
+    if hint is float:
+        return isinstance(value, int | float) and not isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, hint)
+
+
+def _json_name(hint) -> str:
+    """How a message names the field type `hint`."""
+    if typing.get_origin(hint) is tuple:
+        return "a list of " + {float: "numbers", str: "strings"}[typing.get_args(hint)[0]]
+    return {bool: "true or false", int: "a whole number", float: "a number", str: "a string"}[hint]
+
+
+# The default rings (0.5, 1, 2, 4 m) plus an inner ring 0-0.5 m: its bins (0.25 m from the root)
+# fall inside a crate the agent is predicted to touch, so a predicted collision shows in s_{t+1}
+# (without it, bins start 0.75 m out and Eq. 2 cannot see one).
+RING_EDGES = (0.0, 0.5, 1.0, 2.0, 4.0)
+
+# The layout the project trains with (control.learn.settings.TrainSettings), our additions on
+# (docs/design-notes.md).
+TRAINING_SPEC = StateSpec(
+    ring_edges=RING_EDGES,
+    standing=True,
+    continuations=CONTINUATIONS,
+    midway=True,
+    patience=True,
+    contact=True,
+    aware=True,
+    sight_spread=0.2,
+)

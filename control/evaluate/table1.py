@@ -76,7 +76,7 @@ def table1(
     Every run starts at `node` (default `start_node(graph)`); starts > 1 runs each controller
     from that node and starts - 1 more (`start_nodes`) too.
 
-    settings: a control.learn.settings.TrainSettings (its state and seed are replaced per
+    settings: a control.learn.settings.TrainSettings (its spec's mode and seed are replaced per
     controller; default TrainSettings()); cache_dir: where controllers are kept as
     `{mode}-seed{s}.npz` (default: no cache, train in memory). progress(message) is called before
     each training. Returns (runs_table, summary, runs): one row per (scene, controller, seed, start)
@@ -103,7 +103,7 @@ def table1(
     controllers: list[tuple[str, int, object]] = []
     for mode in modes:
         for seed in range(seeds):
-            st = replace(base, state=mode, seed=seed)
+            st = replace(base, spec=base.spec.with_mode(mode), seed=seed)
             if progress is not None:
                 progress(f"controller {mode}, seed {seed}")
             if cache_dir is None:

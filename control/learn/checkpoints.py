@@ -23,7 +23,7 @@ from .sampling import SampleResult
 from .settings import TrainSettings
 
 CHECKPOINT_KIND = "training-checkpoint"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
 
 
 def fingerprint(settings: TrainSettings, checksum: str) -> str:
@@ -112,6 +112,8 @@ class TrainResult:
             CHECKPOINT_KIND,
             CHECKPOINT_VERSION,
             (*cls._ARRAYS, "settings", "graph_checksum", "fingerprint"),
+            optional=(),
+            remake="remove it (pipeline train without --resume starts over)",
         )
         if str(d["graph_checksum"]) != checksum:
             raise ArtifactError(str(path), "checkpoint was made with a different motion graph")

@@ -10,13 +10,15 @@ Kinds: "learned" (sample states and their best alphas in an Eq. 3-4 interpolator
 "greedy-path" (greedy path following: alpha = 0 except alpha_n = -1, i.e. take the alternative
 whose predicted position at the look-ahead is closest to the waypoint), "random" (a random walk).
 The artifact stores plain arrays (no pickle): states (M, D), alphas (M, P), scores (M,), the state
-layout (mode, ring edges, sectors), the interpolator's k (-1 = all) and eps, the training settings
-as JSON, and the sha256 checksum of the motion graph it was trained on; `load(..., graph=...)`
-refuses a controller made for another graph with a clear one-line error.
+layout as JSON (`StateSpec.to_dict`), the interpolator's k (-1 = all) and eps, the training
+settings as JSON (`TrainSettings.to_json`, "{}" for a controller made without training) and the
+sha256 checksum of the motion graph it was trained on; `load(..., graph=...)` refuses a controller
+made for another graph with a clear one-line error.
 """
 
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,15 +29,16 @@ from mocap.artifacts import describe_value, load_npz, save_npz
 from mocap.errors import ArtifactError, ConfigError
 
 from ..agent.interpolator import InverseDistanceInterpolator
-from ..agent.layout import MODES, StateSpec
+from ..agent.layout import StateSpec
 from ..sim.choice import InterpolatedChooser, RandomChooser, choose_by_goodness
 from ..sim.rollout import RolloutResult, run
 from ..sim.simgraph import SimGraph
 from ..sim.simulation import Simulation
 from ..world.reward import RewardWeights
+from .settings import TrainSettings
 
 KIND = "controller"
-VERSION = 1
+VERSION = 2
 KINDS = ("learned", "greedy-path", "random")
 
 
@@ -190,18 +193,7 @@ class Controller:
                 "states": self.states,
                 "alphas": self.alphas,
                 "scores": self.scores,
-                "state_mode": np.array(self.spec.mode),
-                "ring_edges": np.asarray(self.spec.ring_edges, dtype=float),
-                "sectors": np.array(self.spec.sectors, dtype=np.int64),
-                "standing": np.array(self.spec.standing),
-                "continuations": np.array(self.spec.continuations, dtype=str).reshape(-1),
-                "midway": np.array(self.spec.midway),
-                "patience": np.array(self.spec.patience),
-                "contact": np.array(self.spec.contact),
-                "aware": np.array(self.spec.aware),
-                "sight_margin": np.array(self.spec.sight_margin),
-                "sight_spread": np.array(self.spec.sight_spread),
-                "state_names": np.array(self.spec.names, dtype=str).reshape(-1),
+                "state_spec": np.array(json.dumps(self.spec.to_dict(), sort_keys=True)),
                 "k": np.array(-1 if self.k is None else self.k, dtype=np.int64),
                 "eps": np.array(self.eps),
                 "settings": np.array(self.settings_json),
@@ -214,61 +206,16 @@ class Controller:
     def load(cls, path: str | os.PathLike, graph=None) -> Controller:
         """Read and validate controller.npz; with `graph` (SimGraph, MotionGraph or checksum),
         also check that it is the graph the controller was trained on."""
-        req = (
-            "kind",
-            "states",
-            "alphas",
-            "scores",
-            "state_mode",
-            "ring_edges",
-            "sectors",
-            "k",
-            "eps",
-            "settings",
-            "graph_checksum",
-            "seed",
-        )
-        d = load_npz(path, KIND, VERSION, req)
+        d = load_npz(path, KIND, VERSION, _MEMBERS, optional=(), remake=_RETRAIN)
         p = str(path)
         text = {name: _scalar(p, d, name, "U") for name in _TEXT_FIELDS}
-        mode = text["state_mode"]
-        if mode not in MODES:
-            raise ArtifactError(p, f"unknown state mode {mode!r}")
-        # Controllers written before the standing bit existed have no "standing" entry.
-        standing = _flag(p, d, "standing")
-        # ... nor, before the extra continuations, a "continuations" entry (the paper's rule).
-        rules = _list(p, d, "continuations", "U") if "continuations" in d else np.array([], str)
-        # ... nor, before the midway sight test, a "midway" entry (the paper's rule).
-        midway = _flag(p, d, "midway")
-        patience = _flag(p, d, "patience")  # ... or the patience component
-        contact = _flag(p, d, "contact")  # ... or the contact component
-        aware = _flag(p, d, "aware")  # ... or aware agents
-        # ... or the sight margin (0: the centre point only).
-        margin = _scalar(p, d, "sight_margin", "fiu") if "sight_margin" in d else 0.0
-        spread = _scalar(p, d, "sight_spread", "fiu") if "sight_spread" in d else 0.0
-        sectors = _scalar(p, d, "sectors", "iu")
+        spec = _state_spec(p, text["state_spec"])
+        _check_settings(p, text["settings"], spec)
         k = _scalar(p, d, "k", "iu")
         eps = _scalar(p, d, "eps", "fiu")
         seed = _scalar(p, d, "seed", "iu")
         if seed < 0:  # numpy generators take only seeds >= 0
             raise ArtifactError(p, f"controller field 'seed' must be >= 0, got {seed}")
-        ring = _list(p, d, "ring_edges", "fiu")
-        try:
-            spec = StateSpec(
-                mode,
-                tuple(float(x) for x in ring),
-                sectors,
-                standing,
-                tuple(rules.tolist()),
-                midway,
-                patience,
-                contact,
-                aware,
-                margin,
-                spread,
-            )
-        except (ConfigError, TypeError, ValueError) as exc:
-            raise ArtifactError(p, f"bad state layout: {exc}") from None
         for name in ("states", "alphas", "scores"):
             a = d[name]
             if a.dtype.kind not in "fiu" or not np.all(np.isfinite(a)):
@@ -292,8 +239,21 @@ class Controller:
         return ctl
 
 
-_TEXT_FIELDS = ("kind", "state_mode", "graph_checksum", "settings")
-_WHAT = {"U": "a string", "iu": "a whole number", "biu": "true or false", "fiu": "a finite number"}
+_MEMBERS = (
+    "kind",
+    "states",
+    "alphas",
+    "scores",
+    "state_spec",
+    "k",
+    "eps",
+    "settings",
+    "graph_checksum",
+    "seed",
+)
+_TEXT_FIELDS = ("kind", "state_spec", "graph_checksum", "settings")
+_RETRAIN = "retrain it with pipeline train"
+_WHAT = {"U": "a string", "iu": "a whole number", "fiu": "a finite number"}
 
 
 def _scalar(path: str, d: dict[str, np.ndarray], name: str, kinds: str):
@@ -308,25 +268,27 @@ def _scalar(path: str, d: dict[str, np.ndarray], name: str, kinds: str):
         raise ArtifactError(path, f"controller field {name!r} must be {_WHAT[kinds]}, got {got}")
     if kinds == "U":
         return str(a)
-    return a.item() if a.dtype.kind == "b" else (float(a) if a.dtype.kind == "f" else int(a))
+    return float(a) if a.dtype.kind == "f" else int(a)
 
 
-def _flag(path: str, d: dict[str, np.ndarray], name: str) -> bool:
-    """The 0-d boolean (or 0/1) entry `name`; False when the file predates it."""
-    return bool(_scalar(path, d, name, "biu")) if name in d else False
+def _state_spec(path: str, text: str) -> StateSpec:
+    """The layout stored as JSON text (`StateSpec.to_dict`), else an ArtifactError."""
+    try:
+        return StateSpec.from_dict(json.loads(text))
+    except (ValueError, RecursionError) as exc:  # (ConfigError and JSONDecodeError are ones)
+        raise ArtifactError(path, f"bad state layout: {exc}") from None
 
 
-def _list(path: str, d: dict[str, np.ndarray], name: str, kinds: str) -> np.ndarray:
-    """The 1-d entry `name` of dtype kind in `kinds` ("fiu": numbers, "U": names), else an
-    ArtifactError naming the file and the field."""
-    a = d[name]
-    if a.ndim != 1 or a.dtype.kind not in kinds:
-        what = "names" if kinds == "U" else "numbers"
-        raise ArtifactError(
-            path,
-            f"controller field {name!r} must be a list of {what}, got {a.dtype} of shape {a.shape}",
-        )
-    return a
+def _check_settings(path: str, text: str, spec: StateSpec) -> None:
+    """ArtifactError unless `text` is "{}" (no training) or training settings of layout `spec`."""
+    if text == "{}":
+        return
+    try:
+        settings = TrainSettings.from_json(text)
+    except ConfigError as exc:
+        raise ArtifactError(path, str(exc)) from None
+    if settings.spec != spec:
+        raise ArtifactError(path, "the state layout is not the one of its training settings")
 
 
 def greedy_path_following(spec: StateSpec | None = None) -> Controller:

@@ -2,6 +2,7 @@
 
     settings = TrainSettings(budget=BUDGETS["small"], seed=3)  # saved in checkpoint and controller
     alphas = settings.prior.sample(rng, n, settings.spec)      # (n, D + 1)
+    no_enemies = replace(settings, spec=settings.spec.with_mode("no-enemies"))
 
 Units of alpha (Eq. 2): alpha_n = -1 per meter of waypoint distance, every other weight in meters
 of detour. Budgets (`BUDGETS`): paper = 25 scenarios x 30 configurations x 3000 alphas x 4 s;
@@ -13,20 +14,15 @@ defaults: docs/design-notes.md.
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
 from mocap.errors import ConfigError
 
-from ..agent.layout import CONTINUATIONS, MODES, StateSpec
+from ..agent.layout import TRAINING_SPEC, StateSpec
 from ..world.reward import RewardWeights
 from ..world.scenario import ScenarioSpec
-
-# control.agent.layout's log-polar rings (0.5, 1, 2, 4 m) plus an inner ring 0-0.5 m: its bins (0.25
-# m from the root) fall inside a crate the agent is predicted to touch, so a predicted collision
-# shows in s_{t+1} (without it, bins start 0.75 m out and Eq. 2 cannot see one).
-RING_EDGES = (0.0, 0.5, 1.0, 2.0, 4.0)
 
 
 @dataclass(frozen=True)
@@ -83,20 +79,11 @@ class AlphaPrior:
 
 @dataclass(frozen=True)
 class TrainSettings:
-    """Everything a training run depends on (saved in the checkpoint and the controller)."""
+    """Everything a training run depends on (saved in the checkpoint and the controller); spec:
+    the state layout (default TRAINING_SPEC, control.agent.layout)."""
 
     budget: Budget = BUDGETS["default"]
-    state: str = "full"
-    ring_edges: tuple[float, ...] = RING_EDGES
-    sectors: int = StateSpec().sectors
-    standing: bool = True
-    continuations: tuple[str, ...] = CONTINUATIONS
-    midway: bool = True
-    patience: bool = True
-    contact: bool = True
-    aware: bool = True
-    sight_margin: float = 0.0
-    sight_spread: float = 0.2
+    spec: StateSpec = TRAINING_SPEC
     prior: AlphaPrior = AlphaPrior()
     temperature: float = 0.05
     elite: int = 30
@@ -109,8 +96,8 @@ class TrainSettings:
     seed: int = 0
 
     def __post_init__(self):
-        if self.state not in MODES:
-            raise ConfigError(f"--state must be one of {', '.join(MODES)}, got {self.state!r}")
+        if not isinstance(self.spec, StateSpec):
+            raise ConfigError(f"settings spec must be a StateSpec, got {type(self.spec).__name__}")
         b = self.budget
         if min(b.states, b.configurations, b.alphas) < 1 or not b.rollout > 0:
             raise ConfigError(f"budget needs positive counts and rollout seconds, got {b}")
@@ -119,46 +106,46 @@ class TrainSettings:
         if not 0 < self.gamma <= 1:
             raise ConfigError(f"gamma must be in (0, 1], got {self.gamma}")
 
-    @property
-    def spec(self) -> StateSpec:
-        return StateSpec(
-            self.state,
-            self.ring_edges,
-            self.sectors,
-            self.standing,
-            tuple(self.continuations),
-            self.midway,
-            self.patience,
-            self.contact,
-            self.aware,
-            self.sight_margin,
-            self.sight_spread,
-        )
-
     def to_json(self) -> str:
-        return json.dumps(asdict(self), sort_keys=True)
+        """The settings as JSON text, the layout nested as its `StateSpec.to_dict`."""
+        d = asdict(self)
+        d["spec"] = self.spec.to_dict()
+        return json.dumps(d, sort_keys=True)
 
     @classmethod
     def from_json(cls, text: str) -> TrainSettings:
-        d = json.loads(text)
-        d.setdefault("standing", False)  # settings written before the standing bit existed
-        d["continuations"] = tuple(d.get("continuations", ()))  # ... or the continuations
-        d.setdefault("midway", False)  # ... or the midway sight test
-        d.setdefault("patience", False)  # ... or the patience component
-        d.setdefault("contact", False)  # ... or the contact component
-        d.setdefault("aware", False)  # ... or aware agents
-        d.setdefault("sight_margin", 0.0)  # ... or the sight margin
-        d.setdefault("sight_spread", 0.0)  # ... or its spread
-        sc = d.pop("scenario")
-        return cls(
-            budget=Budget(**d.pop("budget")),
-            prior=AlphaPrior(
-                **{k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("prior").items()}
-            ),
-            weights=RewardWeights(**d.pop("weights")),
-            scenario=ScenarioSpec(
-                **{k: tuple(v) if isinstance(v, list) else v for k, v in sc.items()}
-            ),
-            ring_edges=tuple(d.pop("ring_edges")),
-            **d,
-        )
+        """The settings `to_json` wrote; ConfigError for any other text."""
+        try:
+            d = json.loads(text)
+            if not isinstance(d, dict):
+                raise ConfigError(f"must be a JSON object, got {type(d).__name__}")
+            names = [f.name for f in fields(cls)]
+            unknown = sorted(set(d) - set(names))
+            missing = [n for n in names if n not in d]
+            if unknown or missing:
+                raise ConfigError(
+                    "; ".join(
+                        f"{what} {', '.join(which)}"
+                        for what, which in (("unknown", unknown), ("missing", missing))
+                        if which
+                    )
+                )
+            parts = {k: d.pop(k) for k in ("budget", "prior", "weights", "scenario", "spec")}
+            for k, v in parts.items():
+                if not isinstance(v, dict):
+                    raise ConfigError(f"{k} must be a JSON object, got {type(v).__name__}")
+            return cls(
+                budget=Budget(**parts["budget"]),
+                spec=StateSpec.from_dict(parts["spec"]),
+                prior=AlphaPrior(**_tuples(parts["prior"])),
+                weights=RewardWeights(**parts["weights"]),
+                scenario=ScenarioSpec(**_tuples(parts["scenario"])),
+                **d,
+            )
+        except (ValueError, TypeError, RecursionError) as exc:  # (ConfigError is a ValueError)
+            raise ConfigError(f"training settings: {exc}") from None
+
+
+def _tuples(d: dict) -> dict:
+    """`d` with its lists (JSON's form of tuples) as tuples."""
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}

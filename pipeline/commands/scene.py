@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from control.agent.layout import TRAINING_SPEC
 from control.agent.state import current_state
-from control.learn.settings import TrainSettings
 from control.world.planner import plan
 from control.world.reward import reward_terms
 from control.world.scenario import random_scenario
@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     if args.heading is not None and not math.isfinite(args.heading):
         raise ConfigError(f"--heading must be a finite number of degrees, got {args.heading}")
     heading = scene.start_heading if args.heading is None else math.radians(args.heading)
-    spec = TrainSettings(state=args.state).spec  # the layout trained controllers use
+    spec = TRAINING_SPEC.with_mode(args.state)  # the layout trained controllers use
 
     snap = scene.world.at(t)
     p = plan(snap, scene.target, scene.world.agent_radius)

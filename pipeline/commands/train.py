@@ -8,7 +8,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from control.agent.layout import MODES
+from control.agent.layout import MODES, TRAINING_SPEC
 from control.learn.checkpoints import CHECKPOINT_KIND
 from control.learn.controller import Controller
 from control.learn.runner import train
@@ -100,7 +100,7 @@ def settings_from_args(args: argparse.Namespace) -> TrainSettings:
         budget = replace(budget, states=args.states)
     if args.alphas is not None:
         budget = replace(budget, alphas=args.alphas)
-    return TrainSettings(budget=budget, state=args.state, seed=args.seed)
+    return TrainSettings(budget=budget, spec=TRAINING_SPEC.with_mode(args.state), seed=args.seed)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -138,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
     def progress(r, so_far):
         nonlocal bar
         if bar is None:
-            bar = tqdm(total=n, desc=f"train {settings.state}", unit="state", file=sys.stderr,
+            bar = tqdm(total=n, desc=f"train {settings.spec.mode}", unit="state", file=sys.stderr,
                        dynamic_ncols=True)  # fmt: skip
         best[0] = max(best[0], r.score)
         bar.n = int(so_far.done.sum())
