@@ -4,7 +4,7 @@
     result.save_checkpoint(path); TrainResult.load_checkpoint(path, settings, sim.checksum)
 
 A checkpoint belongs to one `fingerprint` (the settings and the graph checksum) and is refused
-for any other.
+for any other, as is one whose arrays are not of the kinds, shapes and values it writes.
 """
 
 from __future__ import annotations
@@ -107,6 +107,7 @@ class TrainResult:
     @classmethod
     def load_checkpoint(cls, path, settings: TrainSettings, checksum: str) -> TrainResult:
         """Read a checkpoint and check it belongs to these settings and this graph."""
+        p = str(path)
         d = load_npz(
             path,
             CHECKPOINT_KIND,
@@ -116,17 +117,30 @@ class TrainResult:
             remake="remove it (pipeline train without --resume starts over)",
         )
         if str(d["graph_checksum"]) != checksum:
-            raise ArtifactError(str(path), "checkpoint was made with a different motion graph")
+            raise ArtifactError(p, "checkpoint was made with a different motion graph")
         if str(d["fingerprint"]) != fingerprint(settings, checksum):
             raise ArtifactError(
-                str(path),
+                p,
                 "checkpoint was made with different training settings "
                 "(budget, state, seed, ...); remove it or use the same options",
             )
         out = cls.empty(settings, checksum)
         for k in cls._ARRAYS:
-            a = d[k]
-            if a.shape != getattr(out, k).shape:
-                raise ArtifactError(str(path), f"checkpoint array {k!r} has shape {a.shape}")
-            setattr(out, k, a.astype(getattr(out, k).dtype))
+            a, like = d[k], getattr(out, k)
+            if a.shape != like.shape or a.dtype.kind not in _KINDS[like.dtype.kind]:
+                raise ArtifactError(
+                    p,
+                    f"checkpoint array {k!r} must be {_WHAT[like.dtype.kind]} of shape "
+                    f"{like.shape}, got {a.dtype} of shape {a.shape}",
+                )
+            setattr(out, k, a.astype(like.dtype))
+        done = out.done
+        for k in ("states", "alphas", "scores", "mean_scores", "starts", "t0s"):
+            if not np.all(np.isfinite(getattr(out, k)[done])):
+                raise ArtifactError(p, f"checkpoint array {k!r} is not finite at finished states")
         return out
+
+
+# The dtype kinds a checkpoint array may have, by the kind of the array it is read into.
+_KINDS = {"f": "fiu", "i": "iu", "b": "b"}
+_WHAT = {"f": "numbers", "i": "whole numbers", "b": "true or false"}
