@@ -10,8 +10,7 @@ from gymnasium import spaces
 
 from mocap.errors import ConfigError
 
-from ..agent.layout import StateSpec
-from ..learn.settings import TrainSettings
+from ..agent.layout import TRAINING_SPEC, StateSpec
 from ..sim.simgraph import SimGraph
 from ..world.reward import RewardWeights
 from ..world.scenario import random_scenario
@@ -52,7 +51,7 @@ def make_episode(
     if scene is not None and scenario is not None:
         raise ConfigError("give a scene or a scenario generator, not both")
     graph = default_graph() if graph is None else graph
-    spec = TrainSettings().spec if spec is None else spec  # the layout trained controllers use
+    spec = TRAINING_SPEC if spec is None else spec  # the layout trained controllers use
     if max_frames is None:
         max_frames = scene.frames if scene is not None else DEFAULT_MAX_FRAMES
     episode = AgentEpisode(graph, spec, max_frames, weights, replan_every, max_distance)
@@ -77,7 +76,7 @@ class HostileWorldEnv(gymnasium.Env):
     graph: the SimGraph (default: the synthetic clips' graph, control.env.default_graph);
     scene: one Scene for every episode, or scenario: rng -> Scene (default
     control.world.scenario.random_scenario drawn from `np_random`); spec: the state layout
-    (default TrainSettings().spec); max_frames: episode length (default: the scene's frames,
+    (default TRAINING_SPEC); max_frames: episode length (default: the scene's frames,
     600 with a generator); weights: Eq. 1; max_distance m: where observed distances are clipped;
     render_size (W, H) pixels. `terminated` is always False, `truncated` after max_frames.
     """
