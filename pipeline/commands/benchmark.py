@@ -139,8 +139,8 @@ def _trained(name: str, ctl: Controller) -> str:
         return f"{name}: {ctl.kind} controller, {len(ctl.states)} sample states"
     b = s.budget
     return (
-        f"{name}: {s.state} controller, seed {s.seed}, {b.states} sample states x {b.alphas} "
-        f"alphas x {b.horizon:g} s"
+        f"{name}: {s.spec.mode} controller, seed {s.seed}, {b.states} sample states x {b.alphas} "
+        f"alphas x {b.rollout:g} s"
     )
 
 
