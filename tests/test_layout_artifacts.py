@@ -60,12 +60,12 @@ def test_the_training_layout_is_the_project_s():
     assert TrainSettings().spec is TRAINING_SPEC
     assert TRAINING_SPEC == StateSpec(
         "full", (0.0, 0.5, 1.0, 2.0, 4.0), 8, True, ("stop", "left", "right"), True, True, True,
-        True, 0.0, 0.2,
+        True, 0.0, 0.2, 3.0,
     )  # fmt: skip
     assert RING_EDGES == TRAINING_SPEC.ring_edges and TRAINING_SPEC.dim == 36
     assert TRAINING_SPEC.with_mode("no-enemies") == StateSpec(
         "no-enemies", RING_EDGES, 8, True, ("stop", "left", "right"), True, True, True, True,
-        0.0, 0.2,
+        0.0, 0.2, 3.0,
     )  # fmt: skip
 
 
@@ -82,6 +82,7 @@ def test_to_dict_is_every_field_in_plain_json_types():
         "aware": False,
         "sight_margin": 0.0,
         "sight_spread": 0.0,
+        "settle": 0.0,
     }
 
 

@@ -49,7 +49,11 @@ class StateSpec:
     the paper's last seen enemy); sight_margin and sight_spread: the enemy bit of s_{t+1} is also
     1 when the enemy would see a point sight_margin + sight_spread x (the distance from the agent
     to the predicted place) meters to either side of the predicted place, across its line of
-    sight (control.world.sight; our addition, 0 and 0 are the paper's centre point)."""
+    sight (control.world.sight; our addition, 0 and 0 are the paper's centre point); settle: on
+    the final approach (the target itself is the waypoint and within `settle` m) the bins',
+    standing bit's and patience's weights are dropped from alpha, so the choice is by the distance
+    to the target, the enemy bit and contact: the agent stops at the target and stays there (our
+    addition; 0 is the paper's rule)."""
 
     mode: str = "full"
     ring_edges: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
@@ -62,6 +66,7 @@ class StateSpec:
     aware: bool = False
     sight_margin: float = 0.0
     sight_spread: float = 0.0
+    settle: float = 0.0
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -93,7 +98,7 @@ class StateSpec:
         object.__setattr__(self, "patience", bool(self.patience))
         object.__setattr__(self, "contact", bool(self.contact))
         object.__setattr__(self, "aware", bool(self.aware))
-        for name, unit in (("sight_margin", " m"), ("sight_spread", " m per m")):
+        for name, unit in (("sight_margin", " m"), ("sight_spread", " m per m"), ("settle", " m")):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"state {name} must be a finite number >= 0{unit}, got {v}")
@@ -301,4 +306,5 @@ TRAINING_SPEC = StateSpec(
     contact=True,
     aware=True,
     sight_spread=0.2,
+    settle=3.0,
 )

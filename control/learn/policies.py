@@ -19,7 +19,13 @@ import numpy as np
 from mocap.errors import ConfigError
 
 from ..agent.value import greedy_choice
-from ..sim.choice import Alternatives, InterpolatedChooser, RandomChooser, choose_by_goodness
+from ..sim.choice import (
+    Alternatives,
+    InterpolatedChooser,
+    RandomChooser,
+    choose_by_goodness,
+    settled,
+)
 
 if TYPE_CHECKING:
     from ..agent.layout import StateSpec
@@ -41,7 +47,8 @@ class _ByGoodness:
     def decide(self, controller, simulation: Simulation, idx: np.ndarray, rng=None) -> Decision:
         """The run-time decision for agents idx (m,): greedy on Eq. 2 (see the module docstring)."""
         alts, s_t = simulation.decision(idx)
-        f = alts.goodness(self.alpha_of(controller)(s_t))
+        alpha = settled(simulation, idx, self.alpha_of(controller)(s_t))
+        f = alts.goodness(alpha)
         k = greedy_choice(f, alts.valid)
         return alts, np.where(alts.valid, f, np.nan), k
 

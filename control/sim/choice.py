@@ -138,8 +138,31 @@ class InterpolatedChooser:
     rng: np.random.Generator | None = None
 
     def __call__(self, sim: Simulation, alts: Alternatives) -> np.ndarray:
-        alpha = self.interpolator.predict(sim.current_state(alts.idx))
+        alpha = settled(sim, alts.idx, self.interpolator.predict(sim.current_state(alts.idx)))
         return choose_by_goodness(alpha, alts, self.temperature, self.rng)
+
+
+def settled(sim: Simulation, idx: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """alpha (m, P) of agents idx (m,) with the final approach's rule (StateSpec.settle): for
+    agents whose waypoint is the target itself, within `settle` m, the bins', standing bit's and
+    patience's weights are 0. Returns alpha itself when no agent is on its final approach."""
+    spec = sim.spec
+    if not spec.settle:
+        return alpha
+    gap = sim.root[idx, :2] - sim.target
+    on = (np.hypot(gap[:, 0], gap[:, 1]) <= spec.settle) & np.all(
+        sim.waypoints[idx] == sim.target, axis=1
+    )
+    if not on.any():
+        return alpha
+    cols = list(range(spec.n_bins * spec.uses_bins))
+    if spec.standing:
+        cols.append(spec.standing_index)
+    if spec.has_patience:
+        cols.append(spec.patience_index)
+    out = np.array(alpha, dtype=float)  # a copy: alpha may be a controller's own array
+    out[np.ix_(np.flatnonzero(on), cols)] = 0.0
+    return out
 
 
 @dataclass
