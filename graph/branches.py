@@ -1,4 +1,4 @@
-"""Branch points: where each alternative takes the root LOOK_AHEAD seconds later (local frame).
+"""Branch points: where each alternative takes the root LOOKAHEAD seconds later (local frame).
 
 The paper looks one second ahead. Its graph could turn sharply within that second; ours (Bandai
 Namco's walks and turns) steers at about 30 degrees a second, so one second ahead the alternatives
@@ -13,9 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from mocap.errors import ConfigError
+
 from .motion_graph import SEGMENT, MotionGraph, apply_delta
 
-LOOK_AHEAD = 2.0  # seconds; see the module docstring
+LOOKAHEAD = 2.0  # seconds; see the module docstring
+MAX_LOOKAHEAD = 30.0  # seconds: the longest look-ahead a graph is annotated with
 
 
 def default_edges(g: MotionGraph) -> np.ndarray:
@@ -37,7 +40,7 @@ def next_default_frame(g: MotionGraph) -> np.ndarray:
     return nxt
 
 
-def offsets_after(g: MotionGraph, seconds: float = LOOK_AHEAD) -> np.ndarray:
+def offsets_after(g: MotionGraph, seconds: float = LOOKAHEAD) -> np.ndarray:
     """(E, 3) (dx, dz, dyaw) after `seconds` from each edge's first frame, in its local frame."""
     steps = int(round(seconds * g.fps))
     nxt = next_default_frame(g)
@@ -49,10 +52,13 @@ def offsets_after(g: MotionGraph, seconds: float = LOOK_AHEAD) -> np.ndarray:
     return state
 
 
-def annotate(g: MotionGraph, seconds: float = LOOK_AHEAD) -> MotionGraph:
-    """Fill node_default_edge, edge_offset_1s and branch_nodes of `g` (in place; returns g)."""
+def annotate(g: MotionGraph, seconds: float = LOOKAHEAD) -> MotionGraph:
+    """Fill node_default_edge, branch_nodes, lookahead = `seconds` (in (0, MAX_LOOKAHEAD]) and
+    edge_offset of `g` (in place; returns g)."""
+    if not 0.0 < seconds <= MAX_LOOKAHEAD:  # False for NaN
+        raise ConfigError(f"look-ahead {seconds:g} s is outside (0, {MAX_LOOKAHEAD:g}] s")
     g.node_default_edge = default_edges(g)
-    g.edge_offset_1s = offsets_after(g, seconds)
+    g.edge_offset = offsets_after(g, seconds)
     g.branch_nodes = np.flatnonzero(np.diff(g.node_out_ptr) >= 2).astype(np.int64)
-    g.info["annotation_seconds"] = float(seconds)  # the look-ahead a controller predicts over
+    g.lookahead = float(seconds)  # the look-ahead a controller predicts over
     return g

@@ -341,7 +341,7 @@ def assemble(
         edge_len=e_len.astype(np.int64),
         edge_kind=e_kind,
         edge_cost=e_cost.astype(float),
-        edge_offset_1s=np.zeros((n_edges, 3)),
+        edge_offset=np.zeros((n_edges, 3)),
         node_clip=node_clip.astype(np.int64),
         node_frame=node_frame.astype(np.int64),
         node_out_ptr=ptr,

@@ -11,13 +11,16 @@ from mocap.artifacts import load_npz, save_npz
 from mocap.errors import ArtifactError
 from mocap.skeleton import Skeleton, skeleton_problem
 
+from .branches import MAX_LOOKAHEAD
 from .motion_graph import SEGMENT, TRANSITION, MotionGraph
 
 KIND = "graph"
-VERSION = 1
+VERSION = 2
+# The advice the loader gives with a file of an older version (nothing here reads one).
+OLDER = "rebuild it with `pipeline build-graph` (then `pipeline annotate` for another look-ahead)"
 
 # name -> (numpy dtype kind letters allowed, shape in symbols); J joints, S end sites, N frames,
-# E edges, V nodes, C clips, B branch nodes, V1 = V + 1.
+# E edges, V nodes, C clips, B branch nodes, V1 = V + 1, A = 1 look-ahead (0: not annotated).
 _SCHEMA: dict[str, tuple[str, tuple]] = {
     "fps": ("f", ()),
     "window": ("iu", ()),
@@ -41,7 +44,7 @@ _SCHEMA: dict[str, tuple[str, tuple]] = {
     "edge_len": ("iu", ("E",)),
     "edge_kind": ("iu", ("E",)),
     "edge_cost": ("f", ("E",)),
-    "edge_offset_1s": ("f", ("E", 3)),
+    "edge_offset": ("f", ("E", 3)),
     "edge_align": ("f", ("E", 3)),
     "node_clip": ("iu", ("V",)),
     "node_frame": ("iu", ("V",)),
@@ -52,14 +55,15 @@ _SCHEMA: dict[str, tuple[str, tuple]] = {
     "clip_names": ("U", ("C",)),
     "clip_kinds": ("U", ("C",)),
     "clip_frames": ("iu", ("C",)),
+    "lookahead": ("f", ("A",)),
     "info_keys": ("U", ("I",)),
     "info_values": ("f", ("I",)),
 }
-_FIELDS = [k for k in _SCHEMA if not k.startswith(("skel_", "info_"))]
+_FIELDS = [k for k in _SCHEMA if not k.startswith(("skel_", "info_")) and k != "lookahead"]
 
 
 def save_graph(path: str | os.PathLike, g: MotionGraph) -> Path:
-    """Write `g` to `path` atomically as a version-1 "graph" artifact."""
+    """Write `g` to `path` atomically as a version-2 "graph" artifact."""
     arrays = {k: np.asarray(getattr(g, k)) for k in _FIELDS if k != "edge_align"}
     align = g.edge_align if g.edge_align is not None else np.zeros((g.n_edges, 3))
     arrays["edge_align"] = np.asarray(align, dtype=float)
@@ -71,6 +75,7 @@ def save_graph(path: str | os.PathLike, g: MotionGraph) -> Path:
         skel_channels=np.array([" ".join(c) for c in s.channels], dtype=str),
         skel_end_sites=np.asarray(s.end_sites, dtype=np.int64),
         skel_end_offsets=np.asarray(s.end_offsets, dtype=float).reshape(-1, 3),
+        lookahead=np.array([] if g.lookahead is None else [g.lookahead], dtype=float),
         info_keys=np.array(list(g.info), dtype=str).reshape(-1),
         info_values=np.array([float(v) for v in g.info.values()], dtype=float).reshape(-1),
     )
@@ -84,9 +89,6 @@ def save_graph(path: str | os.PathLike, g: MotionGraph) -> Path:
 MIN_FPS, MAX_FPS = 1.0, 1000.0
 MAX_SPEED = 100.0  # m/s
 MAX_METERS = 1e4
-MAX_ANNOTATION_SECONDS = (
-    30.0  # info["annotation_seconds"]: the look-ahead `pipeline annotate` takes
-)
 _INT64 = np.iinfo(np.int64).max
 # The dtypes MotionGraph documents; arrays read are converted to them after their checks.
 _FLOAT32 = ("positions", "rotations")
@@ -95,9 +97,9 @@ _INT8 = ("edge_kind",)
 
 def load_graph(path: str | os.PathLike) -> MotionGraph:
     """Read a graph artifact, checking keys, shapes, dtypes, bounds, index ranges, the CSR
-    adjacency, default edges, branch nodes and the stored skeleton (ArtifactError naming the
-    file, the field and the bound)."""
-    data = load_npz(path, KIND, VERSION, required=tuple(_SCHEMA), optional=())
+    adjacency, default edges, branch nodes, the look-ahead and the stored skeleton (ArtifactError
+    naming the file, the field and the bound; an older version: rebuild it)."""
+    data = load_npz(path, KIND, VERSION, required=tuple(_SCHEMA), optional=(), older=OLDER)
     _validate(str(path), data)
     data = _converted(data)
     skeleton = Skeleton(
@@ -112,8 +114,9 @@ def load_graph(path: str | os.PathLike) -> MotionGraph:
     for k in ("fps", "threshold"):
         kw[k] = float(kw[k])
     kw["window"] = int(kw["window"])
+    lookahead = float(data["lookahead"][0]) if len(data["lookahead"]) else None
     info = {str(k): float(v) for k, v in zip(data["info_keys"], data["info_values"], strict=True)}
-    return MotionGraph(skeleton=skeleton, info=info, **kw)
+    return MotionGraph(skeleton=skeleton, lookahead=lookahead, info=info, **kw)
 
 
 def _converted(d: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -277,7 +280,7 @@ def _check_numbers(path: str, d: dict[str, np.ndarray]) -> None:
         raise bad(f"fps {fps:g} is outside [{MIN_FPS:g}, {MAX_FPS:g}]")
     if not 0.0 <= float(d["threshold"]) <= MAX_METERS:
         raise bad(f"threshold {float(d['threshold']):g} is outside [0, {MAX_METERS:g}] m")
-    for name in ("positions", "skel_offsets", "skel_end_offsets", "edge_offset_1s", "edge_align"):
+    for name in ("positions", "skel_offsets", "skel_end_offsets", "edge_offset", "edge_align"):
         a = np.asarray(d[name])
         if a.size and float(np.abs(a).max()) > MAX_METERS:
             raise bad(f"{name} holds {float(np.abs(a).max()):g}, over {MAX_METERS:g} (m or rad)")
@@ -297,12 +300,11 @@ def _check_numbers(path: str, d: dict[str, np.ndarray]) -> None:
     squared = np.einsum("...k,...k->...", rot, rot)  # in the stored precision: no float64 copy
     if squared.size and float(np.abs(squared - 1.0).max()) > 2e-3:
         raise bad("rotations are not unit quaternions (|q| off 1 by over 1e-3)")
-    info = dict(zip(d["info_keys"].tolist(), d["info_values"].tolist(), strict=True))
-    seconds = info.get("annotation_seconds", 0.0)
-    if not 0.0 <= seconds <= MAX_ANNOTATION_SECONDS:
-        raise bad(
-            f"info annotation_seconds {seconds:g} is outside [0, {MAX_ANNOTATION_SECONDS:g}] s"
-        )
+    lookahead = np.asarray(d["lookahead"])
+    if len(lookahead) > 1:
+        raise bad(f"lookahead holds {len(lookahead)} values, expected 1 (or 0: not annotated)")
+    if len(lookahead) and not 0.0 < float(lookahead[0]) <= MAX_LOOKAHEAD:
+        raise bad(f"lookahead {float(lookahead[0]):g} s is outside (0, {MAX_LOOKAHEAD:g}] s")
 
 
 DISTANCES_KIND = "distances"

@@ -22,11 +22,11 @@ Data layout (numpy arrays; N frames, J joints, V nodes, E edges, C source clips)
   is the character's left in this right-handed Y-up frame; dyaw in radians. Heading:
   0 faces +Z, positive turns +Z toward +X, forward = (sin h, cos h).
   Compose with `apply_delta`; doing so along any walk reproduces the FK root path.
-- Branch annotations: `edge_offset_1s (E, 3)` is (dx, dz, dyaw) of the root
-  `info["annotation_seconds"]` (graph.branches.LOOK_AHEAD, 2 s by default; the name is from the
-  paper's one second) after the first frame of edge e (following e, then default successors),
-  in the local frame of e's first frame; all alternatives at a node share that frame.
-  `branch_nodes`: nodes with 2+ out-edges.
+- Branch annotations: `lookahead` seconds (graph.branches.LOOKAHEAD = 2 s by default, the
+  paper's is 1 s; None before graph.branches.annotate) and `edge_offset (E, 3)`, (dx, dz, dyaw)
+  of the root `lookahead` seconds after the first frame of edge e (following e, then default
+  successors), in the local frame of e's first frame; all alternatives at a node share that
+  frame. `branch_nodes`: nodes with 2+ out-edges.
 - `edge_align (E, 3)`: (theta, x0, z0) of each transition's target alignment (0 for segments).
 - Per frame: `frame_edge`, `frame_clip`, `frame_clip_frame` (-1 for blended frames).
 - Per clip: `clip_names`, `clip_kinds` (standing, walk, turn, run, other), `clip_frames`.
@@ -111,7 +111,7 @@ class MotionGraph:
     edge_len: np.ndarray  # (E,) int64
     edge_kind: np.ndarray  # (E,) int8, SEGMENT or TRANSITION
     edge_cost: np.ndarray  # (E,) float64 window distance of a transition (RMS m), 0 for segments
-    edge_offset_1s: np.ndarray  # (E, 3) float64
+    edge_offset: np.ndarray  # (E, 3) float64 root at the look-ahead (zeros before annotation)
     node_clip: np.ndarray  # (V,) int64
     node_frame: np.ndarray  # (V,) int64 clip frame every out-edge starts with
     node_out_ptr: np.ndarray  # (V + 1,) int64
@@ -124,6 +124,7 @@ class MotionGraph:
     # (E, 3) (theta rad, x0 m, z0 m) moving a transition's target clip onto its source window;
     # zeros for segments. None on graphs made by hand (saved as zeros).
     edge_align: np.ndarray | None = None
+    lookahead: float | None = None  # seconds edge_offset looks ahead; None: not annotated
     info: dict = field(default_factory=dict)  # scalar build facts (float), saved with the graph
 
     @property

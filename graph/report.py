@@ -125,7 +125,7 @@ def branch_table(g: MotionGraph) -> pd.DataFrame:
     ptr = g.node_out_ptr
     for v in g.branch_nodes:
         for e in g.node_out_edges[ptr[v] : ptr[v + 1]]:
-            dx, dz, dyaw = g.edge_offset_1s[e]
+            dx, dz, dyaw = g.edge_offset[e]
             rows.append(
                 (
                     int(v),
@@ -181,8 +181,8 @@ def edge_table(g: MotionGraph) -> pd.DataFrame:
             "frames": g.edge_len,
             "seconds": np.round(g.edge_len / g.fps, 3),
             "cost_m": np.round(g.edge_cost, 4),
-            "dx_1s": np.round(g.edge_offset_1s[:, 0], 3),
-            "dz_1s": np.round(g.edge_offset_1s[:, 1], 3),
-            "dyaw_1s_deg": np.round(np.degrees(g.edge_offset_1s[:, 2]), 1),
+            "dx_lookahead": np.round(g.edge_offset[:, 0], 3),
+            "dz_lookahead": np.round(g.edge_offset[:, 1], 3),
+            "dyaw_lookahead_deg": np.round(np.degrees(g.edge_offset[:, 2]), 1),
         }
     )

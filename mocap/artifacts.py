@@ -83,11 +83,13 @@ def load_npz(
     version: int,
     required: tuple[str, ...] = (),
     optional: tuple[str, ...] | None = None,
+    older: str = "",
 ) -> dict[str, np.ndarray]:
     """Read an artifact written by `save_npz`, checking its kind, version and members first.
 
     required: members that must be there; optional: members that may be there besides them, any
-    other member being refused (None: any member is read, for loaders that test `name in d`).
+    other member being refused (None: any member is read, for loaders that test `name in d`);
+    older: what to do with a file of an older version, said after its version.
     Raises ArtifactError naming the file for anything wrong (see the module docstring).
     """
     path = Path(path)
@@ -105,7 +107,7 @@ def load_npz(
             fh.seek(0)
             file_size = os.fstat(fh.fileno()).st_size
             with zipfile.ZipFile(fh) as zf:
-                return _load_members(p, zf, file_size, kind, version, required, optional)
+                return _load_members(p, zf, file_size, kind, version, required, optional, older)
     except _UNREADABLE as exc:
         raise ArtifactError(p, f"not a readable .npz artifact ({exc.__class__.__name__})") from None
     except MemoryError:
@@ -120,6 +122,7 @@ def _load_members(
     version: int,
     required: tuple[str, ...],
     optional: tuple[str, ...] | None,
+    older: str = "",
 ) -> dict[str, np.ndarray]:
     members = _members(p, zf)
     if _KIND not in members:
@@ -138,7 +141,10 @@ def _load_members(
             p, f"{kind} format version must be a whole number, got {describe_value(raw_version)}"
         )
     if got != version:
-        raise ArtifactError(p, f"{kind} format version {got}, this skulk reads version {version}")
+        advice = f": {older}" if older and got < version else ""
+        raise ArtifactError(
+            p, f"{kind} format version {got}, this skulk reads version {version}{advice}"
+        )
     arrays = [n for n in members if n not in (_KIND, _VERSION)]
     if optional is not None:
         known = set(required) | set(optional)

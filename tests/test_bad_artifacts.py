@@ -16,7 +16,7 @@ import pytest
 from control.learn.controller import Controller, greedy_path_following
 from control.world.scenario import ScenarioSpec
 from control.world.scenes import MAX_CRATES, load_scene
-from graph.io import load_graph
+from graph.io import VERSION, load_graph
 from mocap.artifacts import save_npz
 from mocap.bvh import read_bvh
 from mocap.errors import ArtifactError, BVHError, ConfigError
@@ -80,7 +80,7 @@ def _tiny_graph(tmp_path: Path) -> Path:
         "edge_len": np.array([n]),
         "edge_kind": np.array([0], dtype=np.int8),
         "edge_cost": np.array([0.0]),
-        "edge_offset_1s": np.zeros((1, 3)),
+        "edge_offset": np.zeros((1, 3)),
         "edge_align": np.zeros((1, 3)),
         "node_clip": np.array([0]),
         "node_frame": np.array([0]),
@@ -91,10 +91,11 @@ def _tiny_graph(tmp_path: Path) -> Path:
         "clip_names": np.array(["walk"]),
         "clip_kinds": np.array(["walk"]),
         "clip_frames": np.array([n]),
+        "lookahead": np.array([2.0]),
         "info_keys": np.zeros(0, dtype=str),
         "info_values": np.zeros(0),
     }
-    return save_npz(tmp_path / "graph.npz", "graph", 1, arrays)
+    return save_npz(tmp_path / "graph.npz", "graph", VERSION, arrays)
 
 
 def test_the_tiny_graph_is_good(tmp_path):
@@ -123,7 +124,8 @@ def test_a_format_version_that_is_not_a_whole_number(tmp_path, version, shown):
 
 
 def test_a_whole_float_format_version_still_reads(tmp_path):
-    path = _rewrite(_tiny_graph(tmp_path), tmp_path / "v.npz", __format_version__=np.array(1.0))
+    version = np.array(float(VERSION))
+    path = _rewrite(_tiny_graph(tmp_path), tmp_path / "v.npz", __format_version__=version)
     assert load_graph(path).n_nodes == 1
 
 

@@ -22,7 +22,7 @@ from control.sim.toy import toy_graph
 from control.world.geometry import box_corners
 from control.world.reward import RewardWeights
 from control.world.scenes import list_scenes, load_scene
-from graph.branches import LOOK_AHEAD
+from graph.branches import LOOKAHEAD
 from graph.motion_graph import apply_delta, wrap_angle
 from mocap.errors import ConfigError
 
@@ -69,9 +69,10 @@ def test_start_node_is_the_same_on_the_graph_and_its_simgraph(toy):
         g.edge_start,
         g.edge_len,
         g.edge_dst,
-        g.edge_offset_1s,
+        g.edge_offset,
         g.node_out_ptr,
         g.node_out_edges,
+        lookahead=g.lookahead,
     )
     assert start_node(bare) == first  # no clip kinds known
 
@@ -113,7 +114,7 @@ def test_greedy_path_decisions_take_the_alternative_closest_to_the_waypoint(toy)
         r.decision_frame, r.decision_edges, r.decision_f, r.decision_choice, strict=True
     ):
         valid = edges >= 0
-        pred = apply_delta(r.roots[j], g.edge_offset_1s[edges[valid]])
+        pred = apply_delta(r.roots[j], g.edge_offset[edges[valid]])
         dist = np.hypot(*(r.waypoints[j] - pred[:, :2]).T)
         np.testing.assert_allclose(f[valid], -dist, atol=1e-9)  # Eq. 2 with alpha = (0, .., -1)
         assert k == int(np.argmin(dist))
@@ -229,7 +230,7 @@ def bandai(bandai_dir):
 
 @pytest.mark.parametrize("scene", ["crate-push", "hide", "patrol"])
 def test_full_controller_collides_in_under_one_percent_of_frames(bandai, scene):
-    assert bandai[1].horizon == LOOK_AHEAD == 2.0
+    assert bandai[1].lookahead == LOOKAHEAD == 2.0
     assert bandai[3][scene].metrics()["collision_pct"] < 1.0
 
 

@@ -21,7 +21,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from graph.io import load_graph, save_graph
+from graph.io import VERSION, load_graph, save_graph
 from mocap import quat
 from mocap.artifacts import load_npz, save_npz
 from mocap.bvh import read_bvh
@@ -155,7 +155,7 @@ def base_graph() -> bytes:
     from test_hostile_artifacts import small_graph
 
     with tempfile.TemporaryDirectory() as tmp:
-        path = save_npz(Path(tmp) / "g.npz", "graph", 1, small_graph())
+        path = save_npz(Path(tmp) / "g.npz", "graph", VERSION, small_graph())
         assert load_graph(path).n_nodes == 2
         with zipfile.ZipFile(path) as zf:
             return {i.filename: zf.read(i) for i in zf.infolist()}
@@ -225,7 +225,7 @@ def test_a_mutated_artifact_loads_correctly_or_raises_an_artifact_error(
     path = folder / "g.npz"
     path.write_bytes(bytes(data))
     try:
-        d = load_npz(path, "graph", 1)
+        d = load_npz(path, "graph", VERSION)
     except ArtifactError as exc:
         assert "\n" not in str(exc) and str(exc).startswith(f"{path}: ")
     else:

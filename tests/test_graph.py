@@ -110,9 +110,9 @@ def test_frame_delta_composition_reproduces_the_fk_root_path(g):
     np.testing.assert_allclose(relative_delta(np.array([0.0, 0.0, 0.5]), s), [0, 1, 0], atol=1e-12)
 
 
-def test_branch_offsets_match_an_fk_playback_of_the_look_ahead(g):
+def test_branch_offsets_match_an_fk_playback_of_the_lookahead(g):
     nxt = next_default_frame(g)
-    assert g.info["annotation_seconds"] == 2.0  # graph.branches.LOOK_AHEAD
+    assert g.lookahead == 2.0  # graph.branches.LOOKAHEAD
     steps = int(round(2.0 * g.fps))
     p = g.skeleton.pelvis
     for v in g.branch_nodes[:: max(1, len(g.branch_nodes) // 6)]:
@@ -131,8 +131,8 @@ def test_branch_offsets_match_an_fk_playback_of_the_look_ahead(g):
             wr, wp = forward_kinematics(g.skeleton, pos[steps], rot[steps], upto=p)
             fk = root_state(wp[p], wr[p], g.forward)
             # Local frame at the branch point = the start state (origin, heading 0).
-            np.testing.assert_allclose(g.edge_offset_1s[e, :2], fk[:2], atol=1e-4)
-            assert abs(np.angle(np.exp(1j * (g.edge_offset_1s[e, 2] - fk[2])))) < 1e-4
+            np.testing.assert_allclose(g.edge_offset[e, :2], fk[:2], atol=1e-4)
+            assert abs(np.angle(np.exp(1j * (g.edge_offset[e, 2] - fk[2])))) < 1e-4
     assert len(g.branch_nodes) == int(np.sum(np.diff(g.node_out_ptr) >= 2))
 
 
@@ -173,7 +173,7 @@ def test_save_load_round_trip_and_errors(g, tmp_path):
         "edge_kind",
         "node_out_ptr",
         "node_out_edges",
-        "edge_offset_1s",
+        "edge_offset",
         "branch_nodes",
         "clip_names",
         "clip_kinds",
@@ -182,6 +182,7 @@ def test_save_load_round_trip_and_errors(g, tmp_path):
         np.testing.assert_array_equal(getattr(h, name), getattr(g, name))
     assert h.fps == g.fps and h.window == g.window and h.skeleton.same_as(g.skeleton)
     assert h.skeleton.channels == g.skeleton.channels and h.info == g.info
+    assert h.lookahead == g.lookahead == 2.0
     # Wrong kind, truncated file, inconsistent arrays.
     np.savez(tmp_path / "other.npz", __kind__=np.array("motions"), __format_version__=np.array(1))
     with pytest.raises(ArtifactError, match="expected a graph artifact"):

@@ -34,16 +34,18 @@ def test_build_annotate_walk_and_distances(clips_dir, tmp_path, capsys):
     assert g.n_edges > 0 and len(g.clip_names) == len(SUBSET)
 
     # annotate: recompute with the paper's one second, then back to the default two (as built).
-    assert g.info["annotation_seconds"] == 2.0
+    assert g.lookahead == 2.0
     a_path = tmp_path / "annotated.npz"
     assert main(["annotate", str(g_path), "-o", str(a_path), "--seconds", "1"]) == 0
     one = load_graph(a_path)
-    assert one.info["annotation_seconds"] == 1.0
-    assert np.median(np.hypot(*g.edge_offset_1s[:, :2].T)) > 1.5 * np.median(
-        np.hypot(*one.edge_offset_1s[:, :2].T)
+    assert one.lookahead == 1.0
+    assert np.median(np.hypot(*g.edge_offset[:, :2].T)) > 1.5 * np.median(
+        np.hypot(*one.edge_offset[:, :2].T)
     )
     assert main(["annotate", str(a_path)]) == 0
-    np.testing.assert_allclose(load_graph(a_path).edge_offset_1s, g.edge_offset_1s, atol=1e-9)
+    back = load_graph(a_path)
+    assert back.lookahead == 2.0
+    np.testing.assert_allclose(back.edge_offset, g.edge_offset, atol=1e-9)
     assert "branch nodes" in capsys.readouterr().out
 
     bvh = tmp_path / "walk.bvh"

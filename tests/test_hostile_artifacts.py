@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graph.io import MAX_FPS, MAX_SPEED, load_graph, save_graph
+from graph.io import MAX_FPS, MAX_SPEED, VERSION, load_graph, save_graph
 from mocap import artifacts
 from mocap.artifacts import load_npz, save_npz, stored_kind
 from mocap.errors import ArtifactError
@@ -289,7 +289,7 @@ def small_graph() -> dict[str, np.ndarray]:
         "edge_len": np.array([4, 3, 3]),
         "edge_kind": np.array([0, 1, 1], dtype=np.int8),
         "edge_cost": np.array([0.0, 0.1, 0.2]),
-        "edge_offset_1s": np.zeros((3, 3)),
+        "edge_offset": np.zeros((3, 3)),
         "edge_align": np.zeros((3, 3)),
         "node_clip": np.array([0, 0]),
         "node_frame": np.array([0, 4]),
@@ -300,23 +300,84 @@ def small_graph() -> dict[str, np.ndarray]:
         "clip_names": np.array(["walk"]),
         "clip_kinds": np.array(["walk"]),
         "clip_frames": np.array([8]),
-        "info_keys": np.array(["annotation_seconds"]),
+        "lookahead": np.array([1.5]),
+        "info_keys": np.array(["candidates"]),
         "info_values": np.array([2.0]),
     }
 
 
-def graph_file(tmp_path: Path, **changes) -> Path:
+def graph_file(tmp_path: Path, version: int = VERSION, **changes) -> Path:
     arrays = small_graph()
     arrays.update({k: np.asarray(v) for k, v in changes.items()})
-    return save_npz(tmp_path / "graph.npz", "graph", 1, arrays)
+    return save_npz(tmp_path / "graph.npz", "graph", version, arrays)
 
 
 def test_the_small_graph_loads_and_saves_back(tmp_path):
     g = load_graph(graph_file(tmp_path))
     assert (g.n_nodes, g.n_edges, g.n_frames) == (2, 3, 10)
     assert g.out_edges(0).tolist() == [0, 1] and g.branch_nodes.tolist() == [0]
+    assert g.lookahead == 1.5 and g.info == {"candidates": 2.0}
     h = load_graph(save_graph(tmp_path / "again.npz", g))
     np.testing.assert_array_equal(h.frame_delta, g.frame_delta)
+    assert h.lookahead == 1.5 and h.info == g.info
+
+
+def test_a_graph_without_lookahead_loads_and_saves_back_without_one(tmp_path):
+    g = load_graph(graph_file(tmp_path, lookahead=np.zeros(0)))
+    assert g.lookahead is None
+    again = save_graph(tmp_path / "again.npz", g)
+    with np.load(again) as d:
+        assert d["lookahead"].shape == (0,)
+    assert load_graph(again).lookahead is None
+
+
+@pytest.mark.parametrize(
+    "lookahead, words",
+    [
+        (np.array([np.nan]), "graph array 'lookahead' holds NaN or infinity"),
+        (np.array([-1.0]), "corrupt graph: lookahead -1 s is outside (0, 30] s"),
+        (np.array([0.0]), "corrupt graph: lookahead 0 s is outside (0, 30] s"),
+        (np.array([31.0]), "corrupt graph: lookahead 31 s is outside (0, 30] s"),
+        (np.array([1.0, 2.0]), "lookahead holds 2 values, expected 1 (or 0: not annotated)"),
+        (np.array(2.0), "graph array 'lookahead' has shape (), expected 1 axes"),
+        (np.array(["2"]), "graph array 'lookahead' has dtype <U1, expected kind 'f'"),
+    ],
+)
+def test_a_bad_lookahead_is_refused(tmp_path, lookahead, words):
+    path = graph_file(tmp_path, lookahead=lookahead)
+    with pytest.raises(ArtifactError) as e:
+        load_graph(path)
+    refused(e, path, words)
+
+
+def test_a_graph_without_the_lookahead_member_is_refused(tmp_path):
+    arrays = small_graph()
+    del arrays["lookahead"]
+    path = save_npz(tmp_path / "graph.npz", "graph", VERSION, arrays)
+    with pytest.raises(ArtifactError) as e:
+        load_graph(path)
+    refused(e, path, "graph artifact is missing lookahead")
+
+
+def test_an_older_graph_version_is_refused_with_what_to_do(tmp_path):
+    """A version-1 graph (its look-ahead an info entry, its offsets edge_offset_1s)."""
+    arrays = small_graph()
+    arrays["edge_offset_1s"] = arrays.pop("edge_offset")
+    del arrays["lookahead"]
+    arrays["info_keys"], arrays["info_values"] = np.array(["annotation_seconds"]), np.array([2.0])
+    path = save_npz(tmp_path / "graph.npz", "graph", 1, arrays)
+    with pytest.raises(ArtifactError) as e:
+        load_graph(path)
+    refused(
+        e,
+        path,
+        "graph format version 1, this skulk reads version 2: rebuild it with "
+        "`pipeline build-graph`",
+    )
+    newer = graph_file(tmp_path, version=3)
+    with pytest.raises(ArtifactError) as e:
+        load_graph(newer)
+    assert refused(e, newer).endswith("graph format version 3, this skulk reads version 2")
 
 
 @pytest.mark.parametrize(
@@ -328,10 +389,9 @@ def test_the_small_graph_loads_and_saves_back(tmp_path):
         ({"threshold": -1.0}, "threshold -1 is outside [0, 10000] m"),
         ({"positions": np.full((10, 2, 3), 1e30, dtype=np.float32)}, "positions holds 1e+30"),
         ({"skel_offsets": np.array([[0, 0, 0], [0, 1e300, 0]])}, "skel_offsets holds 1e+300"),
-        ({"edge_offset_1s": np.full((3, 3), -2e4)}, f"edge_offset_1s holds 20000, over {1e4:g}"),
+        ({"edge_offset": np.full((3, 3), -2e4)}, f"edge_offset holds 20000, over {1e4:g}"),
         ({"edge_cost": np.array([0.0, -0.1, 0.2])}, "edge_cost must lie in [0, 10000] m"),
         ({"rotations": np.full((10, 2, 4), 0.9, dtype=np.float32)}, "not unit quaternions"),
-        ({"info_values": np.array([1e300])}, "info annotation_seconds 1e+300 is outside [0, 30]"),
     ],
 )
 def test_scalars_and_floats_out_of_bounds(tmp_path, changes, words):

@@ -18,7 +18,7 @@ from control.live.session import BLOCK_ROOM, LiveSession
 from control.live.world import LiveWorld, path_distance, point_along
 from control.world.geometry import segments_hit_boxes
 from control.world.scenes import list_scenes, load_scene
-from graph.branches import LOOK_AHEAD
+from graph.branches import LOOKAHEAD
 from mocap import quat
 from mocap.errors import ConfigError
 
@@ -320,7 +320,7 @@ def test_acceptance_three_pushes_no_collision_and_arrival(trained):
     touches a crate, and it reaches the target (within 0.5 m) after the last push, in 40 s
     (training seed 0; seeds 1-4 on this graph: 3 of them pass too)."""
     s = _session(trained, _pushes())
-    assert trained[1].horizon == LOOK_AHEAD == 2.0  # the default look-ahead (graph.branches)
+    assert trained[1].lookahead == LOOKAHEAD == 2.0  # the default look-ahead (graph.branches)
     recs = s.run(FRAMES)
     for t in PUSH_TIMES:
         j = int(round(t * s.fps))

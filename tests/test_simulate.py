@@ -50,7 +50,7 @@ def test_simgraph_layout(toy):
     assert sim.frame_next[14] == -1 and sim.frame_next[13] == 14
     assert sim.frame_node[15 * 10] == 2  # edge 10 = 1 -> 2
     np.testing.assert_array_equal(sim.alt_start[3], 15 * (8 * 3 + np.arange(8)))
-    np.testing.assert_allclose(sim.alt_offset[3], g.edge_offset_1s[8 * 3 : 8 * 4])
+    np.testing.assert_allclose(sim.alt_offset[3], g.edge_offset[8 * 3 : 8 * 4])
     assert len(sim.branch_nodes) == 8
 
 
@@ -125,7 +125,7 @@ def test_prediction_is_where_the_default_path_goes(toy):
 
     s.choose(idx, np.array([5]))  # switch to gait 5 (turn left on the spot) ...
     s.advance()
-    assert sim.horizon == 2.0  # the default look-ahead
+    assert sim.lookahead == 2.0  # the default look-ahead
     for _ in range(59):
         i = s.observe()
         if len(i):
@@ -134,13 +134,13 @@ def test_prediction_is_where_the_default_path_goes(toy):
     np.testing.assert_allclose(s.root[0], alts.predicted[0, 5], atol=1e-9)  # ... 2 s later
 
 
-@pytest.mark.parametrize("look_ahead, within", [(1.0, 0.8), (2.0, 1.4)])
-def test_greedy_path_following_reaches_the_target_in_an_empty_world(look_ahead, within):
+@pytest.mark.parametrize("lookahead, within", [(1.0, 0.8), (2.0, 1.4)])
+def test_greedy_path_following_reaches_the_target_in_an_empty_world(lookahead, within):
     """Closest predicted position to the waypoint: it walks up and stops near the target, within
     about the distance its look-ahead can resolve (two seconds: a second of walking, 1.4 m)."""
     from graph.branches import annotate
 
-    sim = SimGraph.from_graph(annotate(toy_graph(), look_ahead))
+    sim = SimGraph.from_graph(annotate(toy_graph(), lookahead))
     a = np.zeros(P)
     a[-1] = -1.0
     out = rollout(
@@ -216,19 +216,19 @@ def test_grouped_rollout_equals_the_agent_by_agent_batch(toy, common):
         np.testing.assert_array_equal(grouped.score[:30], grouped.score[30:])
 
 
-def test_a_longer_annotation_is_the_horizon_of_every_prediction():
+def test_a_longer_annotation_is_the_lookahead_of_every_prediction():
     from graph.branches import annotate
 
     g1 = annotate(toy_graph(), 1.0)  # the paper's look-ahead
-    g2 = toy_graph()  # the default, graph.branches.LOOK_AHEAD
+    g2 = toy_graph()  # the default, graph.branches.LOOKAHEAD
     s1, s2 = SimGraph.from_graph(g1), SimGraph.from_graph(g2)
-    assert s1.horizon == 1.0 and s2.horizon == 2.0 and s1.checksum != s2.checksum
+    assert s1.lookahead == 1.0 and s2.lookahead == 2.0 and s1.checksum != s2.checksum
     # The walk alternative at the walk node (1.4 m/s, walking on by default) travels 1.4 m in the
     # one-second annotation and 2.8 m in the two-second one.
     walk = 1
     np.testing.assert_allclose(np.hypot(*s1.alt_offset[walk, walk, :2]), 1.4, rtol=1e-6)
     np.testing.assert_allclose(np.hypot(*s2.alt_offset[walk, walk, :2]), 2.8, rtol=1e-6)
-    # Crates are extrapolated over the same horizon as the agent.
+    # Crates are extrapolated over the same look-ahead as the agent.
     world = _world()
     for sim, h in ((s1, 1.0), (s2, 2.0)):
         s = Simulation(sim, world, SPEC, (0, 20), (0.0, 0.0, 0.0), walk, n_agents=1, t0=0.5)

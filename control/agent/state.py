@@ -3,7 +3,7 @@
     spec = StateSpec()                                      # control.agent.layout: 3 x 8 bins
     s_t = current_state(spec, snap, positions, headings)    # (A, D)
     memory = nearest_seen_enemy(snap, positions, memory)    # control.world.sight: last seen (A,)
-    ahead = snap.extrapolate(horizon)                       # share between all alternatives
+    ahead = snap.extrapolate(lookahead)                     # share between all alternatives
     s_next = predicted_state(spec, ahead, future_pos, future_head, memory)  # (A, K, D)
     s_t, s_n = decision_states(spec, snap, ahead, positions, headings, p, h, mem)  # (A, D), (n, D)
 
@@ -153,7 +153,7 @@ def predicted_state(
     spread).
 
     `ahead` is the current snapshot extrapolated over the look-ahead
-    (`snapshot.extrapolate(horizon)`). The enemy bit tests sight from the agent's remembered
+    (`snapshot.extrapolate(lookahead)`). The enemy bit tests sight from the agent's remembered
     enemy `last_seen` ((...) int, -1 = none) at its predicted place, as in the paper;
     enemies="all" tests every present enemy instead.
     """
@@ -244,7 +244,7 @@ def decision_states(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The states of one decision: s_t (m, D) of agents at positions (m, 2), headings (m,) in
     `snapshot`, and s_{t+1} (n, D) of predicted places future_positions (n, 2), future_headings
-    (n,) in `ahead` (`snapshot.extrapolate(horizon)`) with remembered enemies last_seen (n,);
+    (n,) in `ahead` (`snapshot.extrapolate(lookahead)`) with remembered enemies last_seen (n,);
     standing: the standing bits (m,) now and (n,) ahead, for layouts with the standing bit;
     travelled (n,) m: as for `predicted_state`.
 

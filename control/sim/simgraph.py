@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from graph.motion_graph import STANDING_SPEED
+from graph.motion_graph import STANDING_SPEED, MotionGraph
 from mocap.errors import ConfigError
 
 
@@ -24,10 +24,10 @@ class SimGraph:
     frame_next (N,) next store frame of the same edge, -1 after an edge's last frame;
     frame_node (N,) the node the frame's edge arrives at; alt_edge (V, K) out-edges padded with -1;
     alt_start (V, K) their first store frame; alt_offset (V, K, 3) root at the look-ahead along each
-    (edge_offset_1s); n_alts (V,); branch_nodes (B,); checksum of the source graph; horizon: the
-    seconds those offsets look ahead (the graph's annotation: graph.branches.LOOK_AHEAD = 2 s by
-    default, 1 s in the paper), over which crates and enemies are extrapolated too.
-    alt_still (V, K): the alternative stands (travels under STANDING_SPEED x horizon);
+    (MotionGraph.edge_offset); n_alts (V,); branch_nodes (B,); checksum of the source graph;
+    lookahead: the seconds those offsets look ahead (MotionGraph.lookahead; graph.branches.LOOKAHEAD
+    = 2 s by default, 1 s in the paper), over which crates and enemies are extrapolated too.
+    alt_still (V, K): the alternative stands (travels under STANDING_SPEED x lookahead);
     frame_speed (N,) root speed m/s from each frame to the next (both derived, not checksummed).
     node_kind (V,) str: the kind of each node's clip ("walk", "standing", ...), when known, so that
     control.evaluate.starts.start_node picks the same start node as on the MotionGraph.
@@ -43,7 +43,7 @@ class SimGraph:
     n_alts: np.ndarray
     branch_nodes: np.ndarray
     checksum: str
-    horizon: float = 1.0
+    lookahead: float
     node_kind: np.ndarray | None = None
 
     def __post_init__(self):
@@ -80,7 +80,7 @@ class SimGraph:
     def _stands(self, lengths: np.ndarray) -> np.ndarray:
         """(...) bool: roots `lengths` (...) m away at the look-ahead travel under standing
         speed."""
-        return lengths < STANDING_SPEED * self.horizon
+        return lengths < STANDING_SPEED * self.lookahead
 
     def standing_at(self, nodes: np.ndarray) -> np.ndarray:
         """(...) bool: an agent waiting at nodes (...) stands (its first alternative does)."""
@@ -106,14 +106,15 @@ class SimGraph:
         edge_start: np.ndarray,
         edge_len: np.ndarray,
         edge_dst: np.ndarray,
-        edge_offset_1s: np.ndarray,
+        edge_offset: np.ndarray,
         node_out_ptr: np.ndarray,
         node_out_edges: np.ndarray,
+        lookahead: float,
         checksum: str | None = None,
-        horizon: float = 1.0,
         node_kind: np.ndarray | None = None,
     ) -> SimGraph:
-        """From the MotionGraph layout (graph.motion_graph); checksum defaults to these arrays."""
+        """From the MotionGraph layout (graph.motion_graph), offsets `lookahead` s ahead; checksum
+        defaults to these arrays."""
         frame_delta = np.asarray(frame_delta, dtype=float)
         edge_start = np.asarray(edge_start, dtype=np.int64)
         edge_len = np.asarray(edge_len, dtype=np.int64)
@@ -138,10 +139,10 @@ class SimGraph:
         alt_edge = np.where(valid, out[pos], -1)
         safe = np.maximum(alt_edge, 0)
         alt_start = np.where(valid, edge_start[safe], -1)
-        alt_offset = np.where(valid[..., None], np.asarray(edge_offset_1s, dtype=float)[safe], 0.0)
+        alt_offset = np.where(valid[..., None], np.asarray(edge_offset, dtype=float)[safe], 0.0)
         if checksum is None:
             h = hashlib.sha256()
-            for a in (frame_delta, edge_start, edge_len, edge_dst, edge_offset_1s, ptr, out):
+            for a in (frame_delta, edge_start, edge_len, edge_dst, edge_offset, ptr, out):
                 h.update(np.ascontiguousarray(a).tobytes())
             checksum = h.hexdigest()
         return cls(
@@ -155,24 +156,29 @@ class SimGraph:
             n_alts,
             np.flatnonzero(n_alts >= 2),
             checksum,
-            float(horizon),
+            float(lookahead),
             None if node_kind is None else np.asarray(node_kind),
         )
 
     @classmethod
-    def from_graph(cls, g) -> SimGraph:
-        """From a graph.motion_graph.MotionGraph (checksum: `graph_checksum(g)`)."""
+    def from_graph(cls, g: MotionGraph) -> SimGraph:
+        """From a graph.motion_graph.MotionGraph (checksum: `graph_checksum(g)`); ConfigError when
+        it has no look-ahead."""
+        if g.lookahead is None:
+            raise ConfigError(
+                "the motion graph has no look-ahead: annotate it (`pipeline annotate`)"
+            )
         return cls.from_arrays(
             g.fps,
             g.frame_delta,
             g.edge_start,
             g.edge_len,
             g.edge_dst,
-            g.edge_offset_1s,
+            g.edge_offset,
             g.node_out_ptr,
             g.node_out_edges,
+            g.lookahead,
             checksum=graph_checksum(g),
-            horizon=float(g.info.get("annotation_seconds", 1.0)),
             node_kind=np.asarray(g.clip_kinds)[np.asarray(g.node_clip)],
         )
 
@@ -186,7 +192,7 @@ def _continuation_offsets(sim: SimGraph, rules: tuple[str, ...]) -> np.ndarray:
         "left": off[..., 2],  # headings grow from +Z toward +X: to the character's left
         "right": -off[..., 2],
     }
-    steps = max(1, int(round(sim.horizon * sim.fps)))
+    steps = max(1, int(round(sim.lookahead * sim.fps)))
     nodes, cols = np.nonzero(valid)
     out = np.zeros(off.shape[:2] + (len(rules), 3))
     for c, rule in enumerate(rules):
@@ -206,8 +212,9 @@ def _continuation_offsets(sim: SimGraph, rules: tuple[str, ...]) -> np.ndarray:
     return out
 
 
-def graph_checksum(g) -> str:
-    """sha256 hex digest of a MotionGraph's arrays (what a controller was trained on)."""
+def graph_checksum(g: MotionGraph) -> str:
+    """sha256 hex digest of a MotionGraph's arrays and look-ahead (what a controller was trained
+    on)."""
     h = hashlib.sha256()
     for name in (
         "frame_delta",
@@ -215,7 +222,7 @@ def graph_checksum(g) -> str:
         "edge_dst",
         "edge_start",
         "edge_len",
-        "edge_offset_1s",
+        "edge_offset",
         "node_out_ptr",
         "node_out_edges",
         "node_default_edge",
@@ -227,6 +234,7 @@ def graph_checksum(g) -> str:
         h.update(str(a.dtype).encode() + str(a.shape).encode())
         h.update(a.tobytes())
     h.update(repr(float(g.fps)).encode())
+    h.update(repr(g.lookahead).encode())
     return h.hexdigest()
 
 

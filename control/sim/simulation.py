@@ -13,7 +13,7 @@ so choosing edge e sets frame = edge_start[e] without moving. Per frame j (time 
 1. `observe()`: snapshot, waypoints (replanned every `replan_every` s), enemy memory; agents at a
    node with one out-edge take it;
 2. the agents still at a node (branch points) choose: `alternatives(idx)` predicts for each
-   alternative the root at the graph's look-ahead (edge_offset_1s; 2 s by default, the paper's
+   alternative the root at the graph's look-ahead (SimGraph.lookahead; 2 s by default, the paper's
    1 s with `pipeline annotate --seconds 1`), and along the spec's extra continuations
    (`SimGraph.prediction_offsets`), the state s_{t+1} there in the world extrapolated as far
    (control.agent.state.predicted_state), and ||y - p|| to the current waypoint;
@@ -115,17 +115,17 @@ class Simulation:
 
     @property
     def ahead(self):
-        """The current snapshot extrapolated over the graph's look-ahead (`horizon`), shared by
-        every decision this frame."""
+        """The current snapshot extrapolated over the graph's look-ahead (SimGraph.lookahead),
+        shared by every decision this frame."""
         if self._ahead is None:
-            self._ahead = self.snapshot.extrapolate(self.sim.horizon)
+            self._ahead = self.snapshot.extrapolate(self.sim.lookahead)
         return self._ahead
 
     @property
     def halfway(self):
         """The current snapshot extrapolated over half the look-ahead (StateSpec.midway)."""
         if self._halfway is None:
-            self._halfway = self.snapshot.extrapolate(0.5 * self.sim.horizon)
+            self._halfway = self.snapshot.extrapolate(0.5 * self.sim.lookahead)
         return self._halfway
 
     def current_state(self, idx: np.ndarray) -> np.ndarray:
@@ -167,7 +167,7 @@ class Simulation:
             rows, cols = np.nonzero(valid)
         p = pred[rows, cols].reshape(-1, 3)  # (n W, 3) distinct real predictions
         memory = self.memory[idx[rows]].repeat(w)
-        # Whether each prediction stands at the horizon (layouts with the standing bit only).
+        # Whether each prediction stands at the look-ahead (layouts with the standing bit only).
         still = still_at[nodes[rows], cols].reshape(-1) if self.spec.standing else None
         travelled = None  # how far each prediction is from its agent (a sight spread widens it)
         if self.spec.sight_spread and self.spec.uses_enemy:

@@ -87,7 +87,7 @@ def toy_graph(edge_frames: int = 15, fps: float = 30.0, gaits=TOY_GAITS):
         edge_len=np.full(e, L, dtype=np.int64),
         edge_kind=np.where(src == dst, SEGMENT, TRANSITION).astype(np.int8),
         edge_cost=np.where(src == dst, 0.0, 0.05),
-        edge_offset_1s=np.zeros((e, 3)),
+        edge_offset=np.zeros((e, 3)),
         node_clip=np.arange(n_g, dtype=np.int64),
         node_frame=np.zeros(n_g, dtype=np.int64),
         node_out_ptr=ptr,

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from graph.branches import LOOK_AHEAD, annotate
+from graph.branches import LOOKAHEAD, MAX_LOOKAHEAD, annotate
 from graph.io import load_graph, save_graph
 from graph.report import branch_table
 from pipeline.argtypes import check_range, positive_int
@@ -24,8 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seconds",
         type=float,
-        default=LOOK_AHEAD,
-        help=f"look-ahead of the annotation (default {LOOK_AHEAD:g} s; the paper's is 1 s)",
+        default=LOOKAHEAD,
+        help=f"look-ahead of the annotation (default {LOOKAHEAD:g} s; the paper's is 1 s)",
     )
     parser.add_argument(
         "--rows", type=positive_int, default=12, help="branch alternatives to print"
@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    check_range("--seconds", args.seconds, 0.0, 30.0, " s")
+    check_range("--seconds", args.seconds, 0.0, MAX_LOOKAHEAD, " s")
     input_file(args.graph, "motion graph")  # before -o: by default the same path
     out = args.output or args.graph
     output_file(out, ".npz")

@@ -200,7 +200,7 @@ def _write_index(out, folder, clips, skipped, excluded, g, ctl, settings, sectio
         f"Clips: {len(clips)} from `{folder}` ({excluded} excluded by name, {len(skipped)} "
         f"unreadable). Motion graph: {g.n_nodes} nodes, {g.n_edges} edges, "
         f"{len(g.branch_nodes)} branch points, {g.motion_summary()}, "
-        f"alternatives predicted {g.info.get('annotation_seconds', 1.0):g} s ahead. "
+        f"alternatives predicted {g.lookahead:g} s ahead. "
         f"Full controller: {b.states} sample states x {b.alphas} alphas x {b.horizon:g} s rollouts "
         f"(seed {settings.seed}). Made in {seconds:.0f} s.",
         "",

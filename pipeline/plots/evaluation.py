@@ -509,7 +509,7 @@ def plot_decisions(
         j = run.decision_frame[q]
         edges = run.decision_edges[q]
         valid = edges >= 0
-        pred = apply_delta(run.roots[j], graph.edge_offset_1s[edges[valid]])
+        pred = apply_delta(run.roots[j], graph.edge_offset[edges[valid]])
         ends.append((j, pred[:, :2], run.decision_f[q][valid], run.decision_choice[q]))
         pts.append(pred[:, :2])
     lo, hi = np.vstack(pts).min(axis=0) - 1.5, np.vstack(pts).max(axis=0) + 1.5
@@ -554,7 +554,7 @@ def plot_decisions(
     _legend(plotter, items, width=0.2)
     plotter.add_title(
         f"{scene.name} - {run.controller}: {len(sel)} decisions, frames {first}-{last} "
-        "(lines: where each alternative leads in 1 s)",
+        f"(lines: where each alternative leads in {graph.lookahead:g} s)",
         font_size=11,
         color="black",
     )
