@@ -64,14 +64,12 @@ def make_inputs(folder: Path) -> tuple[Path, Path]:
     return gpath, cpath
 
 
-def session(graph, sim, controller, scene: str):
+def session(sim, controller, scene: str):
     from control.evaluate.starts import start_node
     from control.live.events import Event
     from control.live.session import LiveSession
 
-    s = LiveSession(
-        controller, graph, scene, sim=sim, hold_crates=True, node=start_node(graph, ("walk",))
-    )
+    s = LiveSession(controller, sim, scene, hold_crates=True, node=start_node(sim, ("walk",)))
     if any(c.name == "pushed" for c in s.world.crates):
         s.schedule([Event(t, "block", crate="pushed", ahead=4.0, duration=0.3) for t in (2, 5, 8)])
     return s
@@ -163,7 +161,7 @@ def main() -> None:
             f"D = {ctl.spec.dim}; scene {args.scene}; window {window[0]}x{window[1]}; "
             f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
         )
-        plain = measure(session(g, sim, ctl, args.scene), args.frames, window, args.warmup)
+        plain = measure(session(sim, ctl, args.scene), args.frames, window, args.warmup)
         print(f"\nloop off-screen with rendering, {args.frames} frames (goal: frame p95 < 33 ms)")
         print(_row("frame (step+draw+render)", plain["frame"], budget=True))
         print(_row("  session step", plain["sim"]))
@@ -179,9 +177,7 @@ def main() -> None:
                 "benchmarks/runtime.py times the warm cost against the goal)"
             )
         frames_dir = tmp / "frames"
-        cap = measure(
-            session(g, sim, ctl, args.scene), args.frames, window, args.warmup, frames_dir
-        )
+        cap = measure(session(sim, ctl, args.scene), args.frames, window, args.warmup, frames_dir)
         print("\nthe same, every frame read back and written as PNG (recorder thread)")
         print(_row("frame (+ read-back)", cap["frame"], budget=True))
         print(_row("  read-back + queue", cap["capture"]))

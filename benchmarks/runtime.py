@@ -67,7 +67,7 @@ def _controller(path: str | None, sim):
     return random_samples_controller(TrainSettings().spec, 200, 0, graph_checksum=sim.checksum)
 
 
-def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float, int, float]:
+def decision_cost(ctl, sim, scene, repeats: int = 2000) -> tuple[float, float, int, float]:
     """Median CPU and wall microseconds of one decision for one agent, over the branch points met
     on a greedy run in `scene` (each timed `repeats` / points times); number of timings; and the
     median CPU microseconds of the first decision at each point, which also pays for what a frame
@@ -77,7 +77,7 @@ def decision_cost(ctl, sim, scene, g, repeats: int = 2000) -> tuple[float, float
     from control.evaluate.starts import start_node
     from control.sim.simulation import Simulation
 
-    run = evaluate(ctl, sim, scene, 600, node=start_node(g))
+    run = evaluate(ctl, sim, scene, 600, node=start_node(sim))
     times, first = [], []
     per = max(1, repeats // max(len(run.decision_frame), 1))
     for j, node in zip(run.decision_frame, run.decision_node, strict=True):
@@ -139,7 +139,7 @@ def main() -> None:
         f"{sim.max_alternatives} alternatives; controller: {len(ctl.states)} samples, "
         f"state size {ctl.spec.dim}"
     )
-    med, wall, n, cold = decision_cost(ctl, sim, load_scene("hide"), g)
+    med, wall, n, cold = decision_cost(ctl, sim, load_scene("hide"))
     print(
         f"one decision, one agent (state + prediction + interpolation + choice): median "
         f"{med:.0f} us CPU ({wall:.0f} us wall) over {n} timings; goal {DECISION_GOAL_US:.0f} us "
@@ -152,7 +152,7 @@ def main() -> None:
     )
     others = []
     for name in ("patrol", "crate-push"):  # the other scenes: more crates near, a moving enemy
-        other, _, count, _ = decision_cost(ctl, sim, load_scene(name), g)
+        other, _, count, _ = decision_cost(ctl, sim, load_scene(name))
         others.append(f"{name} {other:.0f} us ({DECISION_GOAL_US / other:.2f}x, {count} timings)")
     print(f"the same decision in the other scenes (median, CPU): {'; '.join(others)}")
     scene = load_scene(args.scene)

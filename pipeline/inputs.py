@@ -4,16 +4,26 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from mocap.errors import ConfigError, not_a_file
 
+if TYPE_CHECKING:
+    from control.sim.simgraph import SimGraph
 
-def decision_graph(path: str | os.PathLike):
-    """The motion graph at `path`, refused (ConfigError) when it has no branch points: a
-    controller trained, evaluated or played on it would never decide anything."""
+
+def decision_graph(path: str | os.PathLike) -> SimGraph:
+    """The motion graph at `path` as the simulation sees it (its MotionGraph: `.motion`), refused
+    (ConfigError naming the file) when it has no branch points, and so nothing for a controller
+    to decide, or no look-ahead to predict the alternatives over."""
+    from control.sim.simgraph import SimGraph
     from graph.io import load_graph
 
-    return with_decisions(load_graph(path), path)
+    graph = with_decisions(load_graph(path), path)
+    try:
+        return SimGraph.from_graph(graph)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
 
 
 def with_decisions(graph, where: str | os.PathLike, hint: str = ""):
@@ -26,13 +36,13 @@ def with_decisions(graph, where: str | os.PathLike, hint: str = ""):
     return graph
 
 
-def start_nodes_of(graph, starts: int, path: str | os.PathLike) -> list[int]:
+def start_nodes_of(sim: SimGraph, starts: int, path: str | os.PathLike) -> list[int]:
     """control.evaluate.starts.start_nodes for --starts, a shortage named by the flag and the
     file."""
     from control.evaluate.starts import start_nodes
 
     try:
-        return start_nodes(graph, starts)
+        return start_nodes(sim, starts)
     except ConfigError as exc:
         raise ConfigError(f"--starts {starts}: {path}: {exc}") from None
 

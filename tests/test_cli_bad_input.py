@@ -3,12 +3,14 @@ the flag, before any work is done, and nothing written."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from control.sim.toy import toy_graph
-from graph.io import save_graph
+from graph.io import load_graph, save_graph
 from mocap.errors import ConfigError
 from pipeline.cli import main
+from pipeline.inputs import decision_graph
 
 
 @pytest.fixture()
@@ -158,6 +160,35 @@ def test_a_graph_without_branch_points_is_refused_where_something_is_decided(pla
             "nothing to decide"
         ]
         assert sorted(p.name for p in place.iterdir()) == before, argv
+
+
+def test_a_graph_without_lookahead_is_refused_where_something_is_decided(place, capsys):
+    """A graph not annotated has no look-ahead to predict the alternatives over: train,
+    evaluate, play and table1 say so in one line, writing nothing; `pipeline annotate` gives it
+    one."""
+    g = toy_graph()
+    g.lookahead, g.edge_offset = None, np.zeros_like(g.edge_offset)
+    save_graph(place / "bare.npz", g)
+    before = sorted(p.name for p in place.iterdir())
+    evaluate = ["evaluate", "greedy-path", "--graph", "bare.npz", "--out-dir", "ev", "--frames"]
+    for argv in (
+        ["train", "bare.npz", "-o", "c.npz", "--budget", "small", "--workers", "0"],
+        [*evaluate, "5"],
+        ["play", "toy.npz", "--graph", "bare.npz", "--offscreen", "--frames", "2"],
+        ["table1", "bare.npz", "-o", "t1", "--budget", "small", "--workers", "0"],
+    ):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [
+            f"pipeline {argv[0]}: error: bare.npz: the motion graph has no look-ahead: "
+            "annotate it (`pipeline annotate`)"
+        ]
+        assert sorted(p.name for p in place.iterdir()) == before, argv
+    assert main(["annotate", "bare.npz", "--seconds", "1.5"]) == 0
+    sim = decision_graph("bare.npz")  # what the commands decide on: the artifact's look-ahead
+    assert sim.lookahead == sim.motion.lookahead == load_graph("bare.npz").lookahead == 1.5
+    assert main([*evaluate, "5"]) == 0
+    assert (place / "ev" / "evaluation.csv").is_file()
 
 
 SAME_FILE = [

@@ -47,8 +47,6 @@ def test_save_load_round_trip(trained, toy, tmp_path):
     assert back.spec == trained.spec and back.graph_checksum == toy[1].checksum
     q = (np.random.default_rng(0).random((10, trained.spec.dim)) < 0.3).astype(float)
     np.testing.assert_array_equal(back.alpha(q), trained.alpha(q))
-    # The checksum of the MotionGraph itself is accepted too.
-    Controller.load(path, graph=toy[0])
 
 
 def test_mismatched_graph_and_corrupt_files_are_refused(trained, tmp_path):

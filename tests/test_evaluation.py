@@ -55,26 +55,17 @@ def test_run_equals_the_controllers_own_rollout(toy):
         assert r.metrics()["decisions"] == int(ref.decisions[0])
 
 
-def test_start_node_is_the_same_on_the_graph_and_its_simgraph(toy):
+def test_start_node_is_the_first_walking_branch_node(toy):
     g, sim = toy
     kinds = np.asarray(g.clip_kinds)[np.asarray(g.node_clip)]
+    np.testing.assert_array_equal(sim.node_kind, kinds)
     first = int(sim.branch_nodes[0])
     assert kinds[first] == "standing"  # so walking first must skip it
     walk = next(int(v) for v in sim.branch_nodes if kinds[v] == "walk")
-    assert start_node(g) == start_node(sim) == walk != first
-    assert start_node(g, ("standing",)) == start_node(sim, ("standing",)) == first
-    bare = SimGraph.from_arrays(
-        g.fps,
-        g.frame_delta,
-        g.edge_start,
-        g.edge_len,
-        g.edge_dst,
-        g.edge_offset,
-        g.node_out_ptr,
-        g.node_out_edges,
-        lookahead=g.lookahead,
-    )
-    assert start_node(bare) == first  # no clip kinds known
+    assert start_node(sim) == walk == 1 != first
+    assert start_node(sim, ("standing",)) == first == 0
+    assert start_node(sim, ("swim", "walk")) == walk  # no swimming clip: the next kind
+    assert start_node(sim, ("swim",)) == first  # none of the kinds: the first branch node
 
 
 def test_roots_compose_the_frame_deltas(toy):
@@ -224,7 +215,7 @@ def bandai(bandai_dir):
     g = build_graph(load_clips(bandai_dir)[0]).graph
     sim = SimGraph.from_graph(g)
     ctl = Controller.from_training(train(sim, TrainSettings(), workers=0))
-    runs = {s: evaluate(ctl, g, load_scene(s)) for s in list_scenes()}
+    runs = {s: evaluate(ctl, sim, load_scene(s)) for s in list_scenes()}
     return g, sim, ctl, runs
 
 
@@ -278,7 +269,7 @@ def test_pipeline_evaluate_writes_tables_motion_and_pictures(toy, tmp_path, caps
     assert main([*argv, "--frames", "120", "--out-dir", str(out), "--bvh", "--plot"]) == 0
     table = pd.read_csv(out / "evaluation.csv")
     assert list(table.controller) == ["full", "greedy path", "random walk"]
-    want = evaluate(ctl, sim, load_scene("hide"), 120, node=start_node(g)).metrics()
+    want = evaluate(ctl, sim, load_scene("hide"), 120, node=start_node(sim)).metrics()
     assert table.mean_reward.iloc[0] == pytest.approx(want["mean_reward"])
     assert "| full |" in (out / "evaluation.md").read_text()
     assert "| controller | mean_reward |" in capsys.readouterr().out
@@ -374,9 +365,9 @@ def test_figure4_legend_names_a_path_drawn_over_an_identical_one(toy):
 
     g, sim = toy
     scene = load_scene("hide")
-    a = evaluate(greedy_path_following(), sim, scene, 90, node=start_node(g))
-    b = evaluate(greedy_path_following(), sim, scene, 90, node=start_node(g))
-    c = evaluate(random_walk(seed=3), sim, scene, 90, node=start_node(g), seed=3)
+    a = evaluate(greedy_path_following(), sim, scene, 90, node=start_node(sim))
+    b = evaluate(greedy_path_following(), sim, scene, 90, node=start_node(sim))
+    c = evaluate(random_walk(seed=3), sim, scene, 90, node=start_node(sim), seed=3)
     assert not np.allclose(a.positions, c.positions)
     assert path_twins({"full": a, "walk": c, "no-enemies": b}) == {
         "full": [],

@@ -39,7 +39,7 @@ def bandai_graph(bandai_dir):
 @pytest.mark.parametrize("scene", ["crate-push", "hide"])
 def test_exported_bvh_reingests_and_its_root_path_is_the_trajectory(bandai_graph, tmp_path, scene):
     g, sim, source = bandai_graph
-    run = evaluate(greedy_path_following(), sim, load_scene(scene), 400, node=start_node(g))
+    run = evaluate(greedy_path_following(), sim, load_scene(scene), 400, node=start_node(sim))
     path = write_run_bvh(g, run, tmp_path / f"{scene}.bvh")
     clip = read_bvh(path)
     # The source skeleton: same joints, hierarchy and bone offsets as the Bandai files.
@@ -55,7 +55,8 @@ def test_exported_bvh_reingests_and_its_root_path_is_the_trajectory(bandai_graph
 
 def test_exported_pose_is_the_stored_frame_moved_rigidly(bandai_graph):
     g, sim, _ = bandai_graph
-    run = evaluate(random_walk(seed=1), sim, load_scene("patrol"), 200, node=start_node(g), seed=1)
+    scene = load_scene("patrol")
+    run = evaluate(random_walk(seed=1), sim, scene, 200, node=start_node(sim), seed=1)
     clip = run_clip(g, run)
     wrot, wpos = clip.world()
     j = 123

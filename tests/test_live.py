@@ -45,8 +45,8 @@ def trained(tmp_path_factory, bandai_dir):
 def _session(trained, events=(), **kw):
     g, sim, ctl, _, _ = trained
     kw.setdefault("hold_crates", True)
-    kw.setdefault("node", start_node(g, ("walk",)))
-    s = LiveSession(ctl, g, kw.pop("scene", "crate-push"), sim=sim, **kw)
+    kw.setdefault("node", start_node(sim, ("walk",)))
+    s = LiveSession(ctl, sim, kw.pop("scene", "crate-push"), **kw)
     s.schedule(list(events))
     return s
 
@@ -159,10 +159,10 @@ def test_point_along_and_path_distance_by_hand():
 
 def test_without_input_the_session_plays_exactly_the_evaluation_run(trained):
     g, sim, ctl, _, _ = trained
-    node = start_node(g, ("walk",))
+    node = start_node(sim, ("walk",))
     scene = load_scene("hide")
     run = evaluate(ctl, sim, scene, 300, node=node)
-    s = LiveSession(ctl, g, scene, sim=sim, node=node)
+    s = LiveSession(ctl, sim, scene, node=node)
     recs = s.run(300)
     np.testing.assert_allclose(np.array([r.root for r in recs]), run.roots[:-1], atol=1e-12)
     np.testing.assert_array_equal([r.frame for r in recs], run.frames)

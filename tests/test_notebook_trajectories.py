@@ -48,7 +48,7 @@ def test_notebook_numbers_equal_an_independent_run(executed):
     g = load_graph(out / "graph.npz")
     sim = SimGraph.from_graph(g)
     ctl = Controller.load(out / "controller.npz", graph=sim)
-    run = evaluate(ctl, sim, load_scene("crate-push"), 300, node=start_node(g))
+    run = evaluate(ctl, sim, load_scene("crate-push"), 300, node=start_node(sim))
     got = metrics[ctl.name]
     assert got["frames"] == 300
     for k in ("mean_reward", "collision_frames", "seen_frames", "mean_waypoint_distance"):

@@ -38,7 +38,7 @@ def trained(play_trained):
 
 def _session(trained, events=(), scene="crate-push"):
     g, sim, ctl, _, _ = trained
-    s = LiveSession(ctl, g, scene, sim=sim, hold_crates=True, node=start_node(g, ("walk",)))
+    s = LiveSession(ctl, sim, scene, hold_crates=True, node=start_node(sim, ("walk",)))
     s.schedule(list(events))
     return s
 

@@ -168,7 +168,7 @@ def test_bad_movie_paths_are_one_line_exit_2_and_write_nothing(
 
 def test_an_interrupted_session_leaves_no_movie(trained, tmp_path):
     g, sim, ctl, _, _ = trained
-    session = LiveSession(ctl, g, "crate-push", sim=sim, node=start_node(g, ("walk",)))
+    session = LiveSession(ctl, sim, "crate-push", node=start_node(sim, ("walk",)))
 
     def stop(k):
         if k == 5:

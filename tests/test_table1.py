@@ -146,12 +146,12 @@ def test_start_nodes_spread_over_the_walking_branch_nodes(toy):
     kinds = np.asarray(g.clip_kinds)[np.asarray(g.node_clip)]
     walking = [v for v in sim.branch_nodes if kinds[v] == "walk"]  # 1, 2, 3, 4 and 7
     assert walking == [1, 2, 3, 4, 7]
-    assert start_nodes(g, 1) == [start_node(g)] == [1]
+    assert start_nodes(sim, 1) == [start_node(sim)] == [1]
     # Two more, at (i + 0.5) / 2 of the 4 remaining (2, 3, 4, 7): their 2nd and 4th.
-    assert start_nodes(g, 3) == start_nodes(sim, 3) == [1, 3, 7]
-    assert start_nodes(g, 5) == walking
+    assert start_nodes(sim, 3) == [1, 3, 7]
+    assert start_nodes(sim, 5) == walking
     with pytest.raises(ConfigError, match="only 5 start nodes"):
-        start_nodes(g, 6)
+        start_nodes(sim, 6)
 
 
 def test_table1_from_several_start_nodes(toy):

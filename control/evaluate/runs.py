@@ -152,13 +152,9 @@ class Run:
         }
 
 
-def _sim_graph(graph) -> SimGraph:
-    return graph if isinstance(graph, SimGraph) else SimGraph.from_graph(graph)
-
-
 def evaluate(
     controller,
-    graph,
+    sim: SimGraph,
     scene,
     n_frames: int | None = None,
     *,
@@ -171,14 +167,13 @@ def evaluate(
 ) -> Run:
     """Run `controller` greedily for n_frames (default: the scene's) frames of `scene`.
 
-    graph: MotionGraph or SimGraph (a learned controller must have been trained on it);
-    node: start node (default `start_node(graph)`); seed: the random walk's choices only."""
-    sim = _sim_graph(graph)
+    sim: the motion graph (a learned controller must have been trained on it); node: start node
+    (default `start_node(sim)`); seed: the random walk's choices only."""
     controller.check_graph(sim)
     n = int(scene.frames if n_frames is None else n_frames)
     if n < 1:
         raise ConfigError(f"an evaluation needs at least one frame, got {n}")
-    node = start_node(graph) if node is None else int(node)
+    node = start_node(sim) if node is None else int(node)
     root = np.array([scene.start[0], scene.start[1], scene.start_heading], dtype=float)
     s = Simulation(
         sim, scene.world, controller.spec, scene.target, root, node, 1, 0.0, weights, replan_every
@@ -246,14 +241,13 @@ def reward_check(run: Run) -> float:
     return float(np.max(np.abs(again - run.reward), initial=0.0))
 
 
-def compare(controllers, graph, scene, n_frames: int | None = None, names=None, **kw):
+def compare(controllers, sim: SimGraph, scene, n_frames: int | None = None, names=None, **kw):
     """A pandas DataFrame of `Run.metrics()`, one row per controller (evaluated in order), and
     the runs: (table, runs)."""
     import pandas as pd
 
-    sim = _sim_graph(graph)
     node = kw.pop("node", None)
-    node = start_node(graph) if node is None else node
+    node = start_node(sim) if node is None else node
     runs = []
     for i, c in enumerate(controllers):
         nm = None if names is None else names[i]
@@ -282,7 +276,7 @@ class Batch:
 
 def batch(
     controller,
-    graph,
+    sim: SimGraph,
     scene,
     n_agents: int,
     *,
@@ -293,7 +287,6 @@ def batch(
 ) -> Batch:
     """A agents starting around the scene's start (uniform within `spread` m, random heading and
     branch node, seeded), driven greedily by `controller`: the crowd of the runtime benchmark."""
-    sim = _sim_graph(graph)
     controller.check_graph(sim)
     rng = np.random.default_rng(seed)
     xy = np.asarray(scene.start, dtype=float) + rng.uniform(-spread, spread, (n_agents, 2))

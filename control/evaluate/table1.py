@@ -1,6 +1,6 @@
 """The paper's Table 1: the three controllers trained over seeds and evaluated with baselines.
 
-table, summary, runs = table1(graph, seeds=5, cache_dir="controllers")
+table, summary, runs = table1(sim, seeds=5, cache_dir="controllers")  # sim: a SimGraph
 print(table1_markdown(summary))   # ours (mean +- std over seeds) beside the paper's figure
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 from mocap.errors import ConfigError
 
 from ..sim.simgraph import SimGraph
-from .runs import _sim_graph, evaluate
+from .runs import evaluate
 from .starts import start_nodes
 from .tables import run_counts
 
@@ -59,7 +59,7 @@ def trained_controller(
 
 
 def table1(
-    graph,
+    sim: SimGraph,
     *,
     seeds: int = 5,
     settings=None,
@@ -73,7 +73,7 @@ def table1(
 ):
     """Train (or reuse) the paper's three controllers over `seeds` seeds and evaluate them with
     the greedy-path and random-walk baselines on hide (2000 frames) and patrol (5000 frames).
-    Every run starts at `node` (default `start_node(graph)`); starts > 1 runs each controller
+    Every run starts at `node` (default `start_node(sim)`); starts > 1 runs each controller
     from that node and starts - 1 more (`start_nodes`) too.
 
     settings: a control.learn.settings.TrainSettings (its state and seed are replaced per
@@ -95,8 +95,7 @@ def table1(
 
     if seeds < 1:
         raise ConfigError(f"table1 needs at least one seed, got {seeds}")
-    sim = _sim_graph(graph)
-    nodes = start_nodes(graph, starts)
+    nodes = start_nodes(sim, starts)
     if node is not None:
         nodes[0] = int(node)
     base = settings or TrainSettings()

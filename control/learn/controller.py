@@ -123,20 +123,12 @@ class Controller:
         simulation.choose(idx, k)
         return alts.edges[np.arange(len(idx)), k]
 
-    def check_graph(self, graph, where: str = "controller") -> None:
-        """Raise ArtifactError unless `graph` (SimGraph, MotionGraph or checksum) is the one
-        this controller was trained on (baselines, and controllers made by hand without a
-        checksum, fit any graph)."""
-        if self.kind != "learned" or graph is None or not self.graph_checksum:
+    def check_graph(self, sim: SimGraph | None, where: str = "controller") -> None:
+        """Raise ArtifactError unless `sim` is the motion graph this controller was trained on
+        (baselines, and controllers made by hand without a checksum, fit any graph)."""
+        if self.kind != "learned" or sim is None or not self.graph_checksum:
             return
-        if isinstance(graph, str):
-            checksum = graph
-        elif isinstance(graph, SimGraph):
-            checksum = graph.checksum
-        else:
-            from ..sim.simgraph import graph_checksum
-
-            checksum = graph_checksum(graph)
+        checksum = sim.checksum
         if checksum != self.graph_checksum:
             raise ArtifactError(
                 where,
@@ -212,8 +204,8 @@ class Controller:
 
     @classmethod
     def load(cls, path: str | os.PathLike, graph=None) -> Controller:
-        """Read and validate controller.npz; with `graph` (SimGraph, MotionGraph or checksum),
-        also check that it is the graph the controller was trained on."""
+        """Read and validate controller.npz; with `graph` (a SimGraph), also check that it is the
+        graph the controller was trained on."""
         req = (
             "kind",
             "states",

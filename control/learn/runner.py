@@ -3,11 +3,11 @@
     result = train(sim, settings, workers=2, checkpoint="ctl.ckpt.npz", resume=True)
     ctl = Controller.from_training(result)             # control.learn.controller
 
-Dask: the SimGraph is scattered to every worker once; `local_cluster` runs one single-threaded
-worker process per core with BLAS pinned to one thread (`BLAS_ENV`), or any scheduler is used by
-address. The checkpoint is rewritten after every finished state, so Ctrl-C (or a kill) loses at
-most the states in flight. Results do not depend on the number of workers or on the order in which
-tasks finish.
+Dask: the SimGraph (without its MotionGraph) is scattered to every worker once; `local_cluster`
+runs one single-threaded worker process per core with BLAS pinned to one thread (`BLAS_ENV`), or
+any scheduler is used by address. The checkpoint is rewritten after every finished state, so
+Ctrl-C (or a kill) loses at most the states in flight. Results do not depend on the number of
+workers or on the order in which tasks finish.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import logging
 import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -132,7 +133,8 @@ def train(
     cluster = None if scheduler else local_cluster(workers)
     client = _connect(scheduler) if scheduler else Client(cluster)
     try:
-        sim_f = client.scatter(sim, broadcast=True)
+        # The workers roll out: they need the arrays, not the poses of the MotionGraph.
+        sim_f = client.scatter(replace(sim, motion=None), broadcast=True)
         tag = fingerprint(settings, sim.checksum)[:12]
         futures = [
             client.submit(

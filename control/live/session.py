@@ -1,6 +1,6 @@
 """The live session (the paper's Figure 1 demo): one agent runs a scene while the user moves crates.
 
-    session = LiveSession(controller, graph, "crate-push")
+    session = LiveSession(controller, sim, "crate-push")   # sim: a SimGraph
     session.schedule(load_script("events.toml"))   # control.live.events
     for _ in range(600):
         rec = session.step()          # FrameRecord: what was played, the path, the timings
@@ -72,8 +72,9 @@ class FrameRecord:
 class LiveSession:
     """One agent, one controller, one scene at a time, stepped frame by frame with user input.
 
-    controller: control.learn.controller.Controller (trained on `graph`); graph: MotionGraph (poses
-    come from its frame store); scene: Scene or a scene name / path; sim: its SimGraph if at hand.
+    controller: control.learn.controller.Controller (trained on `sim`); sim: the motion graph
+    (poses come from the frame store of its MotionGraph, `sim.motion`); scene: Scene or a scene
+    name / path.
     hold_crates: pushed crates wait for the user (see LiveWorld). node: start node (default
     control.evaluate.starts.start_node). Every frame's record is kept in `records` (cleared on
     restart / scene switch unless keep_records).
@@ -82,10 +83,9 @@ class LiveSession:
     def __init__(
         self,
         controller,
-        graph,
+        sim: SimGraph,
         scene: Scene | str | os.PathLike,
         *,
-        sim: SimGraph | None = None,
         replan_every: float = 0.5,
         arrive_radius: float = DEFAULT_ARRIVE_RADIUS,
         hold_crates: bool = False,
@@ -94,17 +94,16 @@ class LiveSession:
         keep_records: bool = True,
     ):
         self.controller = controller
-        self.graph = graph
-        self.sim = SimGraph.from_graph(graph) if sim is None else sim
-        controller.check_graph(self.sim)
+        self.sim = sim
+        controller.check_graph(sim)
         self.replan_every = float(replan_every)
         self.arrive_radius = float(arrive_radius)
         self.hold_crates = bool(hold_crates)
         self.weights = weights
         self.keep_records = keep_records
-        self.node0 = start_node(graph) if node is None else int(node)
-        self._own = graph.root_states()  # (N, 3) each stored frame's root in its own coordinates
-        self._pelvis = graph.skeleton.pelvis
+        self.node0 = start_node(sim) if node is None else int(node)
+        self._own = sim.motion.root_states()  # (N, 3) each stored frame's root in its own frame
+        self._pelvis = sim.motion.skeleton.pelvis
         self.clock_frames = 0
         self.paused = False
         self.queue: list[Event] = []
@@ -381,7 +380,7 @@ class LiveSession:
             f, root = int(self.sim.alt_start[self.node0, 0]), self.root
         else:
             f, root = rec.frame, rec.root
-        return pose_at(self.graph, self._own, f, root)
+        return pose_at(self.sim.motion, self._own, f, root)
 
     def run(self, n_frames: int, on_frame=None) -> list[FrameRecord]:
         """Step n_frames frames; on_frame(session, record) after each. Returns their records."""

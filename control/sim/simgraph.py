@@ -8,7 +8,7 @@ roots = _move(roots, sim.frame_delta[frames])        # (..., 3) (x, z, heading) 
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -26,11 +26,11 @@ class SimGraph:
     alt_start (V, K) their first store frame; alt_offset (V, K, 3) root at the look-ahead along each
     (MotionGraph.edge_offset); n_alts (V,); branch_nodes (B,); checksum of the source graph;
     lookahead: the seconds those offsets look ahead (MotionGraph.lookahead; graph.branches.LOOKAHEAD
-    = 2 s by default, 1 s in the paper), over which crates and enemies are extrapolated too.
+    = 2 s by default, 1 s in the paper), over which crates and enemies are extrapolated too;
+    node_kind (V,) str: the kind of each node's clip ("walk", "standing", ...);
+    motion: the MotionGraph it was made from, for poses (None in the copy rollout workers get).
     alt_still (V, K): the alternative stands (travels under STANDING_SPEED x lookahead);
     frame_speed (N,) root speed m/s from each frame to the next (both derived, not checksummed).
-    node_kind (V,) str: the kind of each node's clip ("walk", "standing", ...), when known, so that
-    control.evaluate.starts.start_node picks the same start node as on the MotionGraph.
     """
 
     fps: float
@@ -44,7 +44,8 @@ class SimGraph:
     branch_nodes: np.ndarray
     checksum: str
     lookahead: float
-    node_kind: np.ndarray | None = None
+    node_kind: np.ndarray
+    motion: MotionGraph | None = field(default=None, repr=False)
 
     def __post_init__(self):
         object.__setattr__(self, "alt_still", self._stands(_ground_length(self.alt_offset)))
@@ -99,28 +100,19 @@ class SimGraph:
         return int(self.alt_edge.shape[1])
 
     @classmethod
-    def from_arrays(
-        cls,
-        fps: float,
-        frame_delta: np.ndarray,
-        edge_start: np.ndarray,
-        edge_len: np.ndarray,
-        edge_dst: np.ndarray,
-        edge_offset: np.ndarray,
-        node_out_ptr: np.ndarray,
-        node_out_edges: np.ndarray,
-        lookahead: float,
-        checksum: str | None = None,
-        node_kind: np.ndarray | None = None,
-    ) -> SimGraph:
-        """From the MotionGraph layout (graph.motion_graph), offsets `lookahead` s ahead; checksum
-        defaults to these arrays."""
-        frame_delta = np.asarray(frame_delta, dtype=float)
-        edge_start = np.asarray(edge_start, dtype=np.int64)
-        edge_len = np.asarray(edge_len, dtype=np.int64)
-        edge_dst = np.asarray(edge_dst, dtype=np.int64)
-        ptr = np.asarray(node_out_ptr, dtype=np.int64)
-        out = np.asarray(node_out_edges, dtype=np.int64)
+    def from_graph(cls, g: MotionGraph) -> SimGraph:
+        """The simulation's view of `g` (checksum: `graph_checksum(g)`); ConfigError when `g`
+        has no look-ahead or a node without out-edges."""
+        if g.lookahead is None:
+            raise ConfigError(
+                "the motion graph has no look-ahead: annotate it (`pipeline annotate`)"
+            )
+        frame_delta = np.asarray(g.frame_delta, dtype=float)
+        edge_start = np.asarray(g.edge_start, dtype=np.int64)
+        edge_len = np.asarray(g.edge_len, dtype=np.int64)
+        edge_dst = np.asarray(g.edge_dst, dtype=np.int64)
+        ptr = np.asarray(g.node_out_ptr, dtype=np.int64)
+        out = np.asarray(g.node_out_edges, dtype=np.int64)
         n = len(frame_delta)
         v = len(ptr) - 1
         n_alts = np.diff(ptr)
@@ -139,14 +131,9 @@ class SimGraph:
         alt_edge = np.where(valid, out[pos], -1)
         safe = np.maximum(alt_edge, 0)
         alt_start = np.where(valid, edge_start[safe], -1)
-        alt_offset = np.where(valid[..., None], np.asarray(edge_offset, dtype=float)[safe], 0.0)
-        if checksum is None:
-            h = hashlib.sha256()
-            for a in (frame_delta, edge_start, edge_len, edge_dst, edge_offset, ptr, out):
-                h.update(np.ascontiguousarray(a).tobytes())
-            checksum = h.hexdigest()
+        alt_offset = np.where(valid[..., None], np.asarray(g.edge_offset, dtype=float)[safe], 0.0)
         return cls(
-            float(fps),
+            float(g.fps),
             frame_delta,
             frame_next,
             frame_node,
@@ -155,31 +142,10 @@ class SimGraph:
             alt_offset,
             n_alts,
             np.flatnonzero(n_alts >= 2),
-            checksum,
-            float(lookahead),
-            None if node_kind is None else np.asarray(node_kind),
-        )
-
-    @classmethod
-    def from_graph(cls, g: MotionGraph) -> SimGraph:
-        """From a graph.motion_graph.MotionGraph (checksum: `graph_checksum(g)`); ConfigError when
-        it has no look-ahead."""
-        if g.lookahead is None:
-            raise ConfigError(
-                "the motion graph has no look-ahead: annotate it (`pipeline annotate`)"
-            )
-        return cls.from_arrays(
-            g.fps,
-            g.frame_delta,
-            g.edge_start,
-            g.edge_len,
-            g.edge_dst,
-            g.edge_offset,
-            g.node_out_ptr,
-            g.node_out_edges,
-            g.lookahead,
-            checksum=graph_checksum(g),
-            node_kind=np.asarray(g.clip_kinds)[np.asarray(g.node_clip)],
+            graph_checksum(g),
+            float(g.lookahead),
+            np.asarray(g.clip_kinds)[np.asarray(g.node_clip)],
+            g,
         )
 
 

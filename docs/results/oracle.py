@@ -41,7 +41,7 @@ def search(g, scene, beam: int, frames: int | None = None) -> tuple[int | None, 
     """(first clean arrival frame or None, closest clean distance m, seconds taken)."""
     sim = SimGraph.from_graph(g)
     root = np.array([*scene.start, scene.start_heading], dtype=float)
-    s = Simulation(sim, scene.world, StateSpec(), scene.target, root, start_node(g), 1, 0.0)
+    s = Simulation(sim, scene.world, StateSpec(), scene.target, root, start_node(sim), 1, 0.0)
     bad = np.zeros(1, dtype=int)
     closest, t0 = np.inf, time.perf_counter()
     for j in range(scene.frames if frames is None else frames):

@@ -141,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
     ctl.save(art / "controller.npz")
     _log(t0, "trained")
     ctls = [ctl, greedy_path_following(), random_walk(seed=args.seed)]
-    node = start_node(g)
+    node = start_node(sim)
     sections, all_rows = [], []
     for name in list_scenes():
         scene = load_scene(name)

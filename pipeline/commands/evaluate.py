@@ -92,7 +92,7 @@ def over_starts(every: pd.DataFrame) -> pd.DataFrame:
     return out[first + [c for c in out.columns if c not in first]]
 
 
-def load_controllers(names: list[str], graph) -> list[Controller]:
+def load_controllers(names: list[str], sim: SimGraph) -> list[Controller]:
     """Controller artifacts (checked against the graph) and baselines by name."""
     out = []
     for name in names:
@@ -102,7 +102,7 @@ def load_controllers(names: list[str], graph) -> list[Controller]:
             out.append(random_walk())
         else:
             input_file(name, "controller", f" (or baseline: {', '.join(BASELINES)})")
-            out.append(Controller.load(name, graph=graph))
+            out.append(Controller.load(name, graph=sim))
     return out
 
 
@@ -136,9 +136,8 @@ def run(args: argparse.Namespace) -> int:
     output_folder(args.out_dir)
     scene = load_scene(args.scene)
     input_file(args.graph, "motion graph", " (give --graph graph.npz)")
-    graph = decision_graph(args.graph)
-    nodes = start_nodes_of(graph, args.starts, args.graph)
-    sim = SimGraph.from_graph(graph)
+    sim = decision_graph(args.graph)
+    nodes = start_nodes_of(sim, args.starts, args.graph)
     ctls = load_controllers(args.controllers, sim)
     names = unique_names(args.controllers, ctls)
     stems = [safe_name(n, "controller") for n in names]
@@ -170,19 +169,19 @@ def run(args: argparse.Namespace) -> int:
         from control.evaluate.export import write_run_bvh
 
         for stem, r in zip(stems, runs, strict=True):
-            written.append(write_run_bvh(graph, r, out / f"{place}-{stem}.bvh"))
+            written.append(write_run_bvh(sim.motion, r, out / f"{place}-{stem}.bvh"))
     if args.plot:
         from pipeline.plots.evaluation import plot_pose_strip, plot_trajectories
 
         shown_runs = dict(zip(names, runs, strict=True))
         written.append(plot_trajectories(scene, shown_runs, out / "trajectories.png"))
         for stem, r in zip(stems, runs, strict=True):
-            written.append(plot_pose_strip(graph, r, scene, out / f"{place}-{stem}-strip.png"))
+            written.append(plot_pose_strip(sim.motion, r, scene, out / f"{place}-{stem}-strip.png"))
     if args.animate:
         from pipeline.plots.evaluation import animate_run
 
         for stem, r in zip(stems, runs, strict=True):
-            written.append(animate_run(graph, r, scene, out / f"{place}-{stem}.gif"))
+            written.append(animate_run(sim.motion, r, scene, out / f"{place}-{stem}.gif"))
     files = "".join(f"- [{Path(f).name}]({Path(f).name})\n" for f in written)
     md = f"# {head}\n\n" + markdown_table(shown) + "\n\n## Files\n\n" + files
     written.insert(1, write_text(out / "evaluation.md", md))

@@ -182,7 +182,6 @@ def run(args: argparse.Namespace) -> int:
     from control.learn.controller import Controller
     from control.live.events import load_script
     from control.live.session import LiveSession
-    from control.sim.simgraph import SimGraph
     from control.world.scenes import load_scene
     from pipeline.inputs import decision_graph, input_file
 
@@ -195,18 +194,16 @@ def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     events = load_script(args.script) if args.script is not None else []
     movie = _check_outputs(args, (args.frames or scene.frames) if args.offscreen else args.frames)
-    graph = decision_graph(args.graph)
-    sim = SimGraph.from_graph(graph)
+    sim = decision_graph(args.graph)
     controller = Controller.load(args.controller, graph=sim)
     kinds = ("walk", "standing") if args.start == "walk" else ("standing", "walk")
     session = LiveSession(
         controller,
-        graph,
+        sim,
         scene,
-        sim=sim,
         replan_every=args.replan_every,
         hold_crates=args.hold_crates,
-        node=start_node(graph, kinds),
+        node=start_node(sim, kinds),
     )
     try:
         session.schedule(events)

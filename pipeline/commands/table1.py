@@ -11,7 +11,6 @@ from pathlib import Path
 from control.evaluate.table1 import TABLE1_MODES, TABLE1_SCENES, table1, table1_markdown
 from control.evaluate.tables import markdown_table
 from control.learn.settings import BUDGETS, TrainSettings
-from control.sim.simgraph import SimGraph
 from control.world.scenes import load_scene
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int
@@ -109,9 +108,8 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"{kept}: is a folder, expected a controller file")
         if same_file(kept, args.graph):
             raise ConfigError(f"{kept}: is the motion graph, not a controller: give --cache-dir")
-    graph = decision_graph(args.graph)
-    start_nodes_of(graph, args.starts, args.graph)  # a shortage named by the flag and the file
-    sim = SimGraph.from_graph(graph)
+    sim = decision_graph(args.graph)
+    start_nodes_of(sim, args.starts, args.graph)  # a shortage named by the flag and the file
     budget = BUDGETS[args.budget]
     if args.states is not None:
         budget = replace(budget, states=args.states)
@@ -137,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     write_csv(table, out / "table1-runs.csv")
     write_csv(summary, out / "table1.csv")
-    note = _note(summary, args, budget, scenes) + _graph_note(graph, sim, args)
+    note = _note(summary, args, budget, scenes) + _graph_note(sim, args)
     head = "# Table 1: average reward per frame\n\n"
     write_text(out / "table1.md", head + table1_markdown(summary, note))
     from pipeline.plots.evaluation import plot_trajectories
@@ -156,7 +154,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _graph_note(graph, sim, args) -> str:
+def _graph_note(sim, args) -> str:
     cmd = f"pipeline table1 {args.graph} -o {args.out_dir} --seeds {args.seeds}"
     cmd += f" --budget {args.budget}"
     for flag in ("states", "alphas"):
@@ -166,6 +164,7 @@ def _graph_note(graph, sim, args) -> str:
         cmd += f" --starts {args.starts}"
     if args.frames_scale != 1.0:
         cmd += f" --frames-scale {args.frames_scale:g}"
+    graph = sim.motion
     return (
         f"\n\nMotion graph `{args.graph.name}`: {graph.n_nodes} nodes, {graph.n_edges} edges, "
         f"{len(graph.branch_nodes)} branch points, {graph.motion_summary()} "

@@ -13,7 +13,6 @@ from control.learn.checkpoints import CHECKPOINT_KIND
 from control.learn.controller import Controller
 from control.learn.runner import train
 from control.learn.settings import BUDGETS, TrainSettings
-from control.sim.simgraph import SimGraph
 from mocap.artifacts import stored_kind
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_workers, count, positive_int, seed
@@ -129,8 +128,7 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     settings = settings_from_args(args)
-    graph = decision_graph(args.graph)
-    sim = SimGraph.from_graph(graph)
+    sim = decision_graph(args.graph)
     n = settings.budget.states
     bar = None  # made at the first finished state: an early error stays one line
     best = [-float("inf")]

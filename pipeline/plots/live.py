@@ -242,7 +242,7 @@ class LiveView:
         self._radius = r
         self.disc_actor = p.add_mesh(self.disc, color=EXTRA_COLORS["disc"], lighting=False)
         legend.append(("agent (disc: radius)", COLORS["agent"]))
-        skel = s.graph.skeleton
+        skel = s.sim.motion.skeleton
         self._bones = _bone_pairs(skel.parents, skel.pelvis)
         lines = np.column_stack([np.full(len(self._bones), 2), self._bones]).ravel()
         self.skeleton = pv.PolyData(np.zeros((skel.n_joints, 3)), lines=lines)
