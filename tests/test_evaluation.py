@@ -22,7 +22,7 @@ from control.sim.toy import toy_graph
 from control.world.geometry import box_corners
 from control.world.reward import RewardWeights
 from control.world.scenes import list_scenes, load_scene
-from graph.branches import LOOK_AHEAD
+from graph.branches import LOOKAHEAD
 from graph.motion_graph import apply_delta, wrap_angle
 from mocap.errors import ConfigError
 
@@ -55,25 +55,17 @@ def test_run_equals_the_controllers_own_rollout(toy):
         assert r.metrics()["decisions"] == int(ref.decisions[0])
 
 
-def test_start_node_is_the_same_on_the_graph_and_its_simgraph(toy):
+def test_start_node_is_the_first_walking_branch_node(toy):
     g, sim = toy
     kinds = np.asarray(g.clip_kinds)[np.asarray(g.node_clip)]
+    np.testing.assert_array_equal(sim.node_kind, kinds)
     first = int(sim.branch_nodes[0])
     assert kinds[first] == "standing"  # so walking first must skip it
     walk = next(int(v) for v in sim.branch_nodes if kinds[v] == "walk")
-    assert start_node(g) == start_node(sim) == walk != first
-    assert start_node(g, ("standing",)) == start_node(sim, ("standing",)) == first
-    bare = SimGraph.from_arrays(
-        g.fps,
-        g.frame_delta,
-        g.edge_start,
-        g.edge_len,
-        g.edge_dst,
-        g.edge_offset_1s,
-        g.node_out_ptr,
-        g.node_out_edges,
-    )
-    assert start_node(bare) == first  # no clip kinds known
+    assert start_node(sim) == walk == 1 != first
+    assert start_node(sim, ("standing",)) == first == 0
+    assert start_node(sim, ("swim", "walk")) == walk  # no swimming clip: the next kind
+    assert start_node(sim, ("swim",)) == first  # none of the kinds: the first branch node
 
 
 def test_roots_compose_the_frame_deltas(toy):
@@ -113,7 +105,7 @@ def test_greedy_path_decisions_take_the_alternative_closest_to_the_waypoint(toy)
         r.decision_frame, r.decision_edges, r.decision_f, r.decision_choice, strict=True
     ):
         valid = edges >= 0
-        pred = apply_delta(r.roots[j], g.edge_offset_1s[edges[valid]])
+        pred = apply_delta(r.roots[j], g.edge_offset[edges[valid]])
         dist = np.hypot(*(r.waypoints[j] - pred[:, :2]).T)
         np.testing.assert_allclose(f[valid], -dist, atol=1e-9)  # Eq. 2 with alpha = (0, .., -1)
         assert k == int(np.argmin(dist))
@@ -223,13 +215,13 @@ def bandai(bandai_dir):
     g = build_graph(load_clips(bandai_dir)[0]).graph
     sim = SimGraph.from_graph(g)
     ctl = Controller.from_training(train(sim, TrainSettings(), workers=0))
-    runs = {s: evaluate(ctl, g, load_scene(s)) for s in list_scenes()}
+    runs = {s: evaluate(ctl, sim, load_scene(s)) for s in list_scenes()}
     return g, sim, ctl, runs
 
 
 @pytest.mark.parametrize("scene", ["crate-push", "hide", "patrol"])
 def test_full_controller_collides_in_under_one_percent_of_frames(bandai, scene):
-    assert bandai[1].horizon == LOOK_AHEAD == 2.0
+    assert bandai[1].lookahead == LOOKAHEAD == 2.0
     assert bandai[3][scene].metrics()["collision_pct"] < 1.0
 
 
@@ -277,7 +269,7 @@ def test_pipeline_evaluate_writes_tables_motion_and_pictures(toy, tmp_path, caps
     assert main([*argv, "--frames", "120", "--out-dir", str(out), "--bvh", "--plot"]) == 0
     table = pd.read_csv(out / "evaluation.csv")
     assert list(table.controller) == ["full", "greedy path", "random walk"]
-    want = evaluate(ctl, sim, load_scene("hide"), 120, node=start_node(g)).metrics()
+    want = evaluate(ctl, sim, load_scene("hide"), 120, node=start_node(sim)).metrics()
     assert table.mean_reward.iloc[0] == pytest.approx(want["mean_reward"])
     assert "| full |" in (out / "evaluation.md").read_text()
     assert "| controller | mean_reward |" in capsys.readouterr().out
@@ -373,9 +365,9 @@ def test_figure4_legend_names_a_path_drawn_over_an_identical_one(toy):
 
     g, sim = toy
     scene = load_scene("hide")
-    a = evaluate(greedy_path_following(), sim, scene, 90, node=start_node(g))
-    b = evaluate(greedy_path_following(), sim, scene, 90, node=start_node(g))
-    c = evaluate(random_walk(seed=3), sim, scene, 90, node=start_node(g), seed=3)
+    a = evaluate(greedy_path_following(), sim, scene, 90, node=start_node(sim))
+    b = evaluate(greedy_path_following(), sim, scene, 90, node=start_node(sim))
+    c = evaluate(random_walk(seed=3), sim, scene, 90, node=start_node(sim), seed=3)
     assert not np.allclose(a.positions, c.positions)
     assert path_twins({"full": a, "walk": c, "no-enemies": b}) == {
         "full": [],

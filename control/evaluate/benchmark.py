@@ -33,7 +33,6 @@ from ..learn.controller import Controller
 from ..learn.settings import AlphaPrior, TrainSettings
 from .heldout_scenarios import KIND_NAMES, HeldoutScenario
 from .runs import Run, evaluate
-from .starts import node_kinds
 from .tables import markdown_table
 
 CONTACT_LIMIT = 1.0  # % of frames: a successful run touches crates on fewer
@@ -166,7 +165,7 @@ def run_benchmark(
     run."""
     import pandas as pd
 
-    kinds = node_kinds(sim)
+    kinds = sim.node_kind
     rows, runs = [], {}
     for sc in scenarios:
         node = sc.start_node(sim)
@@ -181,7 +180,7 @@ def run_benchmark(
                     "scenario": sc.scene.name,
                     "attempt": sc.attempt,
                     "start_node": node,
-                    "start_kind": "" if kinds is None else str(kinds[node]),
+                    "start_kind": str(kinds[node]),
                     "success": o.success,
                     "arrived": o.arrived,
                     "arrival_s": o.arrival_s,

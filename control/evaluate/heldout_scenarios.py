@@ -38,12 +38,12 @@ import numpy as np
 
 from mocap.errors import SkulkError
 
+from ..sim.simgraph import SimGraph
 from ..world.geometry import discs_hit_boxes, heading_of
 from ..world.model import DEFAULT_AGENT_RADIUS, DEFAULT_FPS, Crate, Enemy, Track, World
 from ..world.scenes import Scene
 from ..world.sight import seen
 from .routes import RouteCheck, RouteGrid, route_check, static_world
-from .starts import node_kinds
 
 # "skulk-heldout-v1" as a 128-bit number: no training stream hashes these words (module docstring).
 HELDOUT_TAG = int.from_bytes(b"skulk-heldout-v1", "little")
@@ -355,24 +355,20 @@ class HeldoutScenario:
     def seen_allowed(self) -> int:
         return 0 if self.route.hidden else self.route.seen_frames
 
-    def start_node(self, graph) -> int:
-        """The start node on `graph` (MotionGraph or SimGraph): the branch node at `node_draw`
-        among its walking and standing ones (all branch nodes when it knows no clip kinds)."""
-        pool = start_pool(graph)
+    def start_node(self, sim: SimGraph) -> int:
+        """The start node on `sim`: the branch node at `node_draw` among its walking and standing
+        ones (all branch nodes when it has none)."""
+        pool = start_pool(sim)
         return int(pool[min(int(self.node_draw * len(pool)), len(pool) - 1)])
 
 
-def start_pool(graph) -> np.ndarray:
-    """(B,) branch nodes of `graph` on clips of START_KINDS (all when none is, or kinds unknown)."""
-    branch = np.asarray(graph.branch_nodes, dtype=np.int64)
+def start_pool(sim: SimGraph) -> np.ndarray:
+    """(B,) branch nodes of `sim` on clips of START_KINDS (all when none is)."""
+    branch = np.asarray(sim.branch_nodes, dtype=np.int64)
     if len(branch) == 0:
         raise SkulkError("the motion graph has no branch points: no start node to draw")
-    kinds = node_kinds(graph)
-    if kinds is not None:
-        mine = branch[np.isin(kinds[branch], START_KINDS)]
-        if len(mine):
-            return mine
-    return branch
+    mine = branch[np.isin(sim.node_kind[branch], START_KINDS)]
+    return mine if len(mine) else branch
 
 
 def _clear(world: World, start, target, duration: float, step: float) -> bool:

@@ -120,20 +120,12 @@ class Controller:
         (alternatives, f (m, K), choice (m,)), not yet applied (control.learn.policies)."""
         return self.policy.decide(self, simulation, idx, rng)
 
-    def check_graph(self, graph, where: str = "controller") -> None:
-        """Raise ArtifactError unless `graph` (SimGraph, MotionGraph or checksum) is the one
-        this controller was trained on (baselines, and controllers made by hand without a
-        checksum, fit any graph)."""
-        if self.policy.fits_any_graph or graph is None or not self.graph_checksum:
+    def check_graph(self, sim: SimGraph | None, where: str = "controller") -> None:
+        """Raise ArtifactError unless `sim` is the motion graph this controller was trained on
+        (baselines, and controllers made by hand without a checksum, fit any graph)."""
+        if self.policy.fits_any_graph or sim is None or not self.graph_checksum:
             return
-        if isinstance(graph, str):
-            checksum = graph
-        elif isinstance(graph, SimGraph):
-            checksum = graph.checksum
-        else:
-            from ..sim.simgraph import graph_checksum
-
-            checksum = graph_checksum(graph)
+        checksum = sim.checksum
         if checksum != self.graph_checksum:
             raise ArtifactError(
                 where,
@@ -198,8 +190,8 @@ class Controller:
 
     @classmethod
     def load(cls, path: str | os.PathLike, graph=None) -> Controller:
-        """Read and validate controller.npz; with `graph` (SimGraph, MotionGraph or checksum),
-        also check that it is the graph the controller was trained on."""
+        """Read and validate controller.npz; with `graph` (a SimGraph), also check that it is the
+        graph the controller was trained on."""
         d = load_npz(path, KIND, VERSION, _MEMBERS, optional=(), remake=_RETRAIN)
         p = str(path)
         text = {name: _scalar(p, d, name, "U") for name in _TEXT_FIELDS}

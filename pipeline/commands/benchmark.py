@@ -23,11 +23,10 @@ from control.evaluate.heldout_scenarios import KIND_NAMES, TIME_LIMIT, heldout_s
 from control.evaluate.tables import markdown_table
 from control.learn.controller import Controller, greedy_path_following, random_walk
 from control.learn.settings import TrainSettings
-from control.sim.simgraph import SimGraph
 from mocap.errors import ConfigError
 from pipeline.argtypes import check_range, positive_int
 from pipeline.inputs import decision_graph, input_file
-from pipeline.outputs import output_files
+from pipeline.outputs import output_files, write_csv, write_text
 
 HELP = (
     "held-out benchmark: controllers and baselines on seeded scenarios of seven kinds "
@@ -162,8 +161,7 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         files += [_picture(k) for k in kinds]
     output_files(args.out_dir, files, inputs=[args.graph, *args.controllers])
-    graph = decision_graph(args.graph)
-    sim = SimGraph.from_graph(graph)
+    sim = decision_graph(args.graph)
     loaded = [Controller.load(p, graph=sim) for p in args.controllers]
     names = _names(args.controllers)
     ctls = dict(zip(names, loaded, strict=True))
@@ -203,11 +201,11 @@ def run(args: argparse.Namespace) -> int:
     summary = summarize_benchmark(table, groups)
     out = args.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    table.to_csv(out / "benchmark-runs.csv", index=False)
+    write_csv(table, out / "benchmark-runs.csv")
     trained = [_trained(n, c) for n, c in zip(names, loaded, strict=True)]
-    note = _note(args, graph, sim, scenarios, ctls, trained, prior_from, t1 - t0, t2 - t1)
+    note = _note(args, sim.motion, sim, scenarios, ctls, trained, prior_from, t1 - t0, t2 - t1)
     text = benchmark_markdown(summary, note, start_matrix(table, groups))
-    (out / "benchmark.md").write_text("# Held-out benchmark\n\n" + text)
+    write_text(out / "benchmark.md", "# Held-out benchmark\n\n" + text)
     if args.plot:
         from pipeline.plots.evaluation import plot_trajectories
 
@@ -257,8 +255,9 @@ def _note(args, graph, sim, scenarios, ctls, trained, prior_from, gen_s, run_s) 
         f"touching crates on under {CONTACT_LIMIT:g}% of the frames, seen on no more frames than "
         "allowed. Median time to arrive: over the runs that arrived (s, from the last entry "
         "into the 0.5 m; reached: ever within it). Start pose: the start node is drawn among the "
-        "graph's walking and standing branch nodes (control.heldout_scenarios.start_pool). Seed "
-        "groups: the runs of all seeds pooled, +- the standard deviation of the seeds' success %.",
+        "graph's walking and standing branch nodes "
+        "(control.evaluate.heldout_scenarios.start_pool). Seed groups: the runs of all seeds "
+        "pooled, +- the standard deviation of the seeds' success %.",
     ]
     if trained:
         lines.append("\nController files: " + "; ".join(trained) + ".")
