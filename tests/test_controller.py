@@ -113,6 +113,7 @@ def test_reduced_state_controller_layout(toy):
         contact=True,
         aware=True,
         sight_spread=0.2,
+        settle=3.0,
     )
     assert ctl.spec.dim == 3 and ctl.alphas.shape == (2, 4)
 
