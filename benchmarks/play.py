@@ -7,8 +7,8 @@ One frame of the loop = the session step (apply user events, planner, state, pre
 goodness, choice at a branch point, reward, root motion) + moving every actor (skeleton FK,
 crates, enemies' sight, path) + rendering (pyvista / VTK off-screen, EGL). Reported: median and
 95th percentile of the wall-clock frame time and of its parts, the share of frames over the 33 ms
-budget, the decision time (median / p95 over the frames that decided at a branch point, the goal of
-issue 6 being 200 us per agent) and, in a second run, the frame time when every frame is also
+budget, the decision time (median / p95 over the frames that decided at a branch point, its
+goal being 200 us per agent) and, in a second run, the frame time when every frame is also
 read back and written as PNG by the recorder thread. The first `--warmup` frames (VTK compiles its
 shaders on the first render: seconds on a software renderer) are left out.
 
@@ -173,7 +173,7 @@ def main() -> None:
         if len(d):
             print(
                 f"  decision median {np.median(d) * 1e3:.0f} us = {np.median(d) * 1e3 / 200:4.2f}"
-                " x issue 6's 200 us goal (a decision between renders, caches cold: "
+                " x the 200 us goal of a decision (a decision between renders, caches cold: "
                 "benchmarks/runtime.py times the warm cost against the goal)"
             )
         frames_dir = tmp / "frames"

@@ -15,7 +15,7 @@ from .distance import Windows, column_features, fused_block, natural_distances, 
 # blend foot sliding / source): factor 2 keeps CMU 20% (jump 0.5x, slide 0.95x) and Bandai 72% with
 # one walk->standing transition; 3 keeps CMU 78% (0.7x, 1.9x) and Bandai 75% (1.0x, 1.0x) with 269
 # transitions into standing. With today's defaults (arms 0.25, quarter-second cells, the jump
-# limit of graph.build): CMU 82% (0.65x, 1.91x), Bandai 83% (1.19x, 1.11x); see the README.
+# limit of graph.build): CMU 82% (0.65x, 1.91x), Bandai 83% (1.19x, 1.11x); see docs/design.md.
 NATURAL_STEP = 2
 THRESHOLD_FACTOR = 3.0
 # Smallest default threshold (RMS m): still clips (standing) change so little per frame that 3x

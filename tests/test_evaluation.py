@@ -1,5 +1,5 @@
 """Evaluation runs: the greedy run-time rule, the per-frame log, metrics, and the acceptance checks
-of issue 6 on the real Bandai Namco graph (collisions, arrival in crate-push, hiding in hide)."""
+on the real Bandai Namco graph (collisions, arrival in crate-push, hiding in hide)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """The live session (control.live): user-moved crates, immediate replans, scripted events, and the
-issue's acceptance: three pushes onto the agent's path, on a real Bandai Namco graph with a
+live demo's acceptance: three pushes onto the agent's path, on a real Bandai Namco graph with a
 controller trained by `pipeline train`."""
 
 from __future__ import annotations
@@ -315,7 +315,7 @@ def test_each_push_changes_the_planned_path_within_one_second(trained):
 
 
 def test_acceptance_three_pushes_no_collision_and_arrival(trained):
-    """Issue 7: the crate pushed onto the agent's current path three times (4.5 m ahead, a 0.3 s
+    """The crate pushed onto the agent's current path three times (4.5 m ahead, a 0.3 s
     shove each): the planned path changes within one second of each push, the agent never
     touches a crate, and it reaches the target (within 0.5 m) after the last push, in 40 s
     (training seed 0; seeds 1-4 on this graph: 3 of them pass too)."""
