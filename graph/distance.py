@@ -27,7 +27,7 @@ from mocap.skeleton import Skeleton
 # Mixamo's Shoulder/Arm/ForeArm/Hand) count ARM_WEIGHT: arms swing freely and are what differs most
 # between standing gestures (waving) and locomotion, while the feet and the root make a transition
 # seamless. Measured on Bandai: with weight 1, 12 of 275 standing branch points can start walking;
-# with 0.25, 194 of 343, blends within 1.2x of the largest natural joint jump (README).
+# with 0.25, 194 of 343, blends within 1.2x of the largest natural joint jump (docs/design.md).
 ARM_WEIGHT = 0.25
 ARM_NAMES = re.compile(r"shoulder|shldr|collar|clavicle|arm|elbow|wrist|hand", re.IGNORECASE)
 
