@@ -36,7 +36,7 @@ EXAMPLE = (
     "pipeline benchmark graph.npz full-s0.npz full-s1.npz full-s2.npz -o bench --plot\n"
     "  pipeline benchmark graph.npz -o /tmp/b --per-kind 1 --kinds sentry patrol  (quick)"
 )
-SEED_BASE_MAX = 2**32 - 1  # one SeedSequence word (control.heldout_scenarios)
+SEED_BASE_MAX = 2**32 - 1  # one SeedSequence word (control.evaluate.heldout_scenarios)
 MAX_TIME_LIMIT = 3600.0  # s: an hour of a run
 
 
@@ -248,7 +248,7 @@ def _note(args, graph, sim, scenarios, ctls, trained, prior_from, gen_s, run_s) 
         where += ", the others allow the fewest frames in sight it found"
     lines = [
         f"{len(scenarios)} held-out scenarios ({args.per_kind} per kind, seed base "
-        f"{args.seed_base}; control/heldout_scenarios.py), {args.time_limit:g} s each "
+        f"{args.seed_base}; control/evaluate/heldout_scenarios.py), {args.time_limit:g} s each "
         f"({frames} frames); {where}. Controllers: {', '.join(ctls)}.",
         "",
         "Success: within 0.5 m of the target by the time limit and staying there to the end, "
@@ -264,7 +264,7 @@ def _note(args, graph, sim, scenarios, ctls, trained, prior_from, gen_s, run_s) 
     if "prior mean" in ctls:
         lines.append(
             f"\nPrior mean: alpha = the middle of every range of {prior_from} AlphaPrior, in "
-            "every state (control/heldout_bench.py)."
+            "every state (control/evaluate/benchmark.py)."
         )
     lines.append(
         f"\nMotion graph `{args.graph.name}`: {graph.n_nodes} nodes, {len(graph.branch_nodes)} "
