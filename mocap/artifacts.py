@@ -89,7 +89,7 @@ def load_npz(
 
     required: members that must be there; optional: members that may be there besides them, any
     other member being refused (None: any member is read, for loaders that test `name in d`);
-    remake: what to do with a file of another format version, for its message.
+    remake: what to do with a file of an older format version, for its message.
     Raises ArtifactError naming the file for anything wrong (see the module docstring).
     """
     path = Path(path)
@@ -141,8 +141,10 @@ def _load_members(
             p, f"{kind} format version must be a whole number, got {describe_value(raw_version)}"
         )
     if got != version:
+        # An older file can be made again; a newer one needs a newer skulk, not advice.
+        advice = f": {remake}" if got < version else ""
         raise ArtifactError(
-            p, f"{kind} format version {got}, this skulk reads version {version}: {remake}"
+            p, f"{kind} format version {got}, this skulk reads version {version}{advice}"
         )
     arrays = [n for n in members if n not in (_KIND, _VERSION)]
     if optional is not None:
