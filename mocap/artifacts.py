@@ -18,8 +18,9 @@ import struct
 import tempfile
 import zipfile
 import zlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 
@@ -61,14 +62,31 @@ def save_npz(
             raise TypeError(f"artifact array {k!r} has dtype object; store plain arrays only")
     payload["__kind__"] = np.array(kind)
     payload["__format_version__"] = np.array(version, dtype=np.int64)
+    return write_atomic(path, lambda fh: np.savez_compressed(fh, **payload))
+
+
+def write_atomic(
+    path: str | os.PathLike,
+    write: Callable[[IO], object],
+    *,
+    text: bool = False,
+    mode: int | None = None,
+) -> Path:
+    """Call write(fh) on a temporary file in `path`'s folder, then rename it to `path` (a link
+    at `path` is replaced, not followed); on any exception nothing is left behind. text: a UTF-8
+    file with \n line ends; mode: its permission bits (default 0o666 less the umask, as for any
+    ordinary file: mkstemp's own are private)."""
+    path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(fh, **payload)
-        # mkstemp makes the file private; an artifact is an ordinary file (umask applies).
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
+        if mode is None:
+            umask = os.umask(0)
+            os.umask(umask)
+            mode = 0o666 & ~umask
+        os.fchmod(fd, mode)
+        opened = os.fdopen(fd, "w", encoding="utf-8", newline="\n") if text else os.fdopen(fd, "wb")
+        with opened as fh:
+            write(fh)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

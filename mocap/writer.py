@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import io
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from . import quat
+from .artifacts import write_atomic
 from .errors import ConfigError, SkulkError
 from .skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
 
@@ -201,18 +201,7 @@ def write_bvh(clip: Clip, path: str | os.PathLike, unit: str = "m") -> Path:
     text = bvh_text(clip, unit)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        # 0o644: a BVH is meant to be shared, whatever the umask
+        return write_atomic(path, lambda fh: fh.write(text), text=True, mode=0o644)
     except OSError as exc:
         raise SkulkError(f"{path}: cannot write ({exc.strerror or exc})") from None
-    try:
-        os.fchmod(fd, 0o644)  # mkstemp makes files private; a BVH is meant to be shared
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException as exc:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        if isinstance(exc, OSError):
-            raise SkulkError(f"{path}: cannot write ({exc.strerror or exc})") from None
-        raise
-    return path

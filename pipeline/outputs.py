@@ -9,6 +9,7 @@ import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
+from mocap.artifacts import write_atomic
 from mocap.errors import ConfigError
 
 
@@ -113,20 +114,7 @@ def safe_name(text: str, fallback: str = "unnamed") -> str:
 def write_text(path: str | os.PathLike, text: str) -> Path:
     """Write `text` to `path` atomically (a temporary file in the same folder, then a rename
     that replaces a link at `path` rather than the file it points to)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # an ordinary file, not mkstemp's private one
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_atomic(path, lambda fh: fh.write(text), text=True)
 
 
 def write_csv(table, path: str | os.PathLike) -> Path:
