@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from control.world import geometry, planner, sight
-from control.world.geometry import make_boxes, segments_hit_boxes
+from control.world.geometry import make_boxes, row_blocks, segments_hit_boxes
 from control.world.planner import plan
 from control.world.scenario import random_scenario
 from control.world.sight import enemy_sees
@@ -30,7 +30,7 @@ def test_plan_and_visible_in_small_blocks_equal_one_pass(monkeypatch):
     np.testing.assert_array_equal(small.adjacency.toarray(), whole.adjacency.toarray())
     np.testing.assert_array_equal(small.dist, whole.dist)
     np.testing.assert_array_equal(small.visible(pts), vis)
-    assert planner._blocks(10, 3) == [slice(0, 2), slice(2, 4), slice(4, 6), slice(6, 8),
+    assert row_blocks(10, 3, planner.BLOCK) == [slice(0, 2), slice(2, 4), slice(4, 6), slice(6, 8),
                                       slice(8, 10)]  # fmt: skip
 
 

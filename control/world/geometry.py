@@ -258,6 +258,13 @@ _FEW_PAIRS = 96
 _BLOCK = 1 << 20
 
 
+def row_blocks(n_rows: int, per_row: int, budget: int) -> list[slice]:
+    """Row slices covering range(n_rows), each of at most `budget` elements of `per_row` each
+    (at least one row): how the large array passes keep their memory bounded."""
+    step = max(1, budget // max(per_row, 1))
+    return [slice(i, min(i + step, n_rows)) for i in range(0, n_rows, step)]
+
+
 def segments_blocked(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray:
     """(...) bool: the segment a -> b meets any box (sight or passage blocked). A few pairwise
     segments (M, 2) are tested in plain floats, with the same answers."""
@@ -268,10 +275,9 @@ def segments_blocked(a: np.ndarray, b: np.ndarray, boxes: Boxes) -> np.ndarray:
         return _blocked_floats(a, b, boxes)
     if pairwise and a.ndim == 2 and len(a) * boxes.n > _BLOCK:
         # Many pairs (a sight map, a crowd): in blocks, so memory stays bounded by the block.
-        step = max(1, _BLOCK // boxes.n)
         out = np.empty(len(a), dtype=bool)
-        for i in range(0, len(a), step):
-            out[i : i + step] = segments_hit_boxes(a[i : i + step], b[i : i + step], boxes).any(-1)
+        for rows in row_blocks(len(a), boxes.n, _BLOCK):
+            out[rows] = segments_hit_boxes(a[rows], b[rows], boxes).any(axis=-1)
         return out
     return segments_hit_boxes(a, b, boxes).any(axis=-1)
 

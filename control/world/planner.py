@@ -47,6 +47,7 @@ from .geometry import (
     _slab_xz,
     box_corners,
     points_in_boxes,
+    row_blocks,
     segments_hit_boxes,
     to_local,
 )
@@ -57,12 +58,6 @@ MARGIN = 1e-3  # m of clearance the planner keeps beyond the agent radius
 # Elements of one block of the planner's (rows, N, C) segment tests: each of its float64
 # temporaries stays at 8 MiB, so a scene of 256 crates (1025 nodes) plans in bounded memory.
 BLOCK = 1 << 20
-
-
-def _blocks(n_rows: int, per_row: int) -> list[slice]:
-    """Row slices covering range(n_rows), each of at most BLOCK elements of `per_row` each."""
-    step = max(1, BLOCK // max(per_row, 1))
-    return [slice(i, min(i + step, n_rows)) for i in range(0, n_rows, step)]
 
 
 class Waypoints(NamedTuple):
@@ -149,7 +144,7 @@ class Plan:
         px, pz = _local_xz(positions[:, None], self.obstacles)  # (A, 1, C)
         nx, nz = self._node_local
         free = np.empty((len(positions), self.n_nodes), dtype=bool)
-        for rows in _blocks(len(positions), self.n_nodes * self.obstacles.n):
+        for rows in row_blocks(len(positions), self.n_nodes * self.obstacles.n, BLOCK):
             hit = _slab_xz(px[rows], pz[rows], nx - px[rows], nz - pz[rows], self.obstacles.halves)
             free[rows] = ~hit.any(axis=-1)
         return free & self.valid
@@ -299,7 +294,7 @@ def plan(snapshot, target, radius: float | None = None) -> Plan:
     hit = np.zeros((n, n), dtype=bool)
     if obstacles.n:
         nx, nz = _local_xz(nodes, obstacles)  # (N, C)
-        for rows in _blocks(n, n * obstacles.n):
+        for rows in row_blocks(n, n * obstacles.n, BLOCK):
             ax, az = nx[rows, None], nz[rows, None]
             blocked = _slab_xz(ax, az, nx[None] - ax, nz[None] - az, obstacles.halves)
             hit[rows] = blocked.any(axis=-1)

@@ -30,6 +30,7 @@ from .geometry import (
     Boxes,
     box_frame,
     lines_blocked,
+    row_blocks,
     segment_blocked_floats,
     segments_blocked,
     wrap_angle,
@@ -83,9 +84,8 @@ def enemy_sees(snapshot, points: np.ndarray) -> np.ndarray:
     if n * snapshot.n_enemies > _MANY:  # a sight map: in blocks of points, memory bounded
         flat = points.reshape(n, 2)
         out = np.empty((n, snapshot.n_enemies), dtype=bool)
-        step = max(1, _MANY // snapshot.n_enemies)
-        for i in range(0, n, step):
-            out[i : i + step] = enemy_sees(snapshot, flat[i : i + step])
+        for rows in row_blocks(n, snapshot.n_enemies, _MANY):
+            out[rows] = enemy_sees(snapshot, flat[rows])
         return out.reshape(points.shape[:-1] + (snapshot.n_enemies,))
     return _sight(snapshot, points, in_view(snapshot, points))
 
