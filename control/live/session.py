@@ -335,27 +335,27 @@ class LiveSession:
         if (self._replan_now or sliding) and s.j > 0:
             s.navigator.reset(s.t, s.root[:, :2], self.world.at(s.t))
         self._replan_now = False
-        seen: dict = {"decided": False, "n_alts": 0, "decide_ms": 0.0}
+        got: dict = {"decided": False, "n_alts": 0, "decide_ms": 0.0}
 
         def decide(idx: np.ndarray) -> None:
             t1 = time.perf_counter()
             alts, _, k = self.controller.decide(s, idx)
             s.choose(idx, k)
-            seen.update(decide_ms=1e3 * (time.perf_counter() - t1), decided=True)
-            seen["n_alts"] = int(alts.valid[0].sum())
+            got.update(decide_ms=1e3 * (time.perf_counter() - t1), decided=True)
+            got["n_alts"] = int(alts.valid[0].sum())
 
         def before(j: int) -> None:
-            seen.update(plan=s.navigator.plan, root=s.root[0].copy(), frame=int(s.frame[0]))
-            seen.update(waypoint=s.waypoints[0].copy(), path=self.current_path(), t=s.t)
+            got.update(plan=s.navigator.plan, root=s.root[0].copy(), frame=int(s.frame[0]))
+            got.update(waypoint=s.waypoints[0].copy(), path=self.current_path(), t=s.t)
 
         def after(j: int, r: np.ndarray, terms) -> None:
-            seen.update(r=r, terms=terms)
+            got.update(r=r, terms=terms)
 
         play(s, 1, decide, before, after)
         sim_ms = 1e3 * (time.perf_counter() - t0)
-        decided, n_alts, decide_ms = seen["decided"], seen["n_alts"], seen["decide_ms"]
-        plan, root, frame, t = seen["plan"], seen["root"], seen["frame"], seen["t"]
-        waypoint, path, r, terms = seen["waypoint"], seen["path"], seen["r"], seen["terms"]
+        decided, n_alts, decide_ms = got["decided"], got["n_alts"], got["decide_ms"]
+        plan, root, frame, t = got["plan"], got["root"], got["frame"], got["t"]
+        waypoint, path, r, terms = got["waypoint"], got["path"], got["r"], got["terms"]
         replanned = plan is not self._plan_seen
         self._plan_seen = plan
         if self.reached_at is None and np.hypot(*(root[:2] - self.target)) <= self.arrive_radius:
