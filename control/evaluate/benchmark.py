@@ -48,11 +48,6 @@ def settle_frame(run: Run) -> int | None:
     return int(out[-1] + 1) if len(out) else 0
 
 
-def contact_pct(run: Run) -> float:
-    """% of the run's frames in which the agent's disc touches a crate."""
-    return 100.0 * float(run.collide.sum()) / max(run.n_frames, 1)
-
-
 @dataclass(frozen=True)
 class Outcome:
     """The parts of the success rule for one run: arrived (and stayed), arrival_s (s at the
@@ -87,7 +82,7 @@ def outcome(run: Run, seen_allowed: int) -> Outcome:
     return Outcome(
         settled is not None,
         math.nan if settled is None else settled / run.fps,
-        contact_pct(run),
+        run.collision_pct,
         int(run.seen.sum()),
         int(seen_allowed),
         math.nan if first is None else first / run.fps,

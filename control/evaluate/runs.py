@@ -100,6 +100,11 @@ class Run:
         hit = np.flatnonzero(self.target_distance <= self.arrive_radius)
         return int(hit[0]) if len(hit) else None
 
+    @property
+    def collision_pct(self) -> float:
+        """% of the frames in which the agent's disc touches a crate."""
+        return float(100.0 * self.collide.sum() / max(self.n_frames, 1))
+
     def metrics(self) -> dict:
         """Average reward per frame and its parts, counts, distances (see the module docstring)."""
         t = max(self.n_frames, 1)
@@ -115,7 +120,7 @@ class Run:
             "reward_seen": float(0.0 - w.seen * self.seen.sum() / t),
             "reward_distance": float(0.0 - w.waypoint * self.distance.sum() / t),
             "collision_frames": int(self.collide.sum()),
-            "collision_pct": float(100.0 * self.collide.sum() / t),
+            "collision_pct": self.collision_pct,
             "seen_frames": int(self.seen.sum()),
             "mean_waypoint_distance": float(self.distance.mean()) if self.n_frames else 0.0,
             "arrival_frame": float("nan") if arrival is None else float(arrival),
