@@ -92,6 +92,35 @@ def test_an_alternative_that_ends_against_a_crate_says_so(sim):
     assert alts.states[0, WALK, 0, c] == 1 and alts.states[0, STAND, 0, c] == 0
 
 
+def test_the_places_along_each_way_by_hand(sim):
+    via = sim.prediction_via(CONTINUATIONS, 3)  # at 0.5, 1 and 1.5 s of the 2-s look-ahead
+    assert via.shape == (sim.n_nodes, sim.max_alternatives, 4, 3, 3)
+    walk = via[WALK, WALK]
+    # The annotated way walks on at 1.4 m/s; "stop" stands after the first edge (0.5 s); "left"
+    # turns on the spot at 1.6 rad/s after it.
+    np.testing.assert_allclose(walk[0], [[0, 0.7, 0], [0, 1.4, 0], [0, 2.1, 0]], atol=1e-9)
+    np.testing.assert_allclose(walk[1], [[0, 0.7, 0]] * 3, atol=1e-9)
+    np.testing.assert_allclose(walk[2], [[0, 0.7, 0], [0, 0.7, 0.8], [0, 0.7, 1.6]], atol=1e-9)
+    np.testing.assert_allclose(walk[3], [[0, 0.7, 0], [0, 0.7, -0.8], [0, 0.7, -1.6]], atol=1e-9)
+    assert not via[sim.alt_edge < 0].any()  # padding
+
+
+def test_a_way_through_a_crate_that_ends_clear_of_it_is_in_contact(sim):
+    # A thin crate across the way 1.3-1.5 m ahead: the walk passes through it and ends 2.8 m
+    # ahead, 1.3 m clear of it; its place 0.8 s on (1.12 m ahead) touches it (0.18 m < 0.3 m).
+    crate = Crate((2.0, 0.2), Track.static((0.0, 1.4)))
+    world = World([crate], agent_radius=0.3)
+
+    def contact(n):
+        spec = StateSpec(ring_edges=RING_EDGES, standing=True, contact=True, contact_via=n)
+        s = Simulation(sim, world, spec, (5.0, 10.0), (0, 0, 0), STAND, 1)
+        return s.alternatives(s.observe()).states[0, :, 0, spec.contact_index]
+
+    ends_only, on_the_way = contact(0), contact(4)
+    assert ends_only[WALK] == 0 and on_the_way[WALK] == 1
+    assert ends_only[STAND] == on_the_way[STAND] == 0
+
+
 def test_aware_agents_remember_the_nearest_present_enemy_unseen():
     # Two lookouts behind a wall (out of the agent's sight), the nearer gone at t = 1 s.
     wall = Crate((4.0, 0.5), Track.static((0.0, 2.0)))

@@ -111,6 +111,7 @@ def test_reduced_state_controller_layout(toy):
         midway=True,
         patience=True,
         contact=True,
+        contact_via=4,
         aware=True,
         sight_spread=0.2,
         settle=3.0,

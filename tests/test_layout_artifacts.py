@@ -60,11 +60,11 @@ def test_the_training_layout_is_the_project_s():
     assert TrainSettings().spec is TRAINING_SPEC
     assert TRAINING_SPEC == StateSpec(
         "full", (0.0, 0.5, 1.0, 2.0, 4.0), 8, True, ("stop", "left", "right"), True, True, True,
-        True, 0.0, 0.2, 3.0, 12.0,
+        4, True, 0.0, 0.2, 3.0, 12.0,
     )  # fmt: skip
     assert RING_EDGES == TRAINING_SPEC.ring_edges and TRAINING_SPEC.dim == 36
     assert TRAINING_SPEC.with_mode("no-enemies") == StateSpec(
-        "no-enemies", RING_EDGES, 8, True, ("stop", "left", "right"), True, True, True, True,
+        "no-enemies", RING_EDGES, 8, True, ("stop", "left", "right"), True, True, True, 4, True,
         0.0, 0.2, 3.0, 12.0,
     )  # fmt: skip
 
@@ -79,6 +79,7 @@ def test_to_dict_is_every_field_in_plain_json_types():
         "midway": True,
         "patience": False,
         "contact": True,
+        "contact_via": 0,
         "aware": False,
         "sight_margin": 0.0,
         "sight_spread": 0.0,
@@ -150,7 +151,7 @@ def test_an_old_version_controller_says_to_retrain(tmp_path, saved):
     _refused(
         Controller.load,
         old,
-        "controller format version 1, this skulk reads version 3: retrain it with pipeline train",
+        "controller format version 1, this skulk reads version 4: retrain it with pipeline train",
     )
 
 
@@ -209,7 +210,7 @@ def test_an_old_version_checkpoint_says_what_to_do(tmp_path, checkpoint):
     _refused(
         lambda p: TrainResult.load_checkpoint(p, SETTINGS, "abc123"),
         old,
-        f"{CHECKPOINT_KIND} format version 1, this skulk reads version 3: remove it "
+        f"{CHECKPOINT_KIND} format version 1, this skulk reads version 4: remove it "
         "(pipeline train without --resume starts over)",
     )
 

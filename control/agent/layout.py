@@ -43,7 +43,10 @@ class StateSpec:
     stands out of its sight (s_t), or the alternative itself stands out of its predicted sight at
     the look-ahead (s_{t+1}; our addition, needs the enemy and standing bits; False: none);
     contact: a last component, 1 when the agent's disc at the state's place touches a crate (the
-    I(p) of Eq. 1 there; our addition, in the layouts with bins; False: none); aware: the agent
+    I(p) of Eq. 1 there; our addition, in the layouts with bins; False: none); contact_via:
+    s_{t+1}'s contact is also 1 when the disc touches a crate at any of contact_via places along
+    the way there (evenly spaced in time, against the crates predicted for then; our addition; 0
+    tests the predicted place only); aware: the agent
     knows every present enemy, seen or not, and its memory
     (control.world.sight.nearest_seen_enemy) is the nearest present one (our addition; False is
     the paper's last seen enemy); sight_margin and sight_spread: the enemy bit of s_{t+1} is also
@@ -66,6 +69,7 @@ class StateSpec:
     midway: bool = False
     patience: bool = False
     contact: bool = False
+    contact_via: int = 0
     aware: bool = False
     sight_margin: float = 0.0
     sight_spread: float = 0.0
@@ -101,6 +105,11 @@ class StateSpec:
         object.__setattr__(self, "midway", bool(self.midway))
         object.__setattr__(self, "patience", bool(self.patience))
         object.__setattr__(self, "contact", bool(self.contact))
+        if not (isinstance(self.contact_via, int | np.integer) and 0 <= self.contact_via <= 64):
+            raise ConfigError(
+                f"state contact_via must be a whole number of places 0-64, got {self.contact_via!r}"
+            )
+        object.__setattr__(self, "contact_via", int(self.contact_via))
         object.__setattr__(self, "aware", bool(self.aware))
         for name, unit in (
             ("sight_margin", " m"),
@@ -313,6 +322,7 @@ TRAINING_SPEC = StateSpec(
     midway=True,
     patience=True,
     contact=True,
+    contact_via=4,
     aware=True,
     sight_spread=0.2,
     settle=3.0,

@@ -23,7 +23,7 @@ from .sampling import SampleResult
 from .settings import TrainSettings
 
 CHECKPOINT_KIND = "training-checkpoint"
-CHECKPOINT_VERSION = 3
+CHECKPOINT_VERSION = 4
 
 
 def fingerprint(settings: TrainSettings, checksum: str) -> str:

@@ -38,7 +38,7 @@ from .policies import KINDS, POLICIES
 from .settings import TrainSettings
 
 KIND = "controller"
-VERSION = 3
+VERSION = 4
 
 
 @dataclass

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from graph.branches import next_default_frame
 from graph.motion_graph import STANDING_SPEED, MotionGraph
 from mocap.errors import ConfigError
 
@@ -29,6 +30,8 @@ class SimGraph:
     = 2 s by default, 1 s in the paper), over which crates and enemies are extrapolated too;
     node_kind (V,) str: the kind of each node's clip ("walk", "standing", ...);
     motion: the MotionGraph it was made from, for poses (None in the copy rollout workers get).
+    frame_default (N,): the next store frame played when every later choice is the default one
+    (graph.branches.next_default_frame: the annotated way).
     alt_still (V, K): the alternative stands (travels under STANDING_SPEED x lookahead);
     frame_speed (N,) root speed m/s from each frame to the next (both derived, not checksummed).
     """
@@ -46,6 +49,7 @@ class SimGraph:
     lookahead: float
     node_kind: np.ndarray
     motion: MotionGraph | None = field(default=None, repr=False)
+    frame_default: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self):
         object.__setattr__(self, "alt_still", self._stands(_ground_length(self.alt_offset)))
@@ -84,6 +88,17 @@ class SimGraph:
             stops = np.concatenate([still[:, :, :1], still[:, :, 1:] | slow], axis=2)
             self._predictions[rules] = (off, still, lengths, stops)
         return self._predictions[rules]
+
+    def prediction_via(self, rules: tuple[str, ...] = (), n: int = 1) -> np.ndarray:
+        """(V, K, 1 + C, n, 3) roots along each way of `prediction_offsets(rules)`, in the node's
+        frame, at k / (n + 1) of the look-ahead (k = 1..n); zeros for padding. Once per rule set
+        and n."""
+        key = ("via", tuple(rules), int(n))
+        if key not in self._predictions:
+            if self.frame_default is None:
+                raise ConfigError("this SimGraph has no default frames: make it with from_graph")
+            self._predictions[key] = _via_offsets(self, tuple(rules), int(n))
+        return self._predictions[key]
 
     def _stands(self, lengths: np.ndarray) -> np.ndarray:
         """(...) bool: roots `lengths` (...) m away at the look-ahead travel under standing
@@ -153,6 +168,7 @@ class SimGraph:
             float(g.lookahead),
             np.asarray(g.clip_kinds)[np.asarray(g.node_clip)],
             g,
+            next_default_frame(g),
         )
 
 
@@ -161,20 +177,12 @@ def _continuation_offsets(sim: SimGraph, rules: tuple[str, ...]) -> tuple[np.nda
     frame by frame over the look-ahead, all of them in lock step, once per rule; and (V, K, C)
     bool: slower than STANDING_SPEED on the last frame (padding: False)."""
     off, valid = sim.alt_offset, sim.alt_edge >= 0
-    score = {
-        "stop": -np.hypot(off[..., 0], off[..., 1]),
-        "left": off[..., 2],  # headings grow from +Z toward +X: to the character's left
-        "right": -off[..., 2],
-    }
     steps = max(1, int(round(sim.lookahead * sim.fps)))
     nodes, cols = np.nonzero(valid)
     out = np.zeros(off.shape[:2] + (len(rules), 3))
     slow = np.zeros(off.shape[:2] + (len(rules),), dtype=bool)
     for c, rule in enumerate(rules):
-        if rule not in score:
-            raise ConfigError(f"unknown continuation rule {rule!r}")
-        best = np.where(valid, score[rule], -np.inf).argmax(axis=1)
-        pick = sim.alt_start[np.arange(sim.n_nodes), best]  # (V,) first frame of the rule's edge
+        pick = _rule_start(sim, rule)  # (V,) first frame of the rule's edge
         root = np.zeros((len(nodes), 3))
         f = sim.alt_start[nodes, cols]
         for _ in range(steps):
@@ -186,6 +194,46 @@ def _continuation_offsets(sim: SimGraph, rules: tuple[str, ...]) -> tuple[np.nda
         out[nodes, cols, c] = root
         slow[nodes, cols, c] = sim.frame_speed[f] < STANDING_SPEED
     return out, slow
+
+
+def _via_offsets(sim: SimGraph, rules: tuple[str, ...], n: int) -> np.ndarray:
+    """SimGraph.prediction_via: every real alternative walked frame by frame in lock step, the
+    annotated way by the default frames, each continuation by its rule at every edge's end."""
+    off, valid = sim.alt_offset, sim.alt_edge >= 0
+    steps = max(1, int(round(sim.lookahead * sim.fps)))
+    at = {int(round(k * steps / (n + 1))): k - 1 for k in range(1, n + 1)}
+    nodes, cols = np.nonzero(valid)
+    out = np.zeros(off.shape[:2] + (1 + len(rules), n, 3))
+    for c, rule in enumerate((None, *rules)):
+        pick = None if rule is None else _rule_start(sim, rule)
+        root = np.zeros((len(nodes), 3))
+        f = sim.alt_start[nodes, cols]
+        for step in range(1, max(at) + 1):
+            root = _move(root, sim.frame_delta[f])
+            if step in at:
+                out[nodes, cols, c, at[step]] = root
+            if rule is None:
+                f = sim.frame_default[f]
+            else:
+                nxt = sim.frame_next[f]
+                end = nxt < 0
+                nxt[end] = pick[sim.frame_node[f[end]]]
+                f = nxt
+    return out
+
+
+def _rule_start(sim: SimGraph, rule: str) -> np.ndarray:
+    """(V,) the first store frame of the alternative each node's continuation rule takes."""
+    off, valid = sim.alt_offset, sim.alt_edge >= 0
+    score = {
+        "stop": -np.hypot(off[..., 0], off[..., 1]),
+        "left": off[..., 2],  # headings grow from +Z toward +X: to the character's left
+        "right": -off[..., 2],
+    }
+    if rule not in score:
+        raise ConfigError(f"unknown continuation rule {rule!r}")
+    best = np.where(valid, score[rule], -np.inf).argmax(axis=1)
+    return sim.alt_start[np.arange(sim.n_nodes), best]
 
 
 def graph_checksum(g: MotionGraph) -> str:

@@ -35,6 +35,7 @@ from mocap.errors import ConfigError
 
 from ..agent.layout import StateSpec
 from ..agent.state import alert, current_state, decision_states, predicted_state, set_patience
+from ..world.geometry import discs_hit_boxes
 from ..world.model import crates_ahead
 from ..world.navigator import Navigator
 from ..world.reward import RewardTerms, RewardWeights, combine, reward_terms
@@ -93,6 +94,7 @@ class Simulation:
         self.snapshot = None
         self.waypoints = np.zeros((a, 2))
         self._ahead = self._halfway = None
+        self._via: list | None = None
         self._moved_at, self._headings = np.zeros(0), None  # Simulation._note_motion
         # Crate centres (C, 2) seen on the last StateSpec.crate_memory s of frames, oldest first.
         self._trail: deque[np.ndarray] = deque(maxlen=int(round(spec.crate_memory * sim.fps)) + 1)
@@ -123,6 +125,7 @@ class Simulation:
             self.waypoints = self.navigator.update(t, pos, snap, self.known)
         self.snapshot = snap
         self._ahead = self._halfway = None
+        self._via = None
         if self.spec.crate_memory and snap.n_crates:
             self._trail.append(snap.crates.centers)
         waiting = np.flatnonzero(self.frame < 0)
@@ -160,6 +163,27 @@ class Simulation:
         if self._halfway is None:
             self._halfway = self._predicted(0.5 * self.sim.lookahead)
         return self._halfway
+
+    def via(self, n: int) -> list:
+        """The current snapshot extrapolated to k / (n + 1) of the look-ahead, k = 1..n."""
+        if self._via is None or len(self._via) != n:
+            self._via = [self._predicted(k / (n + 1) * self.sim.lookahead) for k in range(1, n + 1)]
+        return self._via
+
+    def _contact_on_way(self, root, nodes, rows, cols, s_pairs) -> None:
+        """Set the contact component of predictions s_pairs (r W, D) of agents' rows (r,) (root
+        (m, 3), nodes (m,)) and alternatives cols (r,) in place where the disc touches a crate at
+        one of the StateSpec.contact_via places along the way (a walk past a wall's end or round
+        a crate's corner can touch it and still end clear)."""
+        n = self.spec.contact_via
+        via = self.sim.prediction_via(self.spec.continuations, n)[nodes[rows], cols]  # (r,W,n,3)
+        pts = _move(root[rows, None, None, :], via).reshape(-1, n, 3)
+        c = self.spec.contact_index
+        radius = self.snapshot.agent_radius
+        for k, snap in enumerate(self.via(n)):
+            open_ = (s_pairs[:, c] == 0).nonzero()[0]  # in contact already: nothing to add
+            hit = discs_hit_boxes(pts[open_, k, :2], radius, snap.crates).any(axis=-1)
+            s_pairs[open_[hit], c] = 1.0
 
     def _predicted(self, dt: float):
         """The current snapshot `dt` s on: extrapolated, its crates by what was seen of them over
@@ -269,6 +293,8 @@ class Simulation:
             if len(open_):
                 mid = 0.5 * (root[rows[open_ // w], :2] + p[open_, :2])
                 s_pairs[open_, e] = enemy_sees_one(self.halfway, mid, memory[open_])
+        if self.spec.has_contact and self.spec.contact_via and self.snapshot.n_crates:
+            self._contact_on_way(root, nodes, rows, cols, s_pairs)
         if self.spec.has_patience:
             alerted = self.alerted(idx)  # (m,), mostly all False: no work
             if alerted.any():
