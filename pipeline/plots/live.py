@@ -655,24 +655,54 @@ class Recorder:
 
     def close(self, keep: bool = True) -> Path | None:
         """Finish writing; returns the movie path (None if no movie, or keep=False: the movie
-        is discarded, as after an interrupted session)."""
-        self._q.put(None)
-        self._thread.join()
+        is discarded, as after an interrupted session). An interrupt while finishing discards
+        the movie too: no file, temporary or not, is left."""
+        done = False
         try:
+            self._q.put(None)
+            self._thread.join()
+            keep = keep and self._error is None
             if self._movie is not None:
-                self._movie.close()
-        except Exception as exc:  # noqa: BLE001 (the encoder failing to finish the file)
-            self._error = self._error or exc
-        if self._error is not None or not keep:
-            if self._tmp is not None and self._tmp.exists():
+                if not keep:
+                    self._drop_frames()
+                try:
+                    self._movie.close()
+                except Exception as exc:  # noqa: BLE001 (the encoder failing to finish the file)
+                    self._error = self._error or exc
+                    keep = False
+            if keep and self._tmp is not None and self._tmp.exists():
+                os.replace(self._tmp, self.record)
+                done = True
+        except BaseException:  # an interrupt (a second Ctrl-C while a GIF is encoded)
+            self._abandon()
+            raise
+        finally:
+            if not done and self._tmp is not None and self._tmp.exists():
                 self._tmp.unlink()
-            if self._error is not None:
-                raise self._error
-            return None
-        if self._tmp is not None and self._tmp.exists():
-            os.replace(self._tmp, self.record)
-            return self.record
-        return None
+        if self._error is not None:
+            raise self._error
+        return self.record if done else None
+
+    def _drop_frames(self) -> None:
+        """Forget the frames the GIF writer holds: Pillow encodes them all only when the file
+        is closed, which for a discarded GIF is work for nothing (minutes for a long run)."""
+        held = getattr(self._movie, "images_to_write", None)
+        if isinstance(held, list):
+            held.clear()
+
+    def _abandon(self) -> None:
+        """Stop the writer thread's work and close the movie with no frames left to encode
+        (else the writer would encode them when it is garbage-collected)."""
+        self._error = self._error or KeyboardInterrupt()  # the thread skips what is queued
+        if self._thread.is_alive():
+            self._q.put(None)
+            self._thread.join()
+        if self._movie is not None:
+            self._drop_frames()
+            try:
+                self._movie.close()
+            except Exception:  # noqa: BLE001, S110 (a half-written movie, removed next)
+                pass
 
 
 def _even(img: np.ndarray) -> np.ndarray:
