@@ -3,7 +3,14 @@ index.md shows every table, picture, animation and BVH it links."""
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
+import os
+import pty
 import re
+import struct
+import termios
+import threading
 
 import numpy as np
 import pandas as pd
@@ -14,11 +21,58 @@ from mocap.bvh import read_bvh
 from pipeline.cli import main
 
 
+def _on_a_terminal(argv: list[str]) -> tuple[int, str]:
+    """(exit code, stderr) of main(argv) run in this process with stderr a pseudo-terminal."""
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 120, 0, 0))
+    chunks: list[bytes] = []
+
+    def read() -> None:
+        while True:  # until the last writer closes (EOF, or EIO on Linux)
+            try:
+                chunk = os.read(master, 4096)
+            except OSError:
+                return
+            if not chunk:
+                return
+            chunks.append(chunk)
+
+    reader = threading.Thread(target=read)
+    reader.start()
+    with os.fdopen(slave, "w", buffering=1) as tty, contextlib.redirect_stderr(tty):
+        code = main(argv)
+    reader.join()
+    os.close(master)
+    return code, b"".join(chunks).decode(errors="replace")
+
+
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory):
+def demo_run(tmp_path_factory):
+    """(output folder, stderr) of `pipeline demo --quick` at a terminal."""
     out = tmp_path_factory.mktemp("demo")
-    assert main(["demo", "-o", str(out), "--quick"]) == 0
-    return out
+    code, err = _on_a_terminal(["demo", "-o", str(out), "--quick"])
+    assert code == 0, err
+    return out, err
+
+
+@pytest.fixture(scope="module")
+def demo(demo_run):
+    return demo_run[0]
+
+
+def test_a_terminal_sees_a_bar_for_every_long_step(demo_run):
+    _, err = demo_run
+    for name in ["ingest", "distances", "train full", "evaluate crate-push", "hide-full.gif",
+                 "patrol pictures"]:  # fmt: skip
+        assert re.search(rf"{re.escape(name)}:\s+\d+%\|", err), name
+
+
+def test_every_file_written_is_listed_and_nothing_else_is_left(demo_run):
+    out, err = demo_run
+    listed = sorted(re.findall(r"^wrote (\S+)\r?$", err, flags=re.M))
+    on_disk = sorted(str(p) for p in out.rglob("*") if p.is_file())
+    assert listed == on_disk  # no temporary file among them
+    assert len(on_disk) == 3 + 1 + 1 + 6 * len(list_scenes())  # artifacts, index, evaluation.csv
 
 
 def test_index_links_every_file_and_every_link_resolves(demo):

@@ -5,6 +5,7 @@ streams, the prior-mean controller, and `pipeline benchmark` end to end on the t
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pandas as pd
@@ -376,7 +377,10 @@ def test_benchmark_command_end_to_end(toy_files, capsys):
     for kind in ("sentry", "corridor"):  # the first controller's worst run of each kind
         assert f"`benchmark-worst-{kind}.png`" in md
         assert (out / f"benchmark-worst-{kind}.png").stat().st_size > 10_000
-    assert "| controller | sentry | corridor | overall |" in capsys.readouterr().out
+    out_text, err = capsys.readouterr()
+    assert "| controller | sentry | corridor | overall |" in out_text and "wrote" not in out_text
+    listed = sorted(re.findall(r"^wrote (\S+)$", err, flags=re.M))  # each file, on stderr
+    assert listed == sorted(str(p) for p in out.iterdir())
 
 
 @pytest.mark.parametrize(

@@ -3,6 +3,7 @@ baselines, the summary beside the paper's numbers, and the `pipeline table1` com
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -117,7 +118,14 @@ def test_pipeline_table1_writes_the_table_and_figure4(toy, tmp_path, capsys):
     md = (out / "table1.md").read_text()
     assert "| hide | full | 1 |" in md and "-351.33" in md and "| patrol | no-enemies | 1 |" in md
     assert (tmp_path / "table1-controllers" / "no-enemies-seed0.npz").exists()
-    assert "| scene | controller |" in capsys.readouterr().out
+    out_text, err = capsys.readouterr()
+    assert "| scene | controller |" in out_text and "wrote" not in out_text
+    listed = sorted(re.findall(r"^wrote (\S+)$", err, flags=re.M))  # each file, on stderr
+    assert listed == sorted(str(p) for p in out.iterdir())
+    kept = sorted(p.name for p in (tmp_path / "table1-controllers").iterdir())
+    assert kept == ["full-seed0.npz", "no-enemies-seed0.npz", "no-obstacles-seed0.npz"]
+    line = [ln for ln in err.splitlines() if ln.startswith("controllers (trained or reused): ")]
+    assert len(line) == 1 and all(str(tmp_path / "table1-controllers" / k) in line[0] for k in kept)
 
 
 def test_pipeline_table1_bad_input(tmp_path, capsys):

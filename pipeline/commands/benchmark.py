@@ -177,30 +177,34 @@ def run(args: argparse.Namespace) -> int:
     summary = summarize_benchmark(table, groups)
     out = args.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    write_csv(table, out / "benchmark-runs.csv")
+    written = [write_csv(table, out / "benchmark-runs.csv")]
     trained = [_trained(n, c) for n, c in zip(names, loaded, strict=True)]
     note = _note(args, sim.motion, sim, scenarios, ctls, trained, prior_from, t1 - t0, t2 - t1)
     text = benchmark_markdown(summary, note, start_matrix(table, groups))
-    write_text(out / "benchmark.md", "# Held-out benchmark\n\n" + text)
+    written.insert(0, write_text(out / "benchmark.md", "# Held-out benchmark\n\n" + text))
     if args.plot:
         from pipeline.plots.evaluation import plot_trajectories
 
         by_name = {sc.scene.name: sc for sc in scenarios}
-        for kind, name in worst_runs(table, first).items():
+        worst = worst_runs(table, first)
+        for kind, name in bar(worst.items(), total=len(worst), desc="pictures", unit="picture"):
             sc = by_name[name]
             run = runs[(first, name)]
             row = table[(table.controller == first) & (table.scenario == name)].iloc[0]
             verdict = "success" if row.success else "failure"
-            plot_trajectories(
-                sc.scene,
-                {first: run},
-                out / _picture(kind),
-                title=f"{name}: {first}'s worst {kind} run ({verdict}; seen {row.seen_frames}, "
-                f"allowed {row.seen_allowed}; contact {row.contact_pct:.1f}%)",
+            written.append(
+                plot_trajectories(
+                    sc.scene,
+                    {first: run},
+                    out / _picture(kind),
+                    title=f"{name}: {first}'s worst {kind} run ({verdict}; seen "
+                    f"{row.seen_frames}, allowed {row.seen_allowed}; contact "
+                    f"{row.contact_pct:.1f}%)",
+                )
             )
     print(f"held-out benchmark: {len(scenarios)} scenarios, success %\n")
     print(markdown_table(success_matrix(summary), digits=0))
-    print(f"\nwrote {out}/benchmark.md and benchmark-runs.csv", file=sys.stderr)
+    print("", *(f"wrote {f}" for f in written), sep="\n", file=sys.stderr)
     return 0
 
 

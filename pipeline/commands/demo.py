@@ -132,8 +132,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     art = out / "artifacts"
     art.mkdir(exist_ok=True)
-    save_motions(art / "motions.npz", clips)
-    save_graph(art / "graph.npz", g)
+    written = [save_motions(art / "motions.npz", clips), save_graph(art / "graph.npz", g)]
     _log(
         t0,
         f"motion graph: {g.n_nodes} nodes, {g.n_edges} edges, {len(g.branch_nodes)} branch "
@@ -146,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
     _log(t0, f"training the full controller ({budget.states} states x {budget.alphas} alphas)")
     with TrainingBar(budget.states, "train full") as progress:
         ctl = Controller.from_training(train(sim, settings, workers=workers, progress=progress))
-    ctl.save(art / "controller.npz")
+    written.append(ctl.save(art / "controller.npz"))
     _log(t0, "trained")
     ctls = [ctl, greedy_path_following(), random_walk(seed=args.seed)]
     node = start_node(sim)
@@ -159,16 +158,18 @@ def run(args: argparse.Namespace) -> int:
                 ctls, sim, scene, frames, node=node, seed=args.seed, progress=lambda _j: b.update()
             )
         all_rows.append(table)
-        write_csv(table, out / f"{name}.csv")
+        written.append(write_csv(table, out / f"{name}.csv"))
         files = _pictures(g, scene, runs, out, args)
+        written += [out / f for k, f in files.items() if k != "gif_stride"]
         sections.append((scene, frames, table, files))
         _log(t0, f"{name}: evaluated and drawn")
     import pandas as pd
 
-    write_csv(pd.concat(all_rows), out / "evaluation.csv")
-    _write_index(
+    written.append(write_csv(pd.concat(all_rows), out / "evaluation.csv"))
+    index = _write_index(
         out, folder, clips, skipped, excluded, g, ctl, settings, sections, time.perf_counter() - t0
     )
+    print(*(f"wrote {f}" for f in [index, *written]), sep="\n", file=sys.stderr)
     _log(t0, f"done: open {out / 'index.md'}")
     print(out / "index.md")
     return 0
@@ -186,18 +187,23 @@ def _pictures(g, scene, runs, out: Path, args) -> dict[str, str]:
 
     by_name = {r.controller: r for r in runs}
     full = runs[0]
-    files = {}
     n = safe_name(scene.name, "scene")  # file names from the scene file: never a path
-    plot_trajectories(scene, by_name, out / f"{n}-trajectories.png")
-    files["trajectories"] = f"{n}-trajectories.png"
-    plot_pose_strip(g, full, scene, out / f"{n}-poses.png")
-    files["poses"] = f"{n}-poses.png"
-    plot_reward_over_time(
-        by_name, out / f"{n}-reward.png", title=f"{n}: penalty per frame (-reward, Eq. 1)"
-    )
-    files["reward"] = f"{n}-reward.png"
-    write_run_bvh(g, full, out / f"{n}-full.bvh")
-    files["bvh"] = f"{n}-full.bvh"
+    files = {
+        "trajectories": f"{n}-trajectories.png",
+        "poses": f"{n}-poses.png",
+        "reward": f"{n}-reward.png",
+        "bvh": f"{n}-full.bvh",
+    }
+    with bar(total=len(files), desc=f"{n} pictures", unit="file") as b:
+        plot_trajectories(scene, by_name, out / files["trajectories"])
+        b.update()
+        plot_pose_strip(g, full, scene, out / files["poses"])
+        b.update()
+        title = f"{n}: penalty per frame (-reward, Eq. 1)"
+        plot_reward_over_time(by_name, out / files["reward"], title=title)
+        b.update()
+        write_run_bvh(g, full, out / files["bvh"])
+        b.update()
     if not args.no_animation:
         stride = gif_stride(full.n_frames)
         gif = out / f"{n}-full.gif"
@@ -214,6 +220,7 @@ def gif_stride(frames: int) -> int:
 
 
 def _write_index(out, folder, clips, skipped, excluded, g, ctl, settings, sections, seconds):
+    """Write out/index.md, which shows every table, picture, animation and BVH; its path."""
     b = settings.budget
     lines = [
         "# skulk demo",
@@ -258,4 +265,4 @@ def _write_index(out, folder, clips, skipped, excluded, g, ctl, settings, sectio
                 "",
             ]
         lines += [f"Motion (BVH, opens in Blender): [{files['bvh']}]({files['bvh']})", ""]
-    write_text(out / "index.md", "\n".join(lines))
+    return write_text(out / "index.md", "\n".join(lines))

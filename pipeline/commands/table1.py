@@ -151,24 +151,30 @@ def run(args: argparse.Namespace) -> int:
         close_bars()
     out = args.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    write_csv(table, out / "table1-runs.csv")
-    write_csv(summary, out / "table1.csv")
     note = _note(summary, args, budget, scenes) + _graph_note(sim, args)
     head = "# Table 1: average reward per frame\n\n"
-    write_text(out / "table1.md", head + table1_markdown(summary, note))
+    written = [
+        write_text(out / "table1.md", head + table1_markdown(summary, note)),
+        write_csv(summary, out / "table1.csv"),
+        write_csv(table, out / "table1-runs.csv"),
+    ]
     from pipeline.plots.evaluation import plot_trajectories
 
     for (name, _), figure in zip(scenes, figures, strict=True):
         scene = load_scene(name)
         shown = {m: runs[(name, m, 0)] for m in TABLE1_MODES}
-        plot_trajectories(
-            scene,
-            shown,
-            out / figure,
-            title=f"Figure 4 ({name}): full and reduced-state controllers, seed 0",
+        written.append(
+            plot_trajectories(
+                scene,
+                shown,
+                out / figure,
+                title=f"Figure 4 ({name}): full and reduced-state controllers, seed 0",
+            )
         )
     print(markdown_table(summary))
-    print(f"\nwrote {out}/table1.md, table1.csv, table1-runs.csv, figure4*.png", file=sys.stderr)
+    kept = [cache / f"{m}-seed{s}.npz" for m in TABLE1_MODES for s in range(args.seeds)]
+    print("", *(f"wrote {f}" for f in written), sep="\n", file=sys.stderr)
+    print(f"controllers (trained or reused): {', '.join(str(k) for k in kept)}", file=sys.stderr)
     return 0
 
 
