@@ -380,6 +380,7 @@ def test_benchmark_command_end_to_end(toy_files, capsys):
     out_text, err = capsys.readouterr()
     assert "| controller | sentry | corridor | overall |" in out_text and "wrote" not in out_text
     listed = sorted(re.findall(r"^wrote (\S+)$", err, flags=re.M))  # each file, on stderr
+    assert "%|" not in err and "\r" not in err  # no bar: stderr is not a terminal
     assert listed == sorted(str(p) for p in out.iterdir())
 
 

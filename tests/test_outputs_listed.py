@@ -14,7 +14,7 @@ def test_evaluate_names_and_links_every_file_it_wrote(tmp_path, monkeypatch, cap
     save_graph(tmp_path / "toy.npz", toy_graph())
     monkeypatch.chdir(tmp_path)
     argv = ["evaluate", "greedy-path", "random", "--graph", "toy.npz", "--scene", "crate-push"]
-    assert main([*argv, "--frames", "30", "--out-dir", "ev", "--bvh", "--plot"]) == 0
+    assert main([*argv, "--frames", "30", "--out-dir", "ev", "--bvh", "--plot", "--animate"]) == 0
     out, err = capsys.readouterr()
     on_disk = sorted(p.name for p in (tmp_path / "ev").iterdir())
     assert on_disk == sorted(
@@ -26,11 +26,14 @@ def test_evaluate_names_and_links_every_file_it_wrote(tmp_path, monkeypatch, cap
             "trajectories.png",
             "crate-push-greedy-path-strip.png",
             "crate-push-random-walk-strip.png",
+            "crate-push-greedy-path.gif",
+            "crate-push-random-walk.gif",
         ]
     )
     listed = sorted(re.findall(r"^wrote ev/(\S+)$", err, flags=re.M))
     assert listed == on_disk
     assert "| greedy path |" in out and "wrote" not in out  # the table on stdout, files on stderr
+    assert "%|" not in err and "\r" not in err  # no bar: stderr is not a terminal
     md = (tmp_path / "ev" / "evaluation.md").read_text()
     linked = sorted(re.findall(r"\]\(([^)]+)\)", md))
     assert linked == [n for n in on_disk if n != "evaluation.md"]

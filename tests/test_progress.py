@@ -6,6 +6,7 @@ from __future__ import annotations
 import fcntl
 import os
 import pty
+import re
 import struct
 import subprocess
 import sys
@@ -24,7 +25,29 @@ COMMANDS = {
     "evaluate": ["evaluate", "greedy-path", "--graph", "toy.npz", "--scene", "crate-push",
                  "--frames", "40", "--out-dir", "ev"],
 }  # fmt: skip
-BARS = {"build-graph": "distances:", "train": "train full:", "evaluate": "evaluate crate-push:"}
+# At a terminal, also the GIF's bar and the longer commands: in a pipe those run in
+# tests/test_outputs_listed.py, tests/test_table1.py and tests/test_heldout.py, which check that
+# no bar reaches their stderr.
+AT_A_TERMINAL = {
+    **COMMANDS,
+    "evaluate": [*COMMANDS["evaluate"], "--animate"],
+    "table1": ["table1", "toy.npz", "-o", "t1", "--seeds", "1", "--budget", "small",
+               "--states", "2", "--alphas", "4", "--frames-scale", "0.01", "--workers", "0"],
+    "benchmark": ["benchmark", "toy.npz", "-o", "b", "--per-kind", "1", "--kinds", "sentry",
+                  "--time-limit", "14", "--plot"],
+}  # fmt: skip
+BARS = {
+    "build-graph": ["distances"],
+    "train": ["train full"],
+    "evaluate": ["evaluate crate-push", "crate-push-greedy-path.gif"],  # frames, GIF images
+    "table1": ["train", "figure 4"],
+    "benchmark": ["scenarios", "benchmark", "pictures"],
+}
+
+
+def _bar(name: str) -> re.Pattern:
+    """A tqdm bar named `name` with a total: `name:  40%|`."""
+    return re.compile(rf"(^|[\r\n]){re.escape(name)}:\s+\d+%\|")
 
 
 def _pipeline(argv: list[str], cwd, tty: bool) -> tuple[int, str, str]:
@@ -62,19 +85,21 @@ def toy_dir(tmp_path):
     return tmp_path
 
 
-@pytest.mark.parametrize("command", sorted(COMMANDS))
+@pytest.mark.parametrize("command", sorted(AT_A_TERMINAL))
 def test_a_terminal_gets_a_bar(command, toy_dir):
-    code, out, err = _pipeline(COMMANDS[command], toy_dir, tty=True)
+    code, out, err = _pipeline(AT_A_TERMINAL[command], toy_dir, tty=True)
     assert code == 0, err
-    assert BARS[command] in err and "%|" in err
-    assert BARS[command] not in out
+    for name in BARS[command]:
+        assert _bar(name).search(err), name
+        assert not _bar(name).search(out)
 
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
 def test_a_pipe_gets_no_bar(command, toy_dir):
     code, out, err = _pipeline(COMMANDS[command], toy_dir, tty=False)
     assert code == 0, err
-    assert BARS[command] not in err and "\r" not in err
+    assert not any(_bar(name).search(err) for name in BARS[command])
+    assert "\r" not in err and "%|" not in err
     assert out.strip()  # the results are there all the same
 
 
@@ -82,5 +107,6 @@ def test_a_pipe_gets_no_bar(command, toy_dir):
 def test_quiet_at_a_terminal_gets_no_bar(command, toy_dir):
     code, out, err = _pipeline([*COMMANDS[command], "--quiet"], toy_dir, tty=True)
     assert code == 0, err
-    assert BARS[command] not in err and "%|" not in err
+    assert not any(_bar(name).search(err) for name in BARS[command])
+    assert "%|" not in err
     assert out.strip()

@@ -121,6 +121,7 @@ def test_pipeline_table1_writes_the_table_and_figure4(toy, tmp_path, capsys):
     out_text, err = capsys.readouterr()
     assert "| scene | controller |" in out_text and "wrote" not in out_text
     listed = sorted(re.findall(r"^wrote (\S+)$", err, flags=re.M))  # each file, on stderr
+    assert "%|" not in err and "\r" not in err  # no bar: stderr is not a terminal
     assert listed == sorted(str(p) for p in out.iterdir())
     kept = sorted(p.name for p in (tmp_path / "table1-controllers").iterdir())
     assert kept == ["full-seed0.npz", "no-enemies-seed0.npz", "no-obstacles-seed0.npz"]

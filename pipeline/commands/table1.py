@@ -160,7 +160,8 @@ def run(args: argparse.Namespace) -> int:
     ]
     from pipeline.plots.evaluation import plot_trajectories
 
-    for (name, _), figure in zip(scenes, figures, strict=True):
+    pairs = list(zip(scenes, figures, strict=True))
+    for (name, _), figure in bar(pairs, desc="figure 4", unit="picture"):
         scene = load_scene(name)
         shown = {m: runs[(name, m, 0)] for m in TABLE1_MODES}
         written.append(
