@@ -80,7 +80,7 @@ def plot_distances(
         xy = np.column_stack(
             [marks[1] * sec / step, marks[0] * sec / step, np.full(len(marks[0]), 0.02)]
         )
-        size = 3 if len(xy) > 2000 else 5
+        size = 3 if len(xy) > 2000 else 5 if len(xy) > 200 else 9  # a few: big enough to see
         p.add_mesh(pv.PolyData(xy), color="red", point_size=size, render_points_as_spheres=True)
         leg = p.add_legend(
             labels=[[f"chosen transitions ({len(marks[0])})", "red", "circle"]],
@@ -311,7 +311,7 @@ def plot_graph(g, path: str | os.PathLike, max_arcs: int = 300, seed: int = 0) -
     return save_png(p, path)
 
 
-def _nice_step(span: float, most: int = 10) -> float:
+def nice_step(span: float, most: int = 10) -> float:
     """The smallest of 1, 2, 5 x 10^k that cuts `span` into at most `most` steps."""
     for k in range(-3, 6):
         for m in (1, 2, 5):
@@ -325,7 +325,7 @@ def _time_axis(p, span: float, y: float, tick: float) -> None:
     (screen-sized text, whatever the scale) and its title."""
     import pyvista as pv
 
-    step = _nice_step(span)
+    step = nice_step(span)
     at = np.arange(0.0, span + 1e-9, step)
     pts = [[0.0, y, 0.0], [span, y, 0.0]]
     for x in at:

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from . import new_plotter, save_png
+from .graph import nice_step
 
 
 def plot_walk(g, edges: np.ndarray, path: str | os.PathLike, snapshots: int = 8) -> Path:
@@ -43,9 +44,15 @@ def plot_walk(g, edges: np.ndarray, path: str | os.PathLike, snapshots: int = 8)
     line = pv.lines_from_points(xyz(xz, 0.02))
     line.point_data["time (s)"] = times
     lut = pv.LookupTable(cmap="plasma")
-    lut.scalar_range = (0.0, float(times[-1]) if len(times) > 1 else 1.0)
+    # The scale ends on the round time nearest the walk's end, so its labels are round times
+    # (0, 5, 10, ... s); the last fraction of a step, if any, takes the scale's last colour.
+    span = float(times[-1]) if len(times) > 1 else 1.0
+    step = nice_step(span, 5)
+    ticks = max(1, round(span / step))
+    lut.scalar_range = (0.0, ticks * step)
     bar = {"title": "root path: time (s)", "vertical": True, "position_x": 0.86,
-           "position_y": 0.45, "width": 0.04, "height": 0.4, "color": "black"}  # fmt: skip
+           "position_y": 0.45, "width": 0.04, "height": 0.4, "color": "black",
+           "n_labels": ticks + 1, "fmt": "%.0f" if step >= 1 else "%.1f"}  # fmt: skip
     p.add_mesh(line, scalars="time (s)", cmap=lut, line_width=5, scalar_bar_args=bar)
     idx = np.linspace(0, len(frames) - 1, snapshots).round().astype(int)
     p.add_point_labels(
