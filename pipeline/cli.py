@@ -53,7 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
             name,
             help=mod.HELP,
             description=mod.HELP,
-            epilog=f"example:\n  {mod.EXAMPLE}",
+            epilog=f"example:\n  {mod.EXAMPLE}"
+            + (f"\n\n{mod.NOTES}" if hasattr(mod, "NOTES") else ""),
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         mod.add_arguments(p)

@@ -27,6 +27,13 @@ EXAMPLE = (
     "  pipeline train graph.npz -o controller.npz --resume      (after an interruption)"
 )
 
+NOTES = (
+    "progress (at a terminal): a bar of sample states done; 'score' is the discounted reward\n"
+    "sum (Eq. 1) of the rollout of a state's best alpha, far below 0 when that rollout is seen\n"
+    "or touches a crate (-1000 a frame): the best over the states so far, and that of the state\n"
+    "just done. The summary's 'mean best score' is its mean over the states."
+)
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
