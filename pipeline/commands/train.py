@@ -54,9 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--budget",
         choices=sorted(BUDGETS),
         default="default",
-        help="sampling budget: paper = 750 states x 3000 alphas (2.5-5 min on 2 cores, "
-        "docs/benchmarks.md), default = 150 x 600 (about 25 s on 2 cores for the 154-clip "
-        "Bandai graph; 1-4 min when other jobs share the cores), small = 12 x 64 (smoke test)",
+        help="sampling budget, times for the 154-clip Bandai graph on 2 cores (longer when other "
+        "jobs share them; docs/benchmarks.md): paper = 750 states x 3000 alphas (5-8 min), "
+        "default = 150 x 600 (about 25 s; 1-4 min on shared cores), small = 12 x 64 (smoke test)",
     )
     parser.add_argument(
         "--states",
