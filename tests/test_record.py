@@ -57,7 +57,10 @@ def test_play_records_a_real_mp4_of_every_frame(trained, tmp_path, capsys):
     frames_dir = tmp_path / "frames"
     args = _play(trained, tmp_path, "--record", str(movie), "--window", f"{W}x{H}")
     assert main(args + ["--frames-dir", str(frames_dir)]) == 0
-    assert f"wrote {movie}" in capsys.readouterr().out
+    out, err = capsys.readouterr()
+    assert f"wrote {movie}" in err.splitlines() and "wrote" not in out  # files on stderr
+    first, last = frames_dir / "frame_00000.png", f"frame_{FRAMES - 1:05d}.png"
+    assert f"wrote {FRAMES} frames: {first} ... {last}" in err.splitlines()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["events.toml", "frames", "play.mp4"]
     # The container as ffmpeg reads it: H.264 in yuv420p, the window's size, 30 fps (the clips'
     # rate), one movie frame per frame played.

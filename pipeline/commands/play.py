@@ -271,7 +271,8 @@ def _report(session, frame_ms, out) -> None:
         "events": len(session.fired),
     }
     print(pd.DataFrame([row]).to_string(index=False))
-    if out.get("frames"):
-        print(f"wrote {len(out['frames'])} frames to {Path(out['frames'][0]).parent}")
+    if out.get("frames"):  # the files on stderr, as every command lists them
+        first, last = Path(out["frames"][0]), Path(out["frames"][-1])
+        print(f"wrote {len(out['frames'])} frames: {first} ... {last.name}", file=sys.stderr)
     if out.get("movie"):
-        print(f"wrote {out['movie']}")
+        print(f"wrote {out['movie']}", file=sys.stderr)
