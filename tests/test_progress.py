@@ -30,7 +30,7 @@ COMMANDS = {
 # no bar reaches their stderr.
 AT_A_TERMINAL = {
     **COMMANDS,
-    "evaluate": [*COMMANDS["evaluate"], "--animate"],
+    "evaluate": [*COMMANDS["evaluate"], "--bvh", "--plot", "--animate"],
     "table1": ["table1", "toy.npz", "-o", "t1", "--seeds", "1", "--budget", "small",
                "--states", "2", "--alphas", "4", "--frames-scale", "0.01", "--workers", "0"],
     "benchmark": ["benchmark", "toy.npz", "-o", "b", "--per-kind", "1", "--kinds", "sentry",
@@ -39,7 +39,7 @@ AT_A_TERMINAL = {
 BARS = {
     "build-graph": ["distances"],
     "train": ["train full"],
-    "evaluate": ["evaluate crate-push", "crate-push-greedy-path.gif"],  # frames, GIF images
+    "evaluate": ["evaluate crate-push", "BVH", "pictures", "crate-push-greedy-path.gif"],
     "table1": ["train", "figure 4"],
     "benchmark": ["scenarios", "benchmark", "pictures"],
 }

@@ -196,7 +196,8 @@ def run(args: argparse.Namespace) -> int:
         from mocap.writer import write_bvh
 
         rows = []
-        for name, stem, r in zip(names, stems, runs, strict=True):
+        each = list(zip(names, stems, runs, strict=True))
+        for name, stem, r in bar(each, desc="BVH", unit="file"):
             clip = run_clip(sim.motion, r, lock=args.foot_lock)
             written.append(write_bvh(clip, out / f"{place}-{stem}.bvh"))
             rows.append(
@@ -209,13 +210,13 @@ def run(args: argparse.Namespace) -> int:
         from pipeline.plots.evaluation import plot_pose_strip, plot_trajectories
 
         shown_runs = dict(zip(names, runs, strict=True))
-        written.append(plot_trajectories(scene, shown_runs, out / "trajectories.png"))
-        for stem, r in zip(stems, runs, strict=True):
-            written.append(
-                plot_pose_strip(
-                    sim.motion, r, scene, out / f"{place}-{stem}-strip.png", lock=args.foot_lock
-                )
-            )
+        with bar(total=1 + len(runs), desc="pictures", unit="file") as b:
+            written.append(plot_trajectories(scene, shown_runs, out / "trajectories.png"))
+            b.update()
+            for stem, r in zip(stems, runs, strict=True):
+                strip = out / f"{place}-{stem}-strip.png"
+                written.append(plot_pose_strip(sim.motion, r, scene, strip, lock=args.foot_lock))
+                b.update()
     if args.animate:
         from pipeline.plots.evaluation import animate_run
 
