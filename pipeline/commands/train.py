@@ -27,6 +27,13 @@ EXAMPLE = (
     "  pipeline train graph.npz -o controller.npz --resume      (after an interruption)"
 )
 
+NOTES = (
+    "progress (at a terminal): a bar of sample states done; 'score' is the discounted reward\n"
+    "sum (Eq. 1) of the rollout of a state's best alpha, far below 0 when that rollout is seen\n"
+    "or touches a crate (-1000 a frame): the best over the states so far, and that of the state\n"
+    "just done. The summary's 'mean best score' is its mean over the states."
+)
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -47,9 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--budget",
         choices=sorted(BUDGETS),
         default="default",
-        help="sampling budget: paper = 750 states x 3000 alphas (2.5-5 min on 2 cores, "
-        "docs/benchmarks.md), default = 150 x 600 (about 25 s on 2 cores for the 154-clip "
-        "Bandai graph; 1-4 min when other jobs share the cores), small = 12 x 64 (smoke test)",
+        help="sampling budget, times for the 154-clip Bandai graph on 2 cores (longer when other "
+        "jobs share them; docs/benchmarks.md): paper = 750 states x 3000 alphas (5-8 min), "
+        "default = 150 x 600 (about 25 s; 1-4 min on shared cores), small = 12 x 64 (smoke test)",
     )
     parser.add_argument(
         "--states",
