@@ -35,7 +35,7 @@ from mocap.errors import ConfigError
 
 from ..agent.layout import StateSpec
 from ..agent.state import alert, current_state, decision_states, predicted_state, set_patience
-from ..world.geometry import discs_hit_boxes
+from ..world.geometry import discs_hit_boxes_in_time
 from ..world.model import crates_ahead
 from ..world.navigator import Navigator
 from ..world.reward import RewardTerms, RewardWeights, combine, reward_terms
@@ -94,7 +94,7 @@ class Simulation:
         self.snapshot = None
         self.waypoints = np.zeros((a, 2))
         self._ahead = self._halfway = None
-        self._via: list | None = None
+        self._via: tuple[np.ndarray, ...] | None = None
         self._moved_at, self._headings = np.zeros(0), None  # Simulation._note_motion
         # Crate centres (C, 2) seen on the last StateSpec.crate_memory s of frames, oldest first.
         self._trail: deque[np.ndarray] = deque(maxlen=int(round(spec.crate_memory * sim.fps)) + 1)
@@ -164,10 +164,14 @@ class Simulation:
             self._halfway = self._predicted(0.5 * self.sim.lookahead)
         return self._halfway
 
-    def via(self, n: int) -> list:
-        """The current snapshot extrapolated to k / (n + 1) of the look-ahead, k = 1..n."""
-        if self._via is None or len(self._via) != n:
-            self._via = [self._predicted(k / (n + 1) * self.sim.lookahead) for k in range(1, n + 1)]
+    def via(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The crates of the current snapshot extrapolated to k / (n + 1) of the look-ahead, k =
+        1..n (as `_predicted`): centres (n, C, 2) m, half sizes (n, C, 2) m, headings (n, C) rad."""
+        if self._via is None or len(self._via[0]) != n:
+            crates = [
+                self._predicted(k / (n + 1) * self.sim.lookahead).crates for k in range(1, n + 1)
+            ]
+            self._via = tuple(np.stack(a) for a in zip(*crates, strict=True))
         return self._via
 
     def _contact_on_way(self, root, nodes, rows, cols, s_pairs) -> None:
@@ -178,12 +182,8 @@ class Simulation:
         n = self.spec.contact_via
         via = self.sim.prediction_via(self.spec.continuations, n)[nodes[rows], cols]  # (r,W,n,3)
         pts = _move(root[rows, None, None, :], via).reshape(-1, n, 3)
-        c = self.spec.contact_index
-        radius = self.snapshot.agent_radius
-        for k, snap in enumerate(self.via(n)):
-            open_ = (s_pairs[:, c] == 0).nonzero()[0]  # in contact already: nothing to add
-            hit = discs_hit_boxes(pts[open_, k, :2], radius, snap.crates).any(axis=-1)
-            s_pairs[open_[hit], c] = 1.0
+        hit = discs_hit_boxes_in_time(pts[..., :2], self.snapshot.agent_radius, *self.via(n))
+        s_pairs[hit.any(axis=1), self.spec.contact_index] = 1.0
 
     def _predicted(self, dt: float):
         """The current snapshot `dt` s on: extrapolated, its crates by what was seen of them over

@@ -97,6 +97,24 @@ def discs_hit_boxes(points: np.ndarray, radius: float | np.ndarray, boxes: Boxes
     return qx * qx + qz * qz <= r * r
 
 
+def discs_hit_boxes_in_time(
+    points: np.ndarray,
+    radius: float,
+    centers: np.ndarray,
+    halves: np.ndarray,
+    headings: np.ndarray,
+) -> np.ndarray:
+    """(P, n) bool: the closed disc of `radius` m at points (P, n, 2) meets one of the C boxes of
+    its time: centres (n, C, 2) m, half sizes (n, C, 2) m, headings (n, C) rad (the crates of n
+    times; the same numbers as `discs_hit_boxes`)."""
+    c, s = np.cos(headings), np.sin(headings)
+    dx = points[..., 0, None] - centers[..., 0]  # (P, n, C)
+    dz = points[..., 1, None] - centers[..., 1]
+    qx = np.maximum(np.abs(dx * c - dz * s) - halves[..., 0], 0.0)
+    qz = np.maximum(np.abs(dx * s + dz * c) - halves[..., 1], 0.0)
+    return (qx * qx + qz * qz <= radius * radius).any(axis=-1)
+
+
 def _slab_axis(a: np.ndarray, d: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Entry and exit parameters of a + t d in the slab |x| <= h (one axis)."""
     with np.errstate(divide="ignore", invalid="ignore"):
