@@ -369,6 +369,10 @@ def assemble(
     )
     g.edge_align = tr_align
     g.frame_contact, g.contact_ground = contact, ground
+    # Target windows per transition edge (edge order), for run-time inertialization.
+    g.target_positions = d_pos[ti].astype(np.float32)
+    g.target_rotations = d_rot[ti].astype(np.float32)
+    g.target_contact = clip_contact[dst_abs[ti][:, None] + win_idx]
     return branches.annotate(g)
 
 

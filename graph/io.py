@@ -16,13 +16,14 @@ from .contacts import find_legs
 from .motion_graph import SEGMENT, TRANSITION, MotionGraph
 
 KIND = "graph"
-VERSION = 3
+VERSION = 4
 # The advice the loader gives with a file of an older version (nothing here reads one).
 OLDER = "rebuild it with `pipeline build-graph` (then `pipeline annotate` for another look-ahead)"
 
 # name -> (numpy dtype kind letters allowed, shape in symbols); J joints, S end sites, N frames,
 # E edges, V nodes, C clips, B branch nodes, V1 = V + 1, A = 1 look-ahead (0: not annotated),
-# L legs with foot contacts (2, or 0 for a skeleton without recognizable legs).
+# L legs with foot contacts (2, or 0 for a skeleton without recognizable legs), T transitions
+# whose target windows are stored (all of them, or 0), K frames per window (the graph's window).
 _SCHEMA: dict[str, tuple[str, tuple]] = {
     "fps": ("f", ()),
     "window": ("iu", ()),
@@ -62,17 +63,21 @@ _SCHEMA: dict[str, tuple[str, tuple]] = {
     "info_values": ("f", ("I",)),
     "frame_contact": ("b", ("N", "L", 2)),
     "contact_ground": ("f", ("L", 2)),
+    "target_positions": ("f", ("T", "K", "J", 3)),
+    "target_rotations": ("f", ("T", "K", "J", 4)),
+    "target_contact": ("b", ("T", "K", "L", 2)),
 }
+_TARGETS = ("target_positions", "target_rotations", "target_contact")
 _FIELDS = [
     k
     for k in _SCHEMA
     if not k.startswith(("skel_", "info_"))
-    and k not in ("lookahead", "frame_contact", "contact_ground")
+    and k not in ("lookahead", "frame_contact", "contact_ground", *_TARGETS)
 ]
 
 
 def save_graph(path: str | os.PathLike, g: MotionGraph) -> Path:
-    """Write `g` to `path` atomically as a version-3 "graph" artifact."""
+    """Write `g` to `path` atomically as a version-4 "graph" artifact."""
     arrays = {k: np.asarray(getattr(g, k)) for k in _FIELDS if k != "edge_align"}
     align = g.edge_align if g.edge_align is not None else np.zeros((g.n_edges, 3))
     arrays["edge_align"] = np.asarray(align, dtype=float)
@@ -92,8 +97,28 @@ def save_graph(path: str | os.PathLike, g: MotionGraph) -> Path:
         if g.contact_ground is None
         else np.asarray(g.contact_ground, dtype=float).reshape(-1, 2),
     )
+    arrays.update(_targets_of(g))
     _validate(str(path), arrays)
     return save_npz(path, KIND, VERSION, arrays)
+
+
+def _targets_of(g: MotionGraph) -> dict[str, np.ndarray]:
+    """The transitions' target windows as stored: none (T = 0) when the graph has none."""
+    j, k, legs = g.skeleton.n_joints, g.window, g.contacts().shape[1]
+    if g.target_positions is None:
+        return {
+            "target_positions": np.zeros((0, k, j, 3), np.float32),
+            "target_rotations": np.zeros((0, k, j, 4), np.float32),
+            "target_contact": np.zeros((0, k, legs, 2), bool),
+        }
+    contact = g.target_contact
+    if contact is None:
+        contact = np.zeros(g.target_positions.shape[:2] + (legs, 2), bool)
+    return {
+        "target_positions": np.asarray(g.target_positions, dtype=np.float32),
+        "target_rotations": np.asarray(g.target_rotations, dtype=np.float32),
+        "target_contact": np.asarray(contact, dtype=bool),
+    }
 
 
 # Bounds of a plausible graph: a rate between 1 and 1000 fps; nobody moves faster than 100 m/s,
@@ -129,12 +154,14 @@ def load_graph(path: str | os.PathLike) -> MotionGraph:
     kw["window"] = int(kw["window"])
     lookahead = float(data["lookahead"][0]) if len(data["lookahead"]) else None
     info = {str(k): float(v) for k, v in zip(data["info_keys"], data["info_values"], strict=True)}
+    targets = {k: data[k] if len(data[k]) else None for k in _TARGETS}
     return MotionGraph(
         skeleton=skeleton,
         lookahead=lookahead,
         info=info,
         frame_contact=data["frame_contact"],
         contact_ground=data["contact_ground"],
+        **targets,
         **kw,
     )
 
@@ -146,7 +173,9 @@ def _converted(d: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     for name, (kinds, _shape) in _SCHEMA.items():
         a = np.asarray(d[name])
         if "f" in kinds:
-            out[name] = a.astype(np.float32 if name in _FLOAT32 else np.float64, copy=False)
+            out[name] = a.astype(
+                np.float32 if name in _FLOAT32 + _TARGETS else np.float64, copy=False
+            )
         elif kinds == "b":
             out[name] = a.astype(bool, copy=False)
         elif "i" in kinds:
@@ -261,6 +290,12 @@ def _validate(path: str, d: dict[str, np.ndarray]) -> None:
     legs = _legs_of(d)
     if sizes["L"] not in (0, legs):  # 0: a graph made without contacts
         raise bad(f"frame_contact has {sizes['L']} legs, the skeleton has {legs}")
+    n_tr = int((ints["edge_kind"] == TRANSITION).sum())
+    if sizes["T"] not in (0, n_tr):
+        raise bad(f"target windows of {sizes['T']} transitions, the graph has {n_tr}")
+    if sizes["T"] and sizes["K"] != int(ints["window"]):
+        window = int(ints["window"])
+        raise bad(f"target windows of {sizes['K']} frames, the graph's window is {window}")
 
 
 def _legs_of(d: dict[str, np.ndarray]) -> int:
@@ -325,6 +360,7 @@ def _check_numbers(path: str, d: dict[str, np.ndarray]) -> None:
         "edge_offset",
         "edge_align",
         "contact_ground",
+        "target_positions",
     ):
         a = np.asarray(d[name])
         if a.size and float(np.abs(a).max()) > MAX_METERS:
@@ -341,10 +377,11 @@ def _check_numbers(path: str, d: dict[str, np.ndarray]) -> None:
     turn = float(np.abs(d["frame_delta"][:, 2]).max())
     if turn > np.pi + 1e-6:
         raise bad(f"frame_delta turns {turn:g} rad in one frame, over pi")
-    rot = np.asarray(d["rotations"])
-    squared = np.einsum("...k,...k->...", rot, rot)  # in the stored precision: no float64 copy
-    if squared.size and float(np.abs(squared - 1.0).max()) > 2e-3:
-        raise bad("rotations are not unit quaternions (|q| off 1 by over 1e-3)")
+    for name in ("rotations", "target_rotations"):
+        rot = np.asarray(d[name])
+        squared = np.einsum("...k,...k->...", rot, rot)  # stored precision: no float64 copy
+        if squared.size and float(np.abs(squared - 1.0).max()) > 2e-3:
+            raise bad(f"{name} are not unit quaternions (|q| off 1 by over 1e-3)")
     lookahead = np.asarray(d["lookahead"])
     if len(lookahead) > 1:
         raise bad(f"lookahead holds {len(lookahead)} values, expected 1 (or 0: not annotated)")

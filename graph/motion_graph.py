@@ -34,6 +34,11 @@ Data layout (numpy arrays; N frames, J joints, V nodes, E edges, C source clips)
   legs (graph.contacts.find_legs of the skeleton: 2, or 0 when it has no recognizable legs)
   planted in the source clip frame played (for a blended frame: the clip frame of larger blend
   weight); `contact_ground (L, 2)` each point's floor height in meters.
+- Transition targets (graph.inertia): `target_positions (T, k, J, 3)`, `target_rotations
+  (T, k, J, 4)` float32 and `target_contact (T, k, L, 2)` bool, per transition edge in edge
+  order, the k target clip frames its blend ends on (the ones before its arrival frame), moved
+  by `edge_align` into the edge's coordinates: what a run-time inertialized transition plays
+  instead of the stored blend. None on graphs made by hand.
 """
 
 from __future__ import annotations
@@ -132,6 +137,9 @@ class MotionGraph:
     info: dict = field(default_factory=dict)  # scalar build facts (float), saved with the graph
     frame_contact: np.ndarray | None = None  # (N, L, 2) bool; None on graphs made by hand
     contact_ground: np.ndarray | None = None  # (L, 2) float64 meters
+    target_positions: np.ndarray | None = None  # (T, k, J, 3) float32
+    target_rotations: np.ndarray | None = None  # (T, k, J, 4) float32
+    target_contact: np.ndarray | None = None  # (T, k, L, 2) bool
 
     def contacts(self) -> np.ndarray:
         """(N, L, 2) planted flags of heel and toe per stored frame (no legs: L = 0)."""

@@ -96,6 +96,9 @@ def _tiny_graph(tmp_path: Path) -> Path:
         "info_values": np.zeros(0),
         "frame_contact": np.zeros((n, 0, 2), dtype=bool),  # no legs
         "contact_ground": np.zeros((0, 2)),
+        "target_positions": np.zeros((0, 2, 2, 3)),  # no transitions
+        "target_rotations": np.zeros((0, 2, 2, 4)),
+        "target_contact": np.zeros((0, 2, 0, 2), dtype=bool),
     }
     return save_npz(tmp_path / "graph.npz", "graph", VERSION, arrays)
 
@@ -168,7 +171,11 @@ CHANNELS = "Zrotation Xrotation Yrotation"
         ({"edge_kind": np.array([7])}, "edge_kind is not 0 or 1"),
         # Contacts of legs the skeleton does not have (it has none).
         (
-            {"frame_contact": np.zeros((4, 2, 2), dtype=bool), "contact_ground": np.zeros((2, 2))},
+            {
+                "frame_contact": np.zeros((4, 2, 2), dtype=bool),
+                "contact_ground": np.zeros((2, 2)),
+                "target_contact": np.zeros((0, 2, 2, 2), dtype=bool),
+            },
             "frame_contact has 2 legs, the skeleton has 0",
         ),
     ],

@@ -305,6 +305,10 @@ def small_graph() -> dict[str, np.ndarray]:
         "info_values": np.array([2.0]),
         "frame_contact": np.zeros((n, 0, 2), dtype=bool),  # no legs
         "contact_ground": np.zeros((0, 2)),
+        # The two transitions' target windows (2 frames each).
+        "target_positions": np.zeros((2, 2, 2, 3), dtype=np.float32),
+        "target_rotations": np.broadcast_to(rot[:1], (2, 2, 2, 4)).copy(),
+        "target_contact": np.zeros((2, 2, 0, 2), dtype=bool),
     }
 
 
@@ -374,7 +378,7 @@ def test_an_older_graph_version_is_refused_with_what_to_do(tmp_path):
     refused(
         e,
         path,
-        "graph format version 1, this skulk reads version 3: rebuild it with "
+        "graph format version 1, this skulk reads version 4: rebuild it with "
         "`pipeline build-graph`",
     )
     v2 = small_graph()
@@ -382,11 +386,17 @@ def test_an_older_graph_version_is_refused_with_what_to_do(tmp_path):
     path = save_npz(tmp_path / "v2.npz", "graph", 2, v2)
     with pytest.raises(ArtifactError) as e:
         load_graph(path)
-    refused(e, path, "graph format version 2, this skulk reads version 3: rebuild it with")
-    newer = graph_file(tmp_path, version=4)
+    refused(e, path, "graph format version 2, this skulk reads version 4: rebuild it with")
+    v3 = small_graph()
+    del v3["target_positions"], v3["target_rotations"], v3["target_contact"]
+    path = save_npz(tmp_path / "v3.npz", "graph", 3, v3)
+    with pytest.raises(ArtifactError) as e:
+        load_graph(path)
+    refused(e, path, "graph format version 3, this skulk reads version 4: rebuild it with")
+    newer = graph_file(tmp_path, version=5)
     with pytest.raises(ArtifactError) as e:
         load_graph(newer)
-    assert refused(e, newer).endswith("graph format version 4, this skulk reads version 3")
+    assert refused(e, newer).endswith("graph format version 5, this skulk reads version 4")
 
 
 @pytest.mark.parametrize(
