@@ -52,7 +52,7 @@ def blend_frames(
     return pos, rot
 
 
-def _rotvec(q: np.ndarray) -> np.ndarray:
+def rotvec(q: np.ndarray) -> np.ndarray:
     """Rotation vectors (..., 3) in radians of unit quaternions (..., 4), shortest arc."""
     q = np.where(q[..., :1] < 0, -q, q)
     sin = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
@@ -60,7 +60,7 @@ def _rotvec(q: np.ndarray) -> np.ndarray:
     return q[..., 1:] * (angle / np.maximum(sin, 1e-12))
 
 
-def _quat(v: np.ndarray) -> np.ndarray:
+def from_rotvec(v: np.ndarray) -> np.ndarray:
     """Unit quaternions (..., 4) of rotation vectors (..., 3)."""
     angle = np.linalg.norm(v, axis=-1)
     return quat.from_axis_angle(v / np.maximum(angle, 1e-12)[..., None], angle)
@@ -89,19 +89,44 @@ def inertialize_frames(
     """k frames (..., k, J, 3) / (..., k, J, 4) cutting to the aligned target window at once and
     decaying the offset from the source (its pose and velocity at the cut, per joint: local
     translation and rotation vector) with spring_decay. Same windows as blend_frames."""
-    wx, wv = spring_decay(src_pos.shape[-3], halflife_frames)
-    wx, wv = wx[:, None, None], wv[:, None, None]
-    dp = src_pos[..., 0, :, :] - dst_pos[..., 0, :, :]
-    vp = (src_pos[..., 1, :, :] - src_pos[..., 0, :, :]) - (
-        dst_pos[..., 1, :, :] - dst_pos[..., 0, :, :]
+    s0, s1 = src_rot[..., 0, :, :], src_rot[..., 1, :, :]
+    return decay_offset(
+        src_pos[..., 0, :, :],
+        src_pos[..., 1, :, :] - src_pos[..., 0, :, :],
+        s0,
+        rotvec(quat.mul(s1, quat.inv(s0))),
+        dst_pos,
+        dst_rot,
+        halflife_frames,
     )
+
+
+def decay_offset(
+    src_pos: np.ndarray,
+    src_vel: np.ndarray,
+    src_rot: np.ndarray,
+    src_turn: np.ndarray,
+    dst_pos: np.ndarray,
+    dst_rot: np.ndarray,
+    halflife_frames: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """k frames (..., k, J, 3) / (..., k, J, 4): the target window dst with the offset of a
+    source at its first frame decayed by spring_decay (Holden's inertialization).
+
+    src_pos (..., J, 3) m, src_rot (..., J, 4): the source pose at the target's first frame;
+    src_vel (..., J, 3) m and src_turn (..., J, 3) rotation vector (rad): its change per frame.
+    Offsets are per joint, of local translations and of rotations (on the left of the target's).
+    """
+    wx, wv = spring_decay(dst_pos.shape[-3], halflife_frames)
+    wx, wv = wx[:, None, None], wv[:, None, None]
+    d0, d1 = dst_pos[..., 0, :, :], dst_pos[..., 1, :, :]
+    dp, vp = src_pos - d0, src_vel - (d1 - d0)
     pos = dst_pos + wx * dp[..., None, :, :] + wv * vp[..., None, :, :]
-    # Rotations: offsets as rotation vectors applied on the left of the target's.
-    dr = _rotvec(quat.mul(src_rot[..., 0, :, :], quat.inv(dst_rot[..., 0, :, :])))
-    ws = _rotvec(quat.mul(src_rot[..., 1, :, :], quat.inv(src_rot[..., 0, :, :])))
-    wd = _rotvec(quat.mul(dst_rot[..., 1, :, :], quat.inv(dst_rot[..., 0, :, :])))
-    off = wx * dr[..., None, :, :] + wv * (ws - wd)[..., None, :, :]
-    rot = quat.normalize(quat.mul(_quat(off), dst_rot))
+    r0, r1 = dst_rot[..., 0, :, :], dst_rot[..., 1, :, :]
+    dr = rotvec(quat.mul(src_rot, quat.inv(r0)))
+    wd = rotvec(quat.mul(r1, quat.inv(r0)))
+    off = wx * dr[..., None, :, :] + wv * (src_turn - wd)[..., None, :, :]
+    rot = quat.normalize(quat.mul(from_rotvec(off), dst_rot))
     return pos, rot
 
 

@@ -112,14 +112,16 @@ def lock_feet(
     rotations: np.ndarray,
     release: float = RELEASE_SECONDS,
     legs: Legs | None = None,
+    contact: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Local positions (..., T, J, 3) and rotations (..., T, J, 4) with planted feet locked.
 
-    frames: (..., T) stored frames played (their contacts); positions, rotations: the played
-    local poses (graph.walk.place_frames), meters. Only hip, knee and ankle rotations change.
+    frames: (..., T) stored frames played (their contacts, unless `contact` (..., T, L, 2) gives
+    them); positions, rotations: the played local poses (graph.walk.place_frames), meters. Only
+    hip, knee and ankle rotations change (and the pelvis height where a leg cannot reach).
     """
     legs = find_legs(g.skeleton) if legs is None else legs
-    contact = g.contacts()[np.asarray(frames)]
+    contact = g.contacts()[np.asarray(frames)] if contact is None else np.asarray(contact)
     rotations = np.asarray(rotations, dtype=float)
     if legs.n_legs == 0 or contact.shape[-2] == 0 or rotations.shape[-3] < 2:
         return np.asarray(positions, dtype=float), rotations
@@ -231,10 +233,11 @@ class OnlineLock:
         """Forget every contact: the next frame starts unlocked."""
         self.state = None
 
-    def step(self, frame: int, positions: np.ndarray, rotations: np.ndarray):
+    def step(self, frame: int, positions: np.ndarray, rotations: np.ndarray, contact=None):
         """Locked local positions (J, 3) and rotations (J, 4) of stored frame `frame` played
-        as `positions`, `rotations` (graph.walk.place_frames of one frame), meters."""
-        contact = self.g.contacts()[int(frame)]
+        as `positions`, `rotations` (graph.walk.place_frames of one frame), meters; contact
+        (L, 2): its contacts when not the stored frame's."""
+        contact = self.g.contacts()[int(frame)] if contact is None else np.asarray(contact)
         rot = np.asarray(rotations, dtype=float)
         pos = np.array(positions, dtype=float)
         legs = self.legs

@@ -9,6 +9,7 @@ from mocap.skeleton import Clip
 
 from .blend import move_frames
 from .footlock import lock_feet
+from .inertia import inertialize
 from .motion_graph import MotionGraph, apply_delta
 
 
@@ -73,10 +74,25 @@ def play(g: MotionGraph, edges: np.ndarray, start: np.ndarray | None = None):
     return frames, states, pos, rot
 
 
-def walk_clip(g: MotionGraph, edges: np.ndarray, name: str = "walk", lock: bool = True) -> Clip:
-    """A walk as a Clip, root carried continuously across edges (ready for write_bvh), its
-    planted feet locked (graph.footlock) unless `lock` is False."""
-    frames, _, pos, rot = play(g, edges)
+def synthesized(
+    g: MotionGraph, frames, positions, rotations, lock: bool = True, inertial: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Played poses (..., T, J, 3) / (..., T, J, 4) of stored `frames` (..., T) as every output
+    shows them: transitions inertialized (graph.inertia) when `inertial`, then planted feet
+    locked (graph.footlock) when `lock`."""
+    contact = None
+    if inertial:
+        positions, rotations, contact = inertialize(g, frames, positions, rotations)
     if lock:
-        pos, rot = lock_feet(g, frames, pos, rot)
+        positions, rotations = lock_feet(g, frames, positions, rotations, contact=contact)
+    return positions, rotations
+
+
+def walk_clip(
+    g: MotionGraph, edges: np.ndarray, name: str = "walk", lock: bool = True, inertial=False
+) -> Clip:
+    """A walk as a Clip, root carried continuously across edges (ready for write_bvh), as
+    `synthesized` makes it (feet locked, transitions blended by default)."""
+    frames, _, pos, rot = play(g, edges)
+    pos, rot = synthesized(g, frames, pos, rot, lock, inertial)
     return Clip(g.skeleton, pos, rot, 1.0 / g.fps, name=name, source="motion graph walk")

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from graph.footlock import OnlineLock
+from graph.inertia import OnlineInertia
 from mocap.errors import ConfigError
 from mocap.skeleton import forward_kinematics
 
@@ -79,7 +80,8 @@ class LiveSession:
     name / path.
     hold_crates: pushed crates wait for the user (see LiveWorld). node: start node (default
     control.evaluate.starts.start_node). Every frame's record is kept in `records` (cleared on
-    restart / scene switch unless keep_records).
+    restart / scene switch unless keep_records). foot_lock, inertial: how `joints` finishes the
+    frame played (planted feet locked; transitions inertialized, graph.inertia).
     """
 
     def __init__(
@@ -95,6 +97,7 @@ class LiveSession:
         weights: RewardWeights = RewardWeights(),  # noqa: B008 (frozen dataclass)
         keep_records: bool = True,
         foot_lock: bool = True,
+        inertial: bool = False,
     ):
         self.controller = controller
         self.sim = sim
@@ -109,6 +112,8 @@ class LiveSession:
         self._pelvis = sim.motion.skeleton.pelvis
         # Planted feet locked frame by frame in `joints()` of the frame just played.
         self._lock = OnlineLock(sim.motion) if foot_lock else None
+        # Transitions inertialized frame by frame (graph.inertia.OnlineInertia) before the lock.
+        self._inertia = OnlineInertia(sim.motion) if inertial else None
         self._locked: tuple[FrameRecord | None, np.ndarray] | None = None
         self.clock_frames = 0
         self.paused = False
@@ -147,7 +152,9 @@ class LiveSession:
         self.last: FrameRecord | None = None
         if self._lock is not None:
             self._lock.reset()
-            self._locked = None
+        if self._inertia is not None:
+            self._inertia.reset()
+        self._locked = None
         if not self.keep_records:
             self.records = []
         self.restarts += 1
@@ -389,17 +396,22 @@ class LiveSession:
 
     def joints(self, record: FrameRecord | None = None) -> np.ndarray:
         """(J, 3) world joint positions (m) of a record's frame (default: the last one played),
-        with planted feet locked (graph.footlock.OnlineLock) for the last one played."""
+        for the last one played with transitions inertialized (graph.inertia.OnlineInertia,
+        when asked) and planted feet locked (graph.footlock.OnlineLock)."""
         rec = self.last if record is None else record
         if rec is None or rec.frame < 0:
             f, root = int(self.sim.alt_start[self.node0, 0]), self.root
         else:
             f, root = rec.frame, rec.root
-        if self._lock is None or rec is not self.last:
+        if (self._lock is None and self._inertia is None) or rec is not self.last:
             return pose_at(self.sim.motion, self._own, f, root)
-        if self._locked is None or self._locked[0] is not rec:  # each frame locked once
+        if self._locked is None or self._locked[0] is not rec:  # each frame finished once
             pos, rot = pose_at(self.sim.motion, self._own, f, root, local=True)
-            pos, rot = self._lock.step(f, pos, rot)
+            contact = None
+            if self._inertia is not None:
+                pos, rot, contact = self._inertia.step(f, pos, rot)
+            if self._lock is not None:
+                pos, rot = self._lock.step(f, pos, rot, contact)
             self._locked = (rec, forward_kinematics(self.sim.motion.skeleton, pos, rot)[1])
         return self._locked[1]
 

@@ -82,6 +82,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="BVH, pictures and GIFs show the played frames as they are (default: planted feet "
         "locked by IK)",
     )
+    parser.add_argument(
+        "--inertialize",
+        action="store_true",
+        help="in the BVH, pictures and GIFs, transitions cut to each transition's target with "
+        "the offset decayed by a critically damped spring (0.1 s half-life) instead of the "
+        "graph's stored blend",
+    )
 
 
 STARTS_COLUMNS = ["starts", "runs_colliding_1pct", "arrived"]
@@ -197,7 +204,7 @@ def run(args: argparse.Namespace) -> int:
 
         rows = []
         for name, stem, r in zip(names, stems, runs, strict=True):
-            clip = run_clip(sim.motion, r, lock=args.foot_lock)
+            clip = run_clip(sim.motion, r, lock=args.foot_lock, inertial=args.inertialize)
             written.append(write_bvh(clip, out / f"{place}-{stem}.bvh"))
             rows.append(
                 {"controller": name, **quality_row(sim.motion, clip.positions, clip.rotations)}
@@ -213,7 +220,12 @@ def run(args: argparse.Namespace) -> int:
         for stem, r in zip(stems, runs, strict=True):
             written.append(
                 plot_pose_strip(
-                    sim.motion, r, scene, out / f"{place}-{stem}-strip.png", lock=args.foot_lock
+                    sim.motion,
+                    r,
+                    scene,
+                    out / f"{place}-{stem}-strip.png",
+                    lock=args.foot_lock,
+                    inertial=args.inertialize,
                 )
             )
     if args.animate:
@@ -229,6 +241,7 @@ def run(args: argparse.Namespace) -> int:
                     gif,
                     progress=wrap(gif.name, "image"),
                     lock=args.foot_lock,
+                    inertial=args.inertialize,
                 )
             )
     files = "".join(f"- [{Path(f).name}]({Path(f).name})\n" for f in written)

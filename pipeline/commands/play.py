@@ -121,6 +121,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.5,
         help="planner period in seconds (default 0.5; user moves replan at once)",
     )
+    parser.add_argument(
+        "--inertialize",
+        action="store_true",
+        help="the skeleton cuts to each transition's target with the offset decayed by a "
+        "critically damped spring (0.1 s half-life) instead of the graph's stored blend",
+    )
 
 
 def _use_x_window() -> None:
@@ -203,6 +209,7 @@ def run(args: argparse.Namespace) -> int:
         replan_every=args.replan_every,
         hold_crates=args.hold_crates,
         node=start_node(sim, kinds),
+        inertial=args.inertialize,
     )
     try:
         session.schedule(events)

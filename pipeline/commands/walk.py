@@ -43,6 +43,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_false",
         help="write the played frames as they are (default: planted feet locked by IK)",
     )
+    parser.add_argument(
+        "--inertialize",
+        action="store_true",
+        help="transitions: cut to each transition's target with the offset decayed by a critically "
+        "damped spring (0.1 s half-life) instead of the graph's stored blend",
+    )
 
 
 def run(args) -> int:
@@ -52,7 +58,9 @@ def run(args) -> int:
     output_file(args.plot, ".png", inputs=[args.graph])
     g = load_graph(args.graph)
     edges = random_walk(g, args.seconds, args.seed)
-    clip = walk_clip(g, edges, name=f"walk_seed{args.seed}", lock=args.foot_lock)
+    clip = walk_clip(
+        g, edges, name=f"walk_seed{args.seed}", lock=args.foot_lock, inertial=args.inertialize
+    )
     from mocap.writer import write_bvh
 
     write_bvh(clip, args.output, unit=args.unit)
@@ -69,7 +77,7 @@ def run(args) -> int:
     if args.plot:
         from pipeline.plots.motion import plot_walk
 
-        plot_walk(g, edges, args.plot)
+        plot_walk(g, edges, args.plot, inertial=args.inertialize)
         print(f"wrote {args.plot}", file=sys.stderr)
     print(f"wrote {args.output}", file=sys.stderr)
     return 0

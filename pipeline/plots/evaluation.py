@@ -349,18 +349,27 @@ class ScenePainter:
     """A reusable 3D view of a scene, a skeleton and a path; `show(j)` poses it at run frame j.
 
     graph: the MotionGraph the run played (skeleton, frames); run: an evaluation Run; lock:
-    planted feet locked (graph.footlock), as in the exported BVH.
+    planted feet locked (graph.footlock), inertial: transitions inertialized (graph.inertia), as
+    in the exported BVH.
     """
 
     def __init__(
-        self, graph, run, scene, window=(960, 600), ghosts: float = 1.0, top=False, lock=True
+        self,
+        graph,
+        run,
+        scene,
+        window=(960, 600),
+        ghosts: float = 1.0,
+        top=False,
+        lock=True,
+        inertial=False,
     ):
         import pyvista as pv
 
         from control.evaluate.export import run_clip
 
         self.scene, self.run, self.window = scene, run, window
-        clip = run_clip(graph, run, lock=lock)
+        clip = run_clip(graph, run, lock=lock, inertial=inertial)
         _, self.joints = clip.world()  # (T, J, 3) m
         self.bones = _bones(graph.skeleton)
         self.ghost_every = int(round(ghosts * run.fps)) if ghosts else 0
@@ -490,11 +499,12 @@ def plot_pose_strip(
     panel: tuple[int, int] = (800, 560),
     columns: int = 2,
     lock: bool = True,
+    inertial: bool = False,
 ) -> Path:
     """Panels of the skeleton in the world at run frames `frames` (default: 4 spread from the
     start to arrival), with the path so far and faint poses every second; a PNG grid."""
     frames = strip_times(run) if frames is None else np.asarray(frames, dtype=int)
-    painter = ScenePainter(graph, run, scene, window=panel, lock=lock)
+    painter = ScenePainter(graph, run, scene, window=panel, lock=lock, inertial=inertial)
     try:
         imgs = []
         for j in frames:
@@ -522,6 +532,7 @@ def animate_run(
     window: tuple[int, int] = (640, 400),
     progress: Callable[[Iterable[int]], Iterable[int]] | None = None,
     lock: bool = True,
+    inertial: bool = False,
 ) -> Path:
     """A GIF or MP4 (by suffix) of the run at real time: every `stride`-th frame, at fps / stride
     frames per second; `max_frames` caps the number of run frames shown (default: all). Written
@@ -531,7 +542,7 @@ def animate_run(
 
     n = run.n_frames if max_frames is None else min(run.n_frames, int(max_frames))
     recorder = Recorder(record=path, fps=run.fps / stride, gif_every=1)
-    painter = ScenePainter(graph, run, scene, window=window, ghosts=0, lock=lock)
+    painter = ScenePainter(graph, run, scene, window=window, ghosts=0, lock=lock, inertial=inertial)
     keep = False
     try:
         shown = range(0, n, stride)

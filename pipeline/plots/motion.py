@@ -10,21 +10,22 @@ import numpy as np
 from . import new_plotter, save_png
 
 
-def plot_walk(g, edges: np.ndarray, path: str | os.PathLike, snapshots: int = 8) -> Path:
+def plot_walk(
+    g, edges: np.ndarray, path: str | os.PathLike, snapshots: int = 8, inertial: bool = False
+) -> Path:
     """A walk seen from above (x right, z down the page, meters): the root path colored by time,
     numbered marks where `snapshots` poses are taken, and below it those poses seen from the
     character's left side (enlarged, facing right), each with its number and time; planted
-    feet locked as in `pipeline walk`'s BVH."""
+    feet locked (and transitions inertialized when `inertial`) as in `pipeline walk`'s BVH."""
     import pyvista as pv
 
-    from graph.footlock import lock_feet
-    from graph.walk import play
+    from graph.walk import play, synthesized
     from mocap.skeleton import forward_kinematics
 
     from .ground import grid_lines, segments, top_camera, xyz
 
     frames, states, pos, rot = play(g, edges)
-    pos, rot = lock_feet(g, frames, pos, rot)
+    pos, rot = synthesized(g, frames, pos, rot, inertial=inertial)
     _, world = forward_kinematics(g.skeleton, pos, rot)
     times = np.arange(len(states)) / g.fps
     xz = states[:, :2]
