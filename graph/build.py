@@ -31,10 +31,13 @@ from .transitions import (
 
 WINDOW_SECONDS = 1.0 / 3.0
 # A blend whose largest joint jump between frames exceeds JUMP_LIMIT x the larger of its two
-# clips' largest natural one is dropped after blending (then the graph is pruned again): the
-# threshold bounds a window distance, this bounds what a viewer sees. Measured: CMU's laugh and hop
-# clips give a few such blends (up to 3.8x) once arms weigh a quarter; Bandai gives none over 1.5x.
+# clips' largest natural one, or the largest natural jump of all the clips, is dropped after
+# blending (then the graph is pruned again): the threshold bounds a window distance, this bounds
+# what a viewer sees. Measured: CMU's laugh and hop clips give a few such blends (up to 3.8x)
+# once arms weigh a quarter; Bandai's over the clips' largest are runs left mid-stride for a walk
+# (the swing foot already at the runs' top speed, the blend adding its pull toward the walk).
 JUMP_LIMIT = 1.5
+JUMP_ROUNDS = 3  # blend, drop, prune again at most this many times (the frame before may change)
 CEILING_FACTOR = 1.25  # candidate minima are kept up to this times the threshold (for re-use)
 
 
@@ -162,11 +165,12 @@ def choose_transitions(
 
 
 def jumpy_transitions(g: MotionGraph, cand: Transitions, quality: dict | None = None) -> np.ndarray:
-    """(len(cand),) bool: candidates whose blend in `g` jumps more than JUMP_LIMIT x natural
-    (graph.quality.transition_quality's jump_ratio, `quality` if already measured); candidates
-    pruned away are False."""
+    """(len(cand),) bool: candidates whose blend in `g` jumps more than JUMP_LIMIT x their clips'
+    natural largest jump or more than the natural largest of all clips (graph.quality's
+    transition_quality, `quality` if already measured); candidates pruned away are False."""
     q = transition_quality(g) if quality is None else quality
-    bad = q["edges"][q["jump_ratio"] > JUMP_LIMIT]
+    over = (q["jump_ratio"] > JUMP_LIMIT) | (q["jump"] > q["natural_jump_max"])
+    bad = q["edges"][over]
     span = int(max(g.clip_frames.max(), 1)) + 1
 
     def key(sc, sf, dc, df):
@@ -416,17 +420,21 @@ def build_graph(
     cand = choose_transitions(d, thr, clip_frames, baked[0].fps, groups)
     g = assemble(baked, cand, k, forward, d.weights, float(np.max(thr)), transition)
     quality = transition_quality(g)
-    jumpy = jumpy_transitions(g, cand, quality)
-    if jumpy.any():
+    dropped = 0
+    for _ in range(JUMP_ROUNDS):
+        jumpy = jumpy_transitions(g, cand, quality)
+        if not jumpy.any():
+            break
+        dropped += int(jumpy.sum())
         cand = cand.take(~jumpy)
         g = assemble(baked, cand, k, forward, d.weights, float(np.max(thr)), transition)
-        quality = None  # another graph: measured again only if someone asks
+        quality = transition_quality(g)
     g.info.update(
         threshold_min=float(np.min(thr)),
         threshold_median=float(np.median(thr)),
         threshold_fixed=float(threshold is not None),
         candidates=float(len(cand)),
-        dropped_jumpy=float(jumpy.sum()),
+        dropped_jumpy=float(dropped),
         minima=float(len(d.minima.src)),
         inertialized=float(transition.name == "inertialize"),
     )

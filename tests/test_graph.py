@@ -251,11 +251,12 @@ def test_motion_table_counts_each_transition_by_its_played_root_speed(g):
 
 
 def test_the_build_hands_on_the_quality_it_measured(built):
-    """No blend of these clips is dropped, so the quality the build measured for its jump limit
-    is the graph's own, and `build-graph` prints it without measuring again."""
+    """The quality the build measured for its jump rule, after its last drop, is the graph's
+    own, and `build-graph` prints it without measuring again."""
     r = built[1]
-    assert r.graph.info["dropped_jumpy"] == 0 and r.quality is not None
+    assert r.quality is not None
     fresh = transition_quality(r.graph)
+    assert fresh["transition_jump_max"] <= fresh["natural_jump_max"]
     assert fresh.keys() == r.quality.keys()
     for k, v in fresh.items():
         np.testing.assert_array_equal(r.quality[k], v, err_msg=k)

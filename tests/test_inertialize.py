@@ -52,11 +52,22 @@ def test_a_graph_with_inertialized_transitions():
     kovar = build_graph(clips, transition=KovarBlend()).graph
     inert = build_graph(clips, transition=Inertialize()).graph
     assert inert.info["inertialized"] == 1.0 and kovar.info["inertialized"] == 0.0
-    # The same transitions; only the frames after the departure frame differ.
-    assert np.array_equal(inert.edge_kind, kovar.edge_kind)
-    tr = np.flatnonzero(inert.edge_kind == 1)
-    first = inert.edge_start[tr]
-    np.testing.assert_array_equal(inert.positions[first], kovar.positions[first])
-    assert not np.allclose(inert.positions[first + 5], kovar.positions[first + 5])
+
+    # The same transitions but those either build drops for jumping (graph.build's rule); of
+    # those both keep, only the frames after the departure frame differ.
+    def keyed(g):
+        tr = np.flatnonzero(g.edge_kind == 1)
+        src, dst = g.edge_src[tr], g.edge_dst[tr]
+        keys = np.stack([g.node_clip[src], g.node_frame[src], g.node_clip[dst], g.node_frame[dst]])
+        return {tuple(key): e for key, e in zip(keys.T.tolist(), tr, strict=True)}
+
+    a, b = keyed(kovar), keyed(inert)
+    both = sorted(set(a) & set(b))
+    dropped = kovar.info["dropped_jumpy"] + inert.info["dropped_jumpy"]
+    assert len(set(a) ^ set(b)) <= dropped and len(both) >= 0.9 * len(a)
+    ka = kovar.edge_start[[a[key] for key in both]]
+    kb = inert.edge_start[[b[key] for key in both]]
+    np.testing.assert_array_equal(inert.positions[kb], kovar.positions[ka])
+    assert not np.allclose(inert.positions[kb + 5], kovar.positions[ka + 5])
     q = transition_quality(inert)
-    assert q["transition_jump_max"] <= 2.0 * q["natural_jump_max"]
+    assert q["transition_jump_max"] <= q["natural_jump_max"]
