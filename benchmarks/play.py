@@ -1,7 +1,7 @@
 """The live demo's loop off-screen with rendering: frame time against the clip frame time (33 ms).
 
     /work/venv/bin/python benchmarks/play.py [--graph graph.npz --controller controller.npz]
-        [--frames 300] [--window 1280x800] [--scene crate-push]
+        [--frames 300] [--window 1280x800] [--scene crate-push] [--no-foot-lock] [--inertialize]
 
 One frame of the loop = the session step (apply user events, planner, state, prediction, alpha,
 goodness, choice at a branch point, reward, root motion) + moving every actor (skeleton FK,
@@ -64,12 +64,15 @@ def make_inputs(folder: Path) -> tuple[Path, Path]:
     return gpath, cpath
 
 
-def session(sim, controller, scene: str):
+def session(sim, controller, scene: str, foot_lock: bool = True, inertial: bool = False):
     from control.evaluate.starts import start_node
     from control.live.events import Event
     from control.live.session import LiveSession
 
-    s = LiveSession(controller, sim, scene, hold_crates=True, node=start_node(sim, ("walk",)))
+    node = start_node(sim, ("walk",))
+    s = LiveSession(
+        controller, sim, scene, hold_crates=True, node=node, foot_lock=foot_lock, inertial=inertial
+    )
     if any(c.name == "pushed" for c in s.world.crates):
         s.schedule([Event(t, "block", crate="pushed", ahead=4.0, duration=0.3) for t in (2, 5, 8)])
     return s
@@ -134,6 +137,10 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=15)
     ap.add_argument("--window", default="1280x800")
     ap.add_argument("--scene", default="crate-push")
+    ap.add_argument(
+        "--no-foot-lock", dest="foot_lock", action="store_false", help="skeleton as played"
+    )
+    ap.add_argument("--inertialize", action="store_true", help="transitions inertialized")
     args = ap.parse_args()
     window = tuple(int(v) for v in args.window.split("x"))
 
@@ -159,9 +166,12 @@ def main() -> None:
             f"graph: {g.n_frames} frames, {len(g.branch_nodes)} branch nodes, "
             f"{g.skeleton.n_joints} joints; controller: {len(ctl.states)} sample states, "
             f"D = {ctl.spec.dim}; scene {args.scene}; window {window[0]}x{window[1]}; "
+            f"feet {'locked' if args.foot_lock else 'as played'}"
+            f"{', transitions inertialized' if args.inertialize else ''}; "
             f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
         )
-        plain = measure(session(sim, ctl, args.scene), args.frames, window, args.warmup)
+        live = session(sim, ctl, args.scene, args.foot_lock, args.inertialize)
+        plain = measure(live, args.frames, window, args.warmup)
         print(f"\nloop off-screen with rendering, {args.frames} frames (goal: frame p95 < 33 ms)")
         print(_row("frame (step+draw+render)", plain["frame"], budget=True))
         print(_row("  session step", plain["sim"]))
@@ -177,7 +187,8 @@ def main() -> None:
                 "benchmarks/runtime.py times the warm cost against the goal)"
             )
         frames_dir = tmp / "frames"
-        cap = measure(session(sim, ctl, args.scene), args.frames, window, args.warmup, frames_dir)
+        live = session(sim, ctl, args.scene, args.foot_lock, args.inertialize)
+        cap = measure(live, args.frames, window, args.warmup, frames_dir)
         print("\nthe same, every frame read back and written as PNG (recorder thread)")
         print(_row("frame (+ read-back)", cap["frame"], budget=True))
         print(_row("  read-back + queue", cap["capture"]))
