@@ -37,6 +37,9 @@ WINDOW_SECONDS = 1.0 / 3.0
 # once arms weigh a quarter; Bandai's over the clips' largest are runs left mid-stride for a walk
 # (the swing foot already at the runs' top speed, the blend adding its pull toward the walk).
 JUMP_LIMIT = 1.5
+# Jumps under this (m in a frame, 0.3 m/s at 30 fps) never count against the clips' largest: a
+# still figure's clips change by a millimetre a frame, and no blend of them would be kept.
+JUMP_FLOOR = 0.01
 JUMP_ROUNDS = 3  # blend, drop, prune again at most this many times (the frame before may change)
 CEILING_FACTOR = 1.25  # candidate minima are kept up to this times the threshold (for re-use)
 
@@ -166,10 +169,11 @@ def choose_transitions(
 
 def jumpy_transitions(g: MotionGraph, cand: Transitions, quality: dict | None = None) -> np.ndarray:
     """(len(cand),) bool: candidates whose blend in `g` jumps more than JUMP_LIMIT x their clips'
-    natural largest jump or more than the natural largest of all clips (graph.quality's
-    transition_quality, `quality` if already measured); candidates pruned away are False."""
+    natural largest jump, or more than both the natural largest of all clips and JUMP_FLOOR
+    (graph.quality.transition_quality, `quality` if already measured); candidates pruned away
+    are False."""
     q = transition_quality(g) if quality is None else quality
-    over = (q["jump_ratio"] > JUMP_LIMIT) | (q["jump"] > q["natural_jump_max"])
+    over = (q["jump_ratio"] > JUMP_LIMIT) | (q["jump"] > max(q["natural_jump_max"], JUMP_FLOOR))
     bad = q["edges"][over]
     span = int(max(g.clip_frames.max(), 1)) + 1
 
