@@ -70,18 +70,20 @@ def inertialize(
     frames = np.asarray(frames)
     t, j = frames.shape[-1], g.skeleton.n_joints
     lead = frames.shape[:-1]
-    f = frames.reshape(-1, t)
-    pos = np.array(np.broadcast_to(positions, lead + (t, j, 3)), dtype=float).reshape(-1, t, j, 3)
-    rot = np.array(rotations, dtype=float).reshape(-1, t, j, 4)
+    b = int(np.prod(lead, dtype=np.int64))
+    f = frames.reshape(b, t)
+    pos = np.array(np.broadcast_to(positions, lead + (t, j, 3)), dtype=float).reshape(b, t, j, 3)
+    rot = np.array(rotations, dtype=float).reshape(b, t, j, 4)
     contact = g.contacts()[f]
     k = g.window
     edge = g.frame_edge[f]
     row = np.cumsum(g.edge_kind == TRANSITION) - 1  # transition edge -> target window row
     # Departures: a transition's first frame followed by its first blend frame.
     dep = (g.edge_kind[edge] == TRANSITION) & (f == g.edge_start[edge])
-    dep[:, -1] = False
-    dep[:, :-1] &= f[:, 1:] == f[:, :-1] + 1
-    b, d = np.nonzero(dep)
+    if t:
+        dep[:, -1] = False
+        dep[:, :-1] &= f[:, 1:] == f[:, :-1] + 1
+    b, d = np.nonzero(dep)  # (runs, frames) of each departure
     if b.size:
         r = row[edge[b, d]]
         move = played_transforms(g, f[b, d], pos[b, d], rot[b, d])
