@@ -82,6 +82,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="BVH, pictures and GIFs show the played frames as they are (default: planted feet "
         "locked by IK)",
     )
+    parser.add_argument(
+        "--inertialize",
+        action="store_true",
+        help="in the BVH, pictures and GIFs, transitions cut to each transition's target with "
+        "the offset decayed by a critically damped spring (0.1 s half-life) instead of the "
+        "graph's stored blend",
+    )
 
 
 STARTS_COLUMNS = ["starts", "runs_colliding_1pct", "arrived"]
@@ -198,7 +205,7 @@ def run(args: argparse.Namespace) -> int:
         rows = []
         each = list(zip(names, stems, runs, strict=True))
         for name, stem, r in bar(each, desc="BVH", unit="file"):
-            clip = run_clip(sim.motion, r, lock=args.foot_lock)
+            clip = run_clip(sim.motion, r, lock=args.foot_lock, inertial=args.inertialize)
             written.append(write_bvh(clip, out / f"{place}-{stem}.bvh"))
             rows.append(
                 {"controller": name, **quality_row(sim.motion, clip.positions, clip.rotations)}
@@ -215,7 +222,11 @@ def run(args: argparse.Namespace) -> int:
             b.update()
             for stem, r in zip(stems, runs, strict=True):
                 strip = out / f"{place}-{stem}-strip.png"
-                written.append(plot_pose_strip(sim.motion, r, scene, strip, lock=args.foot_lock))
+                written.append(
+                    plot_pose_strip(
+                        sim.motion, r, scene, strip, lock=args.foot_lock, inertial=args.inertialize
+                    )
+                )
                 b.update()
     if args.animate:
         from pipeline.plots.evaluation import animate_run
@@ -230,6 +241,7 @@ def run(args: argparse.Namespace) -> int:
                     gif,
                     progress=wrap(gif.name, "image"),
                     lock=args.foot_lock,
+                    inertial=args.inertialize,
                 )
             )
     files = "".join(f"- [{Path(f).name}]({Path(f).name})\n" for f in written)
