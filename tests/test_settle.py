@@ -163,3 +163,24 @@ def test_on_the_final_approach_a_way_through_a_crate_counts_its_contact(sim):
     # Through the post: stopping BRAKE m past its end (1, 2.8), plus the 8 m of contact.
     np.testing.assert_allclose(d[0, 0, 0], np.hypot(1.0, 0.8 + BRAKE) + 8.0)
     np.testing.assert_allclose(d[0, 1, 0], np.hypot(1.2, 0.6 - BRAKE))  # the other way: clear
+
+
+def test_an_agent_standing_idle_away_from_the_target_prices_standing_on(sim):
+    from control.sim.choice import IDLE_FOR, STAND_OFF, approach
+
+    spec = StateSpec(standing=True, settle=3.0)
+    s = Simulation(sim, World(), spec, (0.0, 10.0), (0.0, 0.0, 0.0), 0, n_agents=1)
+    alts = s.alternatives(s.observe())  # node 0: the toy's stand node
+    stands = alts.states[0, :, 0, spec.standing_index] > 0
+    assert stands[0] and not stands[1:].all()
+    alpha = _alpha(spec, 1)
+    assert approach(s, alts, alpha)[1] is None  # just stopped: nothing changes
+    s.stood[:] = int(IDLE_FOR * sim.fps)  # stood IDLE_FOR s, no enemy about
+    d = approach(s, alts, alpha)[1]
+    want = alts.distances + STAND_OFF * stands[None, :, None]
+    np.testing.assert_allclose(d, want)
+    # The paper's rule (no final approach) leaves it standing.
+    paper = Simulation(sim, World(), StateSpec(standing=True), (0.0, 10.0), (0, 0, 0), 0, 1)
+    paper_alts = paper.alternatives(paper.observe())
+    paper.stood[:] = int(IDLE_FOR * sim.fps)
+    assert approach(paper, paper_alts, alpha)[1] is None

@@ -164,6 +164,11 @@ class InterpolatedChooser:
 ARRIVE_RADIUS = 0.5
 BRAKE = 0.6
 STAND_OFF = 3.0
+# With the final approach on (StateSpec.settle), away from it an agent that has stood IDLE_FOR
+# s with nothing to wait for (no enemy about whose view can move, `Simulation.alerted`) counts
+# every alternative that stands on STAND_OFF m worse: every start of a walking graph goes
+# forward, so one that stopped facing away from its waypoint otherwise stands for good.
+IDLE_FOR = 2.0
 
 
 def on_final_approach(sim: Simulation, idx: np.ndarray) -> np.ndarray:
@@ -187,13 +192,24 @@ def approach(
     (`settled`), and each way's distance to the target where it leaves the agent standing,
     STAND_OFF m more for a way that stands away from the target and for every way of an
     alternative that stands now (the module's ARRIVE_RADIUS, BRAKE and STAND_OFF), and the
-    contact weight's meters more for a way whose disc halfway along touches a crate. Returns
-    (alpha, None) when no agent is on its final approach."""
+    contact weight's meters more for a way whose disc halfway along touches a crate; for agents
+    standing idle away from it (`idle`), STAND_OFF m more for every way of an alternative that
+    stands now. Returns (alpha, None) when no agent is on its final approach or idle."""
     on = on_final_approach(sim, alts.idx)
     alpha = settled(sim, alts.idx, alpha, on)
     spec = sim.spec
-    if not (spec.standing and on.any()):
+    stuck = idle(sim, alts.idx, on)
+    if not spec.standing or not (on.any() or stuck.any()):
         return alpha, None
+    distances = np.array(alts.distances, dtype=float)
+    if stuck.any():
+        rows = np.flatnonzero(stuck)
+        stands = alts.stops[rows][..., :1] if alts.stops is not None else None
+        if stands is None:
+            stands = alts.states[rows][..., :1, spec.standing_index] > 0
+        distances[rows] += STAND_OFF * stands
+    if not on.any():
+        return alpha, distances
     gap = sim.root[alts.idx, :2] - sim.target
     away = np.hypot(gap[:, 0], gap[:, 1]) > ARRIVE_RADIUS
     rows = np.flatnonzero(on)
@@ -207,7 +223,6 @@ def approach(
     h = ends[..., 2]
     stop = to - BRAKE * np.stack([np.sin(h), np.cos(h)], axis=-1)
     d = np.where(still, here, np.hypot(stop[..., 0], stop[..., 1]))
-    distances = np.array(alts.distances, dtype=float)
     # An alternative that stands (its annotated way) is standing now, whatever its ways do later.
     off = still & (here > ARRIVE_RADIUS) | still[..., :1] & away[rows, None, None]
     d = d + STAND_OFF * off
@@ -220,6 +235,18 @@ def approach(
         d = d - alpha[rows, spec.contact_index, None, None] * hit
     distances[rows] = d
     return alpha, distances
+
+
+def idle(sim: Simulation, idx: np.ndarray, on: np.ndarray) -> np.ndarray:
+    """(m,) bool: agents idx (m,) not on their final approach (`on` (m,)) that have stood for
+    IDLE_FOR s or more with no enemy about worth waiting for (`Simulation.alerted`)."""
+    if not (IDLE_FOR and sim.spec.standing and sim.spec.settle):
+        return np.zeros(len(idx), dtype=bool)
+    out = (sim.stood[idx] >= IDLE_FOR * sim.sim.fps) & ~on
+    if out.any() and sim.spec.has_patience:
+        rows = np.flatnonzero(out)
+        out[rows] = ~sim.alerted(idx[rows])
+    return out
 
 
 def settled(

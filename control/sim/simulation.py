@@ -89,6 +89,7 @@ class Simulation:
         self.known = np.zeros(a, dtype=np.uint64)  # bit e: the agent knows enemy e (sight.py)
         self.edge = np.full(a, -1, dtype=np.int64)  # edge being played (for recording decisions)
         self.standing = sim.standing_at(self.node)  # (A,) the agent's standing bit now
+        self.stood = np.zeros(a, dtype=np.int64)  # (A,) frames it has stood for, on end
         self.j = 0
         self.navigator = Navigator(world, self.target, replan_every=replan_every, requery=True)
         self.snapshot = None
@@ -327,7 +328,10 @@ class Simulation:
         """Append agents copying agents `parents` (k,) (same place, memory, waypoint);
         returns their indices. Used by grouped rollouts, where an "agent" is a group."""
         n = self.n_agents
-        for name in ("root", "node", "frame", "memory", "known", "edge", "waypoints", "standing"):
+        for name in (
+            *("root", "node", "frame", "memory", "known", "edge", "waypoints"),
+            *("standing", "stood"),
+        ):
             a = getattr(self, name)
             setattr(self, name, np.concatenate([a, a[parents]]))
         self.navigator.extend(parents)
@@ -342,6 +346,7 @@ class Simulation:
         f = self.frame
         self.root = _move(self.root, self.sim.frame_delta[f])
         self.standing = self.sim.frame_speed[f] < STANDING_SPEED
+        self.stood = np.where(self.standing, self.stood + 1, 0)
         nxt = self.sim.frame_next[f]
         done = nxt < 0
         self.node = np.where(done, self.sim.frame_node[f], -1)
