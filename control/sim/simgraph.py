@@ -174,52 +174,54 @@ class SimGraph:
 
 def _continuation_offsets(sim: SimGraph, rules: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
     """(V, K, C, 3) the continuations of SimGraph.prediction_offsets: every alternative walked
-    frame by frame over the look-ahead, all of them in lock step, once per rule; and (V, K, C)
-    bool: slower than STANDING_SPEED on the last frame (padding: False)."""
-    off, valid = sim.alt_offset, sim.alt_edge >= 0
+    over the look-ahead by each rule (`_walk`); and (V, K, C) bool: slower than STANDING_SPEED on
+    the last frame (padding: False)."""
     steps = max(1, int(round(sim.lookahead * sim.fps)))
-    nodes, cols = np.nonzero(valid)
-    out = np.zeros(off.shape[:2] + (len(rules), 3))
-    slow = np.zeros(off.shape[:2] + (len(rules),), dtype=bool)
+    nodes, cols = np.nonzero(sim.alt_edge >= 0)
+    out = np.zeros(sim.alt_offset.shape[:2] + (len(rules), 3))
+    slow = np.zeros(sim.alt_offset.shape[:2] + (len(rules),), dtype=bool)
     for c, rule in enumerate(rules):
-        pick = _rule_start(sim, rule)  # (V,) first frame of the rule's edge
-        root = np.zeros((len(nodes), 3))
-        f = sim.alt_start[nodes, cols]
-        for _ in range(steps):
-            root = _move(root, sim.frame_delta[f])
-            nxt = sim.frame_next[f]
-            end = nxt < 0
-            nxt[end] = pick[sim.frame_node[f[end]]]
-            f = nxt
-        out[nodes, cols, c] = root
+        roots, f = _walk(sim, nodes, cols, rule, [steps])
+        out[nodes, cols, c] = roots[:, 0]
         slow[nodes, cols, c] = sim.frame_speed[f] < STANDING_SPEED
     return out, slow
 
 
 def _via_offsets(sim: SimGraph, rules: tuple[str, ...], n: int) -> np.ndarray:
-    """SimGraph.prediction_via: every real alternative walked frame by frame in lock step, the
-    annotated way by the default frames, each continuation by its rule at every edge's end."""
-    off, valid = sim.alt_offset, sim.alt_edge >= 0
+    """SimGraph.prediction_via: every real alternative walked (`_walk`), the annotated way and
+    then each continuation."""
     steps = max(1, int(round(sim.lookahead * sim.fps)))
-    at = {int(round(k * steps / (n + 1))): k - 1 for k in range(1, n + 1)}
-    nodes, cols = np.nonzero(valid)
-    out = np.zeros(off.shape[:2] + (1 + len(rules), n, 3))
+    at = [int(round(k * steps / (n + 1))) for k in range(1, n + 1)]
+    nodes, cols = np.nonzero(sim.alt_edge >= 0)
+    out = np.zeros(sim.alt_offset.shape[:2] + (1 + len(rules), n, 3))
     for c, rule in enumerate((None, *rules)):
-        pick = None if rule is None else _rule_start(sim, rule)
-        root = np.zeros((len(nodes), 3))
-        f = sim.alt_start[nodes, cols]
-        for step in range(1, max(at) + 1):
-            root = _move(root, sim.frame_delta[f])
-            if step in at:
-                out[nodes, cols, c, at[step]] = root
-            if rule is None:
-                f = sim.frame_default[f]
-            else:
-                nxt = sim.frame_next[f]
-                end = nxt < 0
-                nxt[end] = pick[sim.frame_node[f[end]]]
-                f = nxt
+        out[nodes, cols, c] = _walk(sim, nodes, cols, rule, at)[0]
     return out
+
+
+def _walk(
+    sim: SimGraph, nodes: np.ndarray, cols: np.ndarray, rule: str | None, at: list[int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Alternatives cols (M,) of nodes (M,) walked frame by frame in lock step: the annotated
+    way (rule None: the default frames) or taking the alternative of continuation `rule` at every
+    edge's end. Returns the roots (M, len(at), 3) after each of the frame counts `at` (ascending)
+    in the node's frame, and the store frames (M,) next after the last."""
+    pick = None if rule is None else _rule_start(sim, rule)
+    root = np.zeros((len(nodes), 3))
+    out = np.zeros((len(nodes), len(at), 3))
+    f = sim.alt_start[nodes, cols]
+    for step in range(1, at[-1] + 1):
+        root = _move(root, sim.frame_delta[f])
+        for k in [k for k, a in enumerate(at) if a == step]:
+            out[:, k] = root
+        if rule is None:
+            f = sim.frame_default[f]
+        else:
+            nxt = sim.frame_next[f]
+            end = nxt < 0
+            nxt[end] = pick[sim.frame_node[f[end]]]
+            f = nxt
+    return out, f
 
 
 def _rule_start(sim: SimGraph, rule: str) -> np.ndarray:
