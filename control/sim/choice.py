@@ -204,20 +204,14 @@ def approach(
     distances = np.array(alts.distances, dtype=float)
     if stuck.any():
         rows = np.flatnonzero(stuck)
-        stands = alts.stops[rows][..., :1] if alts.stops is not None else None
-        if stands is None:
-            stands = alts.states[rows][..., :1, spec.standing_index] > 0
-        distances[rows] += STAND_OFF * stands
+        distances[rows] += STAND_OFF * _stops(alts, rows, spec)[..., :1]
     if not on.any():
         return alpha, distances
     gap = sim.root[alts.idx, :2] - sim.target
     away = np.hypot(gap[:, 0], gap[:, 1]) > ARRIVE_RADIUS
     rows = np.flatnonzero(on)
     ends = alts.ends[rows]  # (r, K, W, 3)
-    if alts.stops is None:
-        still = alts.states[rows][..., spec.standing_index] > 0  # (r, K, W)
-    else:
-        still = alts.stops[rows]
+    still = _stops(alts, rows, spec)
     to = sim.target - ends[..., :2]
     here = np.hypot(to[..., 0], to[..., 1])
     h = ends[..., 2]
@@ -235,6 +229,14 @@ def approach(
         d = d - alpha[rows, spec.contact_index, None, None] * hit
     distances[rows] = d
     return alpha, distances
+
+
+def _stops(alts: Alternatives, rows: np.ndarray, spec) -> np.ndarray:
+    """(r, K, W) bool: each way of the alternatives of `rows` (r,) ends standing
+    (Alternatives.stops, or the predicted standing bit where there are none)."""
+    if alts.stops is None:
+        return alts.states[rows][..., spec.standing_index] > 0
+    return alts.stops[rows]
 
 
 def idle(sim: Simulation, idx: np.ndarray, on: np.ndarray) -> np.ndarray:
