@@ -2,12 +2,14 @@
 
 HIERARCHY is tokenized lazily and holds at most MAX_JOINTS joints and End Sites (a huge one fails
 at its first problem, in time linear in what was read). Keywords and channel names are read in
-any letter case. MOTION is parsed in one C-level pass with np.loadtxt, which also checks that every
-row has the same number of columns; only when that fast pass fails (or finds NaN) does a second,
-per-line pass run to name the exact line and problem. (pandas' C parser is no faster on these
-files: as fast on CMU's, 3x slower on Bandai Namco's short ones; docs/benchmarks.md.)
-(np.fromstring(sep=" ") is not used: its separator matches zero or more blanks, so "1-2" reads as
-two numbers, and it loses the row structure that the check on each row's length needs.)
+any letter case. MOTION is parsed in one pass by the compiled kernels (mocap._native, built at
+install: C, since no library parses these rows exactly and fast enough; docs/benchmarks.md),
+which take exactly the rows the per-line pass below takes, or, without them, by np.loadtxt,
+which also checks that every row has the same number of columns. Only when that fast pass fails
+(or finds NaN) does a second, per-line pass run to name the exact line and problem. (np.fromstring
+(sep=" ") is not used: its separator matches zero or more blanks, so "1-2" reads as two numbers,
+and it loses the row structure that the check on each row's length needs.) Euler angles become
+quaternions in the compiled kernels too, or in numpy, with the same bits.
 
 Hostile input is refused by name, with the bound in the message: counts and numbers are ASCII
 only (str.isdigit() and float() also take superscripts, Arabic-Indic digits and underscores);
@@ -46,6 +48,11 @@ from .units import (
     robust_size,
     skeleton_size,
 )
+
+try:  # the compiled kernels, built at install; without them numpy computes the same
+    from . import _native
+except ImportError:
+    _native = None
 
 __all__ = [
     "HUMAN_HEIGHT",
@@ -335,12 +342,26 @@ def _motion_values(
 ) -> np.ndarray:
     """The motion rows of raw[start:] as (n_frames, n_channels) floats; `first_line` is the file
     line at `start`. The fast passes read in place (BytesIO shares the bytes, no copy)."""
+    values = _parse_compiled(raw, start, n_frames, n_channels)
+    if values is not None:
+        return values
     stream = io.BytesIO(raw)
     stream.seek(start)
     values = _parse_loadtxt(stream)
     if values is not None and values.shape == (n_frames, n_channels) and np.isfinite(values).all():
         return values
     return _diagnose_motion(path, raw[start:], first_line, n_frames, n_channels)
+
+
+def _parse_compiled(raw: bytes, start: int, n_frames: int, n_channels: int) -> np.ndarray | None:
+    """The rows by the compiled parser (mocap._native), or None: no parser, or rows that are not
+    exactly (n_frames, n_channels) finite numbers (np.loadtxt and the exact pass then decide)."""
+    # Each number takes a character and a blank: more values than that cannot be in the text
+    # (and a huge Frames: count allocates nothing).
+    if _native is None or n_frames * n_channels > (len(raw) - start + 1) // 2:
+        return None
+    out = np.empty((n_frames, n_channels))
+    return out if _native.parse_rows(raw, start, out, n_channels) else None
 
 
 def _parse_loadtxt(stream: io.BytesIO) -> np.ndarray | None:
@@ -413,7 +434,9 @@ class _ChannelPlan:
     pos_joint: np.ndarray
     pos_axis: np.ndarray
     pos_col: np.ndarray
-    rot_groups: tuple[tuple[str, np.ndarray, np.ndarray], ...]  # (order, joints, columns)
+    # (order, joints, their columns, the columns as a slice when consecutive (numpy then reads a
+    # view), the joints as a slice when consecutive (the quaternions are then written in place))
+    rot_groups: tuple[tuple[str, np.ndarray, np.ndarray, slice | np.ndarray, slice | None], ...]
 
 
 def _channel_plan(skeleton: Skeleton) -> _ChannelPlan:
@@ -434,17 +457,27 @@ def _channel_plan(skeleton: Skeleton) -> _ChannelPlan:
             joints, cols = by_order.setdefault(skeleton.rotation_order(j), ([], []))
             joints.append(j)
             cols.extend(rot_cols)
-    groups = tuple(
-        (order, np.array(joints), np.array(cols)) for order, (joints, cols) in by_order.items()
-    )
     as_int = {"dtype": np.int64}
+    groups = []
+    for order, (joints, cols) in by_order.items():
+        cols_array = np.array(cols, **as_int)
+        out = _as_slice(np.array(joints, **as_int))
+        out = out if isinstance(out, slice) else None
+        groups.append((order, np.array(joints), cols_array, _as_slice(cols_array), out))
     return _ChannelPlan(
         col,
         np.array(pos_joint, **as_int),
         np.array(pos_axis, **as_int),
         np.array(pos_col, **as_int),
-        groups,
+        tuple(groups),
     )
+
+
+def _as_slice(cols: np.ndarray) -> slice | np.ndarray:
+    """cols as a slice when they are consecutive (a view then reads them), else cols."""
+    if cols.size and np.array_equal(cols, np.arange(cols[0], cols[0] + cols.size)):
+        return slice(int(cols[0]), int(cols[0]) + cols.size)
+    return cols
 
 
 @dataclass(frozen=True)
@@ -528,7 +561,12 @@ def _read_file(path: str) -> bytes:
                 f"(at most {MAX_BVH_BYTES / 2**30:g} GiB)",
             )
         with os.fdopen(fd, "rb", closefd=False) as fh:
-            return fh.read(MAX_BVH_BYTES + 1)
+            # The size read first (a read of MAX_BVH_BYTES + 1 would first reserve that much
+            # memory, which takes longer than reading a 1 MB file), then what it grew by.
+            raw = fh.read(info.st_size + 1)
+            if len(raw) > info.st_size:
+                raw += fh.read(MAX_BVH_BYTES + 1 - len(raw))
+            return raw
     except OSError as exc:
         raise BVHError(path, f"cannot read file ({exc.strerror or exc})") from None
     finally:
@@ -654,7 +692,8 @@ def _row_line(raw: bytes, start: int, first_line: int, row: int) -> int:
         pos, line = end + 1, line + 1
 
 
-_C2L_CHUNK = 512  # frames per block: the block's temporaries stay in cache (linear time)
+_C2L_CHUNK = 512  # frames per block of the numpy conversion
+_HALF_DEGREE = np.pi / 360  # radians: x * _HALF_DEGREE is 0.5 * np.radians(x) bit for bit
 
 
 def channels_to_local(
@@ -663,9 +702,10 @@ def channels_to_local(
     """Local translations (F, J, 3) and unit quaternions (F, J, 4) from motion rows (F, C).
 
     Units are the file's (degrees in, radians inside the quaternions). Joints sharing a rotation
-    order are converted in one vectorized call per block of frames, each Euler angle of the group
-    gathered into its own contiguous (frames, joints) array; quaternion signs are then unrolled
-    along frames (consecutive frames in one hemisphere).
+    order are converted in one call: one compiled pass over the frames (mocap._native), or,
+    without it, vectorized numpy per block of frames on views of each angle's columns. The two
+    give the same bits. Quaternion signs are then unrolled along frames (consecutive frames in
+    one hemisphere).
     """
     plan = plan or _channel_plan(skeleton)
     n_frames = values.shape[0]
@@ -676,24 +716,33 @@ def channels_to_local(
     if plan.pos_col.size:
         positions[:, plan.pos_joint, plan.pos_axis] = values[:, plan.pos_col]
     still = np.ones(n_joints, dtype=bool)  # joints without rotation channels
-    for order, joints, cols in plan.rot_groups:
+    if _native is not None:
+        values = np.ascontiguousarray(values, dtype=np.float64)
+    for order, joints, cols, take, out in plan.rot_groups:
         still[joints] = False
-        lo, hi = int(joints[0]), int(joints[-1]) + 1
-        contiguous = hi - lo == len(joints)  # the usual case: write straight into the output
-        by_angle = cols.reshape(len(joints), 3).T  # (3, joints): first, second, third channel
-        for start in range(0, n_frames, _C2L_CHUNK):
-            rows = slice(start, min(n_frames, start + _C2L_CHUNK))
-            block = values[rows]
-            halves = [0.5 * np.radians(block[:, c]) for c in by_angle]
-            cos_sin = [(np.cos(h), np.sin(h)) for h in halves]
-            if contiguous:
-                _quat_from_halves(cos_sin, order, out=rotations[rows, lo:hi])
-            else:
-                rotations[rows, joints] = _quat_from_halves(cos_sin, order)
+        target = rotations[:, out] if out is not None else np.empty((n_frames, len(joints), 4))
+        if _native is not None:
+            _native.euler_quats(values, values.shape[1], cols, order, _HALF_DEGREE, target)
+        else:
+            _euler_degrees_numpy(values, take, order, target)
+        if out is None:
+            rotations[:, joints] = target
     if still.any():
         rotations[:, still] = (1.0, 0.0, 0.0, 0.0)
     unroll_frames(rotations)
     return positions, rotations
+
+
+def _euler_degrees_numpy(values: np.ndarray, take: slice | np.ndarray, order: str, out) -> None:
+    """out (F, G, 4) = the quaternions of the angles values[:, take] (F, 3G), degrees, joint
+    after joint, in blocks of frames whose temporaries stay in cache (linear time)."""
+    for start in range(0, values.shape[0], _C2L_CHUNK):
+        rows = slice(start, min(values.shape[0], start + _C2L_CHUNK))
+        half = np.multiply(values[rows, take], _HALF_DEGREE, order="C")
+        cos, sin = np.cos(half), np.sin(half)
+        # Each joint's first, second and third angle: every third column.
+        cos_sin = [(cos[:, k::3], sin[:, k::3]) for k in range(3)]
+        _quat_from_halves(cos_sin, order, out=out[rows])
 
 
 def _cyclic(i: int, j: int) -> float:
@@ -717,14 +766,15 @@ def _quat_from_halves(
     """_euler_to_quat from the cosines and sines of the three half angles, each (...)."""
     i0, i1, i2 = ("XYZ".index(c) for c in order)
     (c0, s0), (c1, s1), (c2, s2) = cos_sin
-    # q01 = (c0 + s0 e_i0)(c1 + s1 e_i1) = w + a e_i0 + b e_i1 + d e_i2
-    w, a, b = c0 * c1, s0 * c1, c0 * s1
-    d = _cyclic(i0, i1) * (s0 * s1)
+    # q01 = (c0 + s0 e_i0)(c1 + s1 e_i1) = w + a e_i0 + b e_i1 + d e_i2, d = +-s0 s1; the signs
+    # (e_i e_j = +-e_k) are applied as additions or subtractions, exact like a product by +-1.
+    w, a, b, d = c0 * c1, s0 * c1, c0 * s1, s0 * s1
     # q01 (c2 + s2 e_i2), using e_i0 e_i2 = sigma e_i1, e_i1 e_i2 = sigma' e_i0, e_i2 e_i2 = -1
     if out is None:
         out = np.empty(np.shape(c0) + (4,))
-    out[..., 0] = w * c2 - d * s2
-    out[..., 1 + i0] = a * c2 + _cyclic(i1, i2) * (b * s2)
-    out[..., 1 + i1] = b * c2 + _cyclic(i0, i2) * (a * s2)
-    out[..., 1 + i2] = w * s2 + d * c2
+    add = {1.0: np.add, -1.0: np.subtract}
+    add[-_cyclic(i0, i1)](np.multiply(w, c2, out=out[..., 0]), d * s2, out=out[..., 0])
+    add[_cyclic(i1, i2)](np.multiply(a, c2, out=out[..., 1 + i0]), b * s2, out=out[..., 1 + i0])
+    add[_cyclic(i0, i2)](np.multiply(b, c2, out=out[..., 1 + i1]), a * s2, out=out[..., 1 + i1])
+    add[_cyclic(i0, i1)](np.multiply(w, s2, out=out[..., 1 + i2]), d * c2, out=out[..., 1 + i2])
     return out

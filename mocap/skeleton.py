@@ -224,8 +224,9 @@ def _fk_block(skeleton: Skeleton, pos: np.ndarray, rot: np.ndarray, upto: int | 
     parents = skeleton.parents
     local_r = np.ascontiguousarray(rot.transpose(2, 1, 0), dtype=float)
     local_p = np.ascontiguousarray(pos.transpose(2, 1, 0), dtype=float)
-    world_r = np.zeros_like(local_r)
-    world_p = np.zeros_like(local_p)
+    # Every joint is written unless `upto` leaves the later ones at zero.
+    world_r = np.empty_like(local_r) if upto is None else np.zeros_like(local_r)
+    world_p = np.empty_like(local_p) if upto is None else np.zeros_like(local_p)
     for level in joint_levels(parents):
         idx = level if upto is None else level[level <= upto]
         if idx.size == 0:
