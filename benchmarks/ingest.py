@@ -6,26 +6,25 @@ frame count.
 References, on the same files in the same run: pybvh 0.9 (`read_bvh_file` + `joint_positions()`,
 vectorized numpy; install it with `pip install pybvh==0.9.*`, it is no dependency of skulk) and
 bvhio's readAsHierarchy + loadPose path, reading every joint's PositionWorld each frame (so its FK
-is really done). Ours: mocap.bvh.read_bvh (unit detection included) + Clip.world(). Goals: at
-least 3x pybvh's frames per second on the CMU clips (pybvh cannot read the Bandai Namco files: it
-refuses position channels on joints other than the root), at least 20x bvhio's, and a file with
-10x the frames (motion rows repeated) taking at most 12x the time. Beside pybvh, the time np.loadtxt
-alone takes on the same files' motion rows (both readers parse them with it) bounds what any
-reader parsing with it can reach against pybvh: pybvh's time over np.loadtxt's.
+is really done). Ours: mocap.bvh.read_bvh (unit detection included) + Clip.world(), with the
+compiled kernels (mocap._native) when they are built, and beside it the same without them (the
+numpy path: np.loadtxt and numpy's Euler conversion). Goals: at least 3x pybvh's frames per second
+on the CMU clips (pybvh cannot read the Bandai Namco files: it refuses position channels on joints
+other than the root), at least 20x bvhio's, and a file with 10x the frames (motion rows repeated)
+taking at most 12x the time.
 Data: ../shared/mocap/ next to the repository (all 166 clips unless --limit). Times are the
-process's CPU seconds (time.process_time), best of --repeat runs for ours, one run for bvhio.
+process's CPU seconds (time.process_time), best of --repeat interleaved runs for ours and pybvh,
+one run for bvhio.
 """
 
 from __future__ import annotations
 
 import argparse
-import io
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
+from mocap import bvh
 from mocap.bvh import read_bvh
 
 # CPU time of this process: both readers are single-threaded, and other jobs on a shared machine
@@ -66,18 +65,13 @@ def pybvh_path(paths: list[Path]) -> tuple[int, float] | str:
     return frames, _clock() - t0
 
 
-def loadtxt_path(blocks: list[bytes]) -> float:
-    """Seconds np.loadtxt takes to parse the motion rows `blocks` (the text after Frame Time)."""
-    t0 = _clock()
-    for block in blocks:
-        np.loadtxt(io.BytesIO(block), dtype=np.float64, ndmin=2, comments=None)
-    return _clock() - t0
-
-
-def motion_rows(path: Path) -> bytes:
-    """The motion rows of a BVH file: the text after its Frame Time line."""
-    raw = path.read_bytes()
-    return raw[raw.index(b"\n", raw.index(b"Frame Time")) + 1 :]
+def ours_numpy(paths: list[Path]) -> tuple[int, float]:
+    """ours() without the compiled kernels: np.loadtxt parses, numpy converts the angles."""
+    native, bvh._native = bvh._native, None
+    try:
+        return ours(paths)
+    finally:
+        bvh._native = native
 
 
 def bvhio_path(paths: list[Path]) -> tuple[int, float]:
@@ -133,6 +127,8 @@ def best_pair(small: Path, big: Path) -> tuple[float, float]:
 def report(label: str, frames: int, t_ours: float, refs: dict[str, float | str]) -> None:
     print(f"{label}: {frames} frames")
     rows = [("mocap (read_bvh + world)", t_ours, "")]
+    if isinstance(refs.get("numpy"), float):
+        rows.append(("mocap without mocap._native (numpy)", refs["numpy"], ""))
     for name, call in (
         ("pybvh", "read_bvh_file + joint_positions"),
         ("bvhio", "readAsHierarchy + loadPose"),
@@ -141,12 +137,15 @@ def report(label: str, frames: int, t_ours: float, refs: dict[str, float | str])
         if isinstance(ref, str):
             print(f"  {name}: {ref}")
         elif ref is not None:
+            numpy = refs.get("numpy")
+            also = f"; numpy path {ref / numpy:.1f}x" if isinstance(numpy, float) else ""
             rows.append(
-                (f"{name} ({call})", ref, f"; ours {ref / t_ours:.1f}x (goal >= {GOALS[name]}x)")
+                (
+                    f"{name} ({call})",
+                    ref,
+                    f"; ours {ref / t_ours:.1f}x (goal >= {GOALS[name]}x){also}",
+                )
             )
-    floor, py = refs.get("loadtxt"), refs.get("pybvh")
-    if isinstance(floor, float) and isinstance(py, float):
-        rows.append(("np.loadtxt of the motion rows alone", floor, f"; bound {py / floor:.1f}x"))
     for what, t, note in rows:
         print(f"  {what:42s} {t:8.3f} s {frames / t:10,.0f} frames/s{note}")
 
@@ -167,34 +166,42 @@ def main() -> None:
         raise SystemExit(f"no BVH files under {SHARED}")
     size = sum(p.stat().st_size for p in paths) / 1e6
     print(f"files: {len(paths)} ({size:.1f} MB) under {SHARED}")
+    native = bvh._native
+    print(f"compiled kernels: {native.__file__ if native else 'not built (numpy path only)'}")
     ours([paths[0]])  # warm imports
     pybvh_path([paths[0]])
-    totals: dict[str, list[float]] = {"frames": [0], "ours": [0.0], "bvhio": [0.0]}
+    totals: dict[str, list[float]] = {"frames": [0], "ours": [0.0], "bvhio": [0.0], "numpy": [0.0]}
     for group in sorted({p.parent for p in paths}):
         files = [p for p in paths if p.parent == group]
         refs: dict[str, float | str] = {}
-        # Interleaved best-of runs: both sides see the same machine load.
-        t_ours, t_py, t_floor = float("inf"), float("inf"), float("inf")
-        blocks = [motion_rows(p) for p in files]
+        # Interleaved best-of runs: every side sees the same machine load.
+        t_ours, t_py, t_numpy = float("inf"), float("inf"), float("inf")
         for _ in range(args.repeat):
             frames, t = ours(files)
             t_ours = min(t_ours, t)
+            if native is not None:
+                t_numpy = min(t_numpy, ours_numpy(files)[1])
             got = pybvh_path(files)
             if isinstance(got, str):
                 refs["pybvh"] = got
                 continue
             assert got[0] == frames, (got[0], frames)
             t_py = min(t_py, got[1])
-            t_floor = min(t_floor, loadtxt_path(blocks))
         if "pybvh" not in refs:
-            refs["pybvh"], refs["loadtxt"] = t_py, t_floor
+            refs["pybvh"] = t_py
+        if native is not None:
+            refs["numpy"] = t_numpy
+            totals["numpy"][0] += t_numpy
         frames_ref, refs["bvhio"] = bvhio_path(files)
         assert frames == frames_ref, (frames, frames_ref)
         totals["frames"][0] += frames
         totals["ours"][0] += t_ours
         totals["bvhio"][0] += refs["bvhio"]
         report(f"{group.name} ({len(files)} files)", frames, t_ours, refs)
-    report("all", int(totals["frames"][0]), totals["ours"][0], {"bvhio": totals["bvhio"][0]})
+    every: dict[str, float | str] = {"bvhio": totals["bvhio"][0]}
+    if native is not None:
+        every["numpy"] = totals["numpy"][0]
+    report("all", int(totals["frames"][0]), totals["ours"][0], every)
 
     print("linearity (10x the motion rows; best of 5-40 interleaved runs):")
     with tempfile.TemporaryDirectory() as tmp:

@@ -17,7 +17,7 @@
  * euler_quats(values, n_channels, cols, order, half, out) converts Euler angles in degrees to
  * quaternions in one pass (mocap.bvh._quat_from_halves, operation for operation, with the C
  * library's cos and sin, which numpy's float64 np.cos and np.sin call too: the same bits as the
- * numpy conversion, in a fifth of its time).
+ * numpy conversion, in under half its time).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
