@@ -48,9 +48,9 @@ static int parse_number(const char **p, const char *end, double *value) {
         s++;
     }
     uint64_t m = 0;
-    int digits = 0;     /* significant digits in m */
-    int mantissa = 0;   /* digits seen before any exponent */
-    int exp10 = 0;
+    int digits = 0;          /* significant digits in m */
+    Py_ssize_t mantissa = 0; /* digits seen before any exponent */
+    Py_ssize_t exp10 = 0;    /* wide: a 2 GiB token of zeros cannot overflow it */
     int slow = 0;
     for (; s < end && is_digit(*s); s++, mantissa++) {
         int d = *s - '0';
@@ -88,12 +88,12 @@ static int parse_number(const char **p, const char *end, double *value) {
             s++;
         }
         if (s >= end || !is_digit(*s)) return 0;
-        long e = 0;
+        Py_ssize_t e = 0;
         for (; s < end && is_digit(*s); s++) {
             if (e < 100000) e = e * 10 + (*s - '0');
         }
         if (e >= 100000) slow = 1;
-        exp10 += exp_negative ? -(int)e : (int)e;
+        exp10 += exp_negative ? -e : e;
     }
     if (s < end && !is_blank(*s) && *s != '\n') return 0;
     *p = s;
