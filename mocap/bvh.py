@@ -733,7 +733,9 @@ def channels_to_local(
     return positions, rotations
 
 
-def _euler_degrees_numpy(values: np.ndarray, take: slice | np.ndarray, order: str, out) -> None:
+def _euler_degrees_numpy(
+    values: np.ndarray, take: slice | np.ndarray, order: str, out: np.ndarray
+) -> None:
     """out (F, G, 4) = the quaternions of the angles values[:, take] (F, 3G), degrees, joint
     after joint, in blocks of frames whose temporaries stay in cache (linear time)."""
     for start in range(0, values.shape[0], _C2L_CHUNK):
@@ -766,10 +768,11 @@ def _quat_from_halves(
     """_euler_to_quat from the cosines and sines of the three half angles, each (...)."""
     i0, i1, i2 = ("XYZ".index(c) for c in order)
     (c0, s0), (c1, s1), (c2, s2) = cos_sin
-    # q01 = (c0 + s0 e_i0)(c1 + s1 e_i1) = w + a e_i0 + b e_i1 + d e_i2, d = +-s0 s1; the signs
-    # (e_i e_j = +-e_k) are applied as additions or subtractions, exact like a product by +-1.
+    # q01 = (c0 + s0 e_i0)(c1 + s1 e_i1) = w + a e_i0 + b e_i1 + rho d e_i2, e_i0 e_i1 = rho e_i2
     w, a, b, d = c0 * c1, s0 * c1, c0 * s1, s0 * s1
-    # q01 (c2 + s2 e_i2), using e_i0 e_i2 = sigma e_i1, e_i1 e_i2 = sigma' e_i0, e_i2 e_i2 = -1
+    # q01 (c2 + s2 e_i2), using e_i0 e_i2 = sigma e_i1, e_i1 e_i2 = sigma' e_i0, e_i2 e_i2 = -1;
+    # the signs rho, sigma, sigma' choose an addition or a subtraction (exact, like a product by
+    # +-1, so mocap._native's kernel gives the same bits).
     if out is None:
         out = np.empty(np.shape(c0) + (4,))
     add = {1.0: np.add, -1.0: np.subtract}
