@@ -21,6 +21,7 @@ from control.sim.toy import toy_graph
 from control.world.model import Crate, Track, World
 from graph.io import save_graph
 from mocap.errors import ArtifactError
+from pipeline.cli import main
 
 SETTINGS = TrainSettings(budget=Budget(4, 2, 32, rollout=2.0), seed=1)
 PIPELINE = [sys.executable, "-m", "pipeline"]
@@ -161,9 +162,14 @@ def test_pipeline_train_bad_inputs_exit_2_with_one_line(toy, tmp_path):
     assert not (tmp_path / "c.npz").exists()
 
 
+# 30 states of 2 x 24 alphas on the toy graph, about 0.25 s of work each: seconds of work are
+# left for the 2 Dask workers when the first state is saved.
+INTERRUPTED = ["--budget", "small", "--states", 30, "--alphas", 24]
+
+
 def _interrupted_training(toy, tmp_path, sig: int, group: bool) -> subprocess.CompletedProcess:
     """Start `pipeline train` on 2 Dask workers and send `sig` once its first state is saved."""
-    args = ["train", toy[2], "--budget", "small", "--states", 60, "--alphas", 24]
+    args = ["train", toy[2], *INTERRUPTED]
     ck = tmp_path / "c.ckpt.npz"
     proc = subprocess.Popen(
         [*PIPELINE, *map(str, args), "--workers", "2", "-o", tmp_path / "c.npz"],
@@ -176,7 +182,7 @@ def _interrupted_training(toy, tmp_path, sig: int, group: bool) -> subprocess.Co
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     # The event: the checkpoint is written (atomically) after each finished state, so once it
-    # exists the run is inside its loop over finished states, with most of the 60 still to do.
+    # exists the run is inside its loop over finished states, with most of the 30 still to do.
     deadline = time.time() + 120
     while not ck.exists() and proc.poll() is None and time.time() < deadline:
         time.sleep(0.02)
@@ -199,17 +205,18 @@ def test_an_interrupt_leaves_one_line_and_a_checkpoint_that_resumes(toy, tmp_pat
     assert not (tmp_path / "c.npz").exists()
     assert [f.name for f in tmp_path.iterdir() if f.name.startswith(".")] == []  # no temp left
     ck = tmp_path / "c.ckpt.npz"
-    part = TrainResult.load_checkpoint(ck, TrainSettings(budget=Budget(60, 2, 24)), toy[1].checksum)
-    assert 0 < part.done.sum() < 60
+    part = TrainResult.load_checkpoint(ck, TrainSettings(budget=Budget(30, 2, 24)), toy[1].checksum)
+    assert 0 < part.done.sum() < 30
     if sig != signal.SIGINT:
         return  # resuming is the same whichever signal stopped the run
-    args = ["train", toy[2], "--budget", "small", "--states", 60, "--alphas", 24]
+    args = ["train", toy[2], *INTERRUPTED]
     p = _cli(*args, "--workers", 2, "-o", tmp_path / "c.npz", "--resume")
     assert p.returncode == 0, p.stderr
     assert "no checkpoint" not in p.stderr and not ck.exists()  # resumed, then removed
-    assert p.stdout.startswith(f"wrote {tmp_path / 'c.npz'}: full controller, 60 sample states")
-    p2 = _cli(*args, "--workers", 2, "-o", tmp_path / "d.npz")
-    assert p2.returncode == 0, p2.stderr
+    assert p.stdout.startswith(f"wrote {tmp_path / 'c.npz'}: full controller, 30 sample states")
+    # The same training uninterrupted, in this process without Dask (the number of workers does
+    # not change the controller: tests/test_training.py).
+    assert main([*map(str, args), "--workers", "0", "-o", str(tmp_path / "d.npz")]) == 0
     a, b = Controller.load(tmp_path / "c.npz"), Controller.load(tmp_path / "d.npz")
     np.testing.assert_array_equal(a.alphas, b.alphas)
     np.testing.assert_array_equal(a.states, b.states)
