@@ -35,7 +35,7 @@ from mocap.errors import ConfigError
 
 from ..agent.layout import StateSpec
 from ..agent.state import alert, current_state, decision_states, predicted_state, set_patience
-from ..world.geometry import discs_hit_boxes_in_time
+from ..world.geometry import Boxes, discs_hit_boxes
 from ..world.model import crates_ahead
 from ..world.navigator import Navigator
 from ..world.reward import RewardTerms, RewardWeights, combine, reward_terms
@@ -183,8 +183,8 @@ class Simulation:
         n = self.spec.contact_via
         via = self.sim.prediction_via(self.spec.continuations, n)[nodes[rows], cols]  # (r,W,n,3)
         pts = _move(root[rows, None, None, :], via).reshape(-1, n, 3)
-        hit = discs_hit_boxes_in_time(pts[..., :2], self.snapshot.agent_radius, *self.via(n))
-        s_pairs[hit.any(axis=1), self.spec.contact_index] = 1.0
+        hit = discs_hit_boxes(pts[..., :2], self.snapshot.agent_radius, Boxes(*self.via(n)))
+        s_pairs[hit.any(axis=(1, 2)), self.spec.contact_index] = 1.0
 
     def _predicted(self, dt: float):
         """The current snapshot `dt` s on: extrapolated, its crates by what was seen of them over

@@ -61,11 +61,12 @@ def box_corners(boxes: Boxes) -> np.ndarray:
 
 
 def _local_xz(points: np.ndarray, boxes: Boxes) -> tuple[np.ndarray, np.ndarray]:
-    """Box-frame coordinates lx, lz (..., B) of points (..., 2); components kept apart for speed."""
+    """Box-frame coordinates lx, lz (..., B) of points (..., 2); components kept apart for speed.
+    Boxes with leading axes ((n, B) centres, halves, headings) broadcast against the points'."""
     points = np.asarray(points, dtype=float)
     c, s = np.cos(boxes.headings), np.sin(boxes.headings)
-    dx = points[..., 0, None] - boxes.centers[:, 0]
-    dz = points[..., 1, None] - boxes.centers[:, 1]
+    dx = points[..., 0, None] - boxes.centers[..., 0]
+    dz = points[..., 1, None] - boxes.centers[..., 1]
     return dx * c - dz * s, dx * s + dz * c
 
 
@@ -89,30 +90,14 @@ def point_box_distance(points: np.ndarray, boxes: Boxes) -> np.ndarray:
 
 
 def discs_hit_boxes(points: np.ndarray, radius: float | np.ndarray, boxes: Boxes) -> np.ndarray:
-    """(..., B) bool: the closed disc of `radius` meters at each point (..., 2) meets the box."""
+    """(..., B) bool: the closed disc of `radius` meters at each point (..., 2) meets the box.
+    Boxes of n times ((n, B) fields) take points (..., n, 2): each time's points against its
+    boxes."""
     lx, lz = _local_xz(points, boxes)
-    qx = np.maximum(np.abs(lx) - boxes.halves[:, 0], 0.0)
-    qz = np.maximum(np.abs(lz) - boxes.halves[:, 1], 0.0)
+    qx = np.maximum(np.abs(lx) - boxes.halves[..., 0], 0.0)
+    qz = np.maximum(np.abs(lz) - boxes.halves[..., 1], 0.0)
     r = np.asarray(radius, dtype=float)[..., None] if np.ndim(radius) else radius
     return qx * qx + qz * qz <= r * r
-
-
-def discs_hit_boxes_in_time(
-    points: np.ndarray,
-    radius: float,
-    centers: np.ndarray,
-    halves: np.ndarray,
-    headings: np.ndarray,
-) -> np.ndarray:
-    """(P, n) bool: the closed disc of `radius` m at points (P, n, 2) meets one of the C boxes of
-    its time: centres (n, C, 2) m, half sizes (n, C, 2) m, headings (n, C) rad (the crates of n
-    times; the same numbers as `discs_hit_boxes`)."""
-    c, s = np.cos(headings), np.sin(headings)
-    dx = points[..., 0, None] - centers[..., 0]  # (P, n, C)
-    dz = points[..., 1, None] - centers[..., 1]
-    qx = np.maximum(np.abs(dx * c - dz * s) - halves[..., 0], 0.0)
-    qz = np.maximum(np.abs(dx * s + dz * c) - halves[..., 1], 0.0)
-    return (qx * qx + qz * qz <= radius * radius).any(axis=-1)
 
 
 def _slab_axis(a: np.ndarray, d: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
